@@ -1,0 +1,3 @@
+//! Every message exchanged between actors, as Rust types.
+
+pub use cogmap_drivers::{SensorFrame, VelocityCmd};

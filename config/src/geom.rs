@@ -1,0 +1,189 @@
+//! Plane geometry shared by every crate: axis-aligned rectangles (world
+//! obstacles, map partitions) and planar poses.
+//!
+//! Units are metres and radians throughout; the frame is the world's, x to
+//! the right and y up, headings counter-clockwise from +x.
+
+use serde::{Deserialize, Serialize};
+
+/// An axis-aligned rectangle `[x0, x1] × [y0, y1]` with `x0 <= x1`, `y0 <= y1`.
+///
+/// Serialized as the array `[x0, y0, x1, y1]`, as in world files.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(from = "[f64; 4]", into = "[f64; 4]")]
+pub struct Rect {
+    pub x0: f64,
+    pub y0: f64,
+    pub x1: f64,
+    pub y1: f64,
+}
+
+impl From<[f64; 4]> for Rect {
+    fn from([x0, y0, x1, y1]: [f64; 4]) -> Self {
+        Rect { x0, y0, x1, y1 }
+    }
+}
+
+impl From<Rect> for [f64; 4] {
+    fn from(r: Rect) -> Self {
+        [r.x0, r.y0, r.x1, r.y1]
+    }
+}
+
+impl Rect {
+    /// A rectangle from its corners in any order.
+    pub fn from_corners(ax: f64, ay: f64, bx: f64, by: f64) -> Self {
+        Rect {
+            x0: ax.min(bx),
+            y0: ay.min(by),
+            x1: ax.max(bx),
+            y1: ay.max(by),
+        }
+    }
+
+    pub fn width(&self) -> f64 {
+        self.x1 - self.x0
+    }
+
+    pub fn height(&self) -> f64 {
+        self.y1 - self.y0
+    }
+
+    pub fn area(&self) -> f64 {
+        self.width().max(0.0) * self.height().max(0.0)
+    }
+
+    pub fn center(&self) -> (f64, f64) {
+        (0.5 * (self.x0 + self.x1), 0.5 * (self.y0 + self.y1))
+    }
+
+    /// Whether `(x, y)` lies in the closed rectangle.
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        x >= self.x0 && x <= self.x1 && y >= self.y0 && y <= self.y1
+    }
+
+    /// Whether `other` lies inside `self` (boundaries may touch).
+    pub fn contains_rect(&self, other: &Rect) -> bool {
+        other.x0 >= self.x0 && other.x1 <= self.x1 && other.y0 >= self.y0 && other.y1 <= self.y1
+    }
+
+    /// The overlap of two rectangles, if it has positive area.
+    pub fn intersection(&self, other: &Rect) -> Option<Rect> {
+        let r = Rect {
+            x0: self.x0.max(other.x0),
+            y0: self.y0.max(other.y0),
+            x1: self.x1.min(other.x1),
+            y1: self.y1.min(other.y1),
+        };
+        (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
+    }
+
+    /// Whether the interiors overlap (touching edges do not count).
+    pub fn overlaps(&self, other: &Rect) -> bool {
+        self.intersection(other).is_some()
+    }
+
+    /// The smallest rectangle holding both.
+    pub fn union_bounds(&self, other: &Rect) -> Rect {
+        Rect {
+            x0: self.x0.min(other.x0),
+            y0: self.y0.min(other.y0),
+            x1: self.x1.max(other.x1),
+            y1: self.y1.max(other.y1),
+        }
+    }
+
+    /// Distance from `(x, y)` to the rectangle (0 inside).
+    pub fn distance_to(&self, x: f64, y: f64) -> f64 {
+        let dx = (self.x0 - x).max(0.0).max(x - self.x1);
+        let dy = (self.y0 - y).max(0.0).max(y - self.y1);
+        dx.hypot(dy)
+    }
+}
+
+/// A planar pose: position in metres, heading in radians (counter-clockwise from +x).
+///
+/// Serialized as `[x, y, theta]`, as a world file's `start`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(from = "[f64; 3]", into = "[f64; 3]")]
+pub struct Pose {
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+}
+
+impl From<[f64; 3]> for Pose {
+    fn from([x, y, theta]: [f64; 3]) -> Self {
+        Pose { x, y, theta }
+    }
+}
+
+impl From<Pose> for [f64; 3] {
+    fn from(p: Pose) -> Self {
+        [p.x, p.y, p.theta]
+    }
+}
+
+impl Pose {
+    pub fn new(x: f64, y: f64, theta: f64) -> Self {
+        Pose { x, y, theta }
+    }
+
+    /// A point given in this pose's body frame (x forward, y left), in the world frame.
+    pub fn transform_point(&self, bx: f64, by: f64) -> (f64, f64) {
+        let (s, c) = self.theta.sin_cos();
+        (self.x + c * bx - s * by, self.y + s * bx + c * by)
+    }
+
+    /// A world point in this pose's body frame.
+    pub fn inverse_transform_point(&self, wx: f64, wy: f64) -> (f64, f64) {
+        let (s, c) = self.theta.sin_cos();
+        let (dx, dy) = (wx - self.x, wy - self.y);
+        (c * dx + s * dy, -s * dx + c * dy)
+    }
+
+    pub fn distance_to(&self, other: &Pose) -> f64 {
+        (self.x - other.x).hypot(self.y - other.y)
+    }
+}
+
+/// Wraps an angle into `(-π, π]`.
+pub fn normalize_angle(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut r = a % two_pi;
+    if r <= -std::f64::consts::PI {
+        r += two_pi;
+    } else if r > std::f64::consts::PI {
+        r -= two_pi;
+    }
+    r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn intersection_and_area() {
+        let a = Rect::from([0.0, 0.0, 2.0, 1.0]);
+        let b = Rect::from([1.0, 0.5, 3.0, 3.0]);
+        assert_eq!(a.intersection(&b), Some(Rect::from([1.0, 0.5, 2.0, 1.0])));
+        assert_eq!(a.area(), 2.0);
+        let touching = Rect::from([2.0, 0.0, 3.0, 1.0]);
+        assert!(!a.overlaps(&touching));
+    }
+
+    #[test]
+    fn pose_round_trip() {
+        let p = Pose::new(1.0, 2.0, 0.7);
+        let (wx, wy) = p.transform_point(0.3, -0.2);
+        let (bx, by) = p.inverse_transform_point(wx, wy);
+        assert!((bx - 0.3).abs() < 1e-12 && (by + 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn angles_wrap() {
+        assert!((normalize_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+        assert!((normalize_angle(-0.5) + 0.5).abs() < 1e-12);
+    }
+}

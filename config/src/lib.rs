@@ -1,0 +1,22 @@
+//! `cogmap-config`: the typed configuration of the cogmap daemon.
+//!
+//! It holds the TOML schema of the daemon ([`Config`]), the robot models
+//! ([`RobotModel`], with the shipped `khepera` and `nomad200` presets), the
+//! world files ([`World`], with the built-in `lab`, `office` and `corridor`),
+//! validation with file:line:column errors ([`ConfigError`]), and the shipped
+//! trained networks. Every other crate takes its parameters from here.
+
+pub mod builtin;
+pub mod error;
+pub mod geom;
+pub mod load;
+pub mod robot;
+pub mod schema;
+pub mod sections;
+pub mod world;
+
+pub use error::ConfigError;
+pub use geom::{Pose, Rect};
+pub use robot::{RobotModel, SensorKind, SensorSpec};
+pub use schema::Config;
+pub use world::World;

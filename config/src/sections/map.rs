@@ -1,0 +1,8 @@
+//! The `[map]` section of the configuration.
+
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the map subsystem.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct MapSection {}

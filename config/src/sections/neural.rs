@@ -1,0 +1,8 @@
+//! The `[neural]` section of the configuration.
+
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the neural subsystem.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct NeuralSection {}

@@ -1,0 +1,79 @@
+//! The robot interface that every driver implements: the simulator, the
+//! Khepera serial driver and the log replay driver.
+//!
+//! It carries only what a real robot gives: raw sensor readings in each
+//! sensor's own units, encoder odometry and bump flags. Ground truth never
+//! crosses it. Every call may fail (a serial link can drop), so every call
+//! returns a [`DriverError`].
+
+use std::future::Future;
+use std::pin::Pin;
+use std::time::Duration;
+
+use cogmap_config::{Pose, RobotModel};
+
+/// A boxed, sendable future: the trait stays object-safe so the runtime can
+/// hold any driver as `Box<dyn RobotDriver>`.
+pub type BoxFuture<'a, T> = Pin<Box<dyn Future<Output = T> + Send + 'a>>;
+
+/// One reading of every sensor, taken at one instant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorFrame {
+    /// Time since the driver started.
+    pub t: Duration,
+    /// The pose integrated from the wheel encoders (drifts; never the true pose).
+    pub odometry: Pose,
+    /// One raw value per IR or sonar sensor, in the model's sensor order
+    /// (bump sensors skipped): IR in counts (higher = closer), sonar in metres.
+    pub readings: Vec<f64>,
+    /// One flag per bump sensor, in the model's sensor order.
+    pub bumps: Vec<bool>,
+}
+
+/// A velocity command in the body frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VelocityCmd {
+    /// Forward speed, m/s.
+    pub v: f64,
+    /// Turn rate, rad/s, counter-clockwise positive.
+    pub omega: f64,
+}
+
+impl VelocityCmd {
+    /// Zero velocity.
+    pub const STOP: VelocityCmd = VelocityCmd { v: 0.0, omega: 0.0 };
+}
+
+/// A driver failure.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverError {
+    /// The link to the robot failed (serial port closed, I/O error).
+    #[error("link to the robot failed: {0}")]
+    Link(String),
+    /// The robot did not answer in time.
+    #[error("the robot did not answer within {0:?}")]
+    Timeout(Duration),
+    /// The robot answered something that is not a valid reply.
+    #[error("bad reply from the robot: {0}")]
+    Protocol(String),
+    /// The driver cannot be built from this configuration.
+    #[error("driver configuration: {0}")]
+    Config(String),
+}
+
+/// A robot: sensors, encoder odometry, velocity commands and stop.
+pub trait RobotDriver: Send {
+    /// The model this driver drives (sensor order, body size).
+    fn model(&self) -> &RobotModel;
+
+    /// Reads every sensor and the encoders.
+    fn read_frame(&mut self) -> BoxFuture<'_, Result<SensorFrame, DriverError>>;
+
+    /// Sets the velocity; it holds until the next command.
+    fn command(&mut self, cmd: VelocityCmd) -> BoxFuture<'_, Result<(), DriverError>>;
+
+    /// Zero velocity, now. Called before any restart and on every exit path.
+    fn stop(&mut self) -> BoxFuture<'_, Result<(), DriverError>> {
+        self.command(VelocityCmd::STOP)
+    }
+}

@@ -1,0 +1,49 @@
+//! The `cogmap` command line (DESIGN §5).
+
+use clap::{Parser, Subcommand};
+
+use crate::commands;
+
+/// cogmap: learns a variable-resolution cognitive map of an indoor environment.
+#[derive(Debug, Parser)]
+#[command(name = "cogmap", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// The daemon: runs until SIGINT/SIGTERM, then stops the robot, persists the map and exits 0.
+    Run(commands::run::RunArgs),
+    /// One batch run in simulated time, as fast as possible.
+    Sim(commands::sim::SimArgs),
+    /// Trains the sensor-interpretation network for the configured robot.
+    Train(commands::train::TrainArgs),
+    /// Evaluates a network against a hand-made inverse sensor model.
+    EvalNetwork(commands::eval_network::EvalNetworkArgs),
+    /// The map that perfect perception would build.
+    Ideal(commands::ideal::IdealArgs),
+    /// Draws a persisted map.
+    Render(commands::render::RenderArgs),
+    /// Validates a config file: exit 0, or the error and exit 2.
+    CheckConfig(commands::check_config::CheckConfigArgs),
+    /// Lists the built-in worlds.
+    Worlds(commands::worlds::WorldsArgs),
+}
+
+impl Command {
+    /// Runs the command.
+    pub fn execute(&self) -> Result<(), crate::error::CommandError> {
+        match self {
+            Command::Run(a) => commands::run::execute(a),
+            Command::Sim(a) => commands::sim::execute(a),
+            Command::Train(a) => commands::train::execute(a),
+            Command::EvalNetwork(a) => commands::eval_network::execute(a),
+            Command::Ideal(a) => commands::ideal::execute(a),
+            Command::Render(a) => commands::render::execute(a),
+            Command::CheckConfig(a) => commands::check_config::execute(a),
+            Command::Worlds(a) => commands::worlds::execute(a),
+        }
+    }
+}
