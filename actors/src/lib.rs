@@ -13,3 +13,4 @@ pub mod map;
 pub mod motion;
 pub mod msg;
 pub mod neural;
+pub mod sensor_poll;

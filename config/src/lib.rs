@@ -10,9 +10,11 @@ pub mod builtin;
 pub mod error;
 pub mod geom;
 pub mod load;
+pub mod networks;
 pub mod robot;
 pub mod schema;
 pub mod sections;
+pub mod validate;
 pub mod world;
 
 pub use error::ConfigError;

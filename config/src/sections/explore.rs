@@ -6,3 +6,10 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct ExploreSection {}
+
+impl ExploreSection {
+    /// Checks every value; the loader reports the error at the key's position.
+    pub fn validate(&self) -> Result<(), crate::validate::FieldError> {
+        Ok(())
+    }
+}

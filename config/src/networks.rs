@@ -1,0 +1,1 @@
+//! Trained sensor-interpretation networks shipped with cogmap, compiled in.
