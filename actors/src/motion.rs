@@ -1,1 +1,732 @@
-//! The reactive motion module: executes goals, avoids what the map does not model, wanders.
+//! The reactive motion module (DESIGN §2 "motion"): executes [`MotionGoal`]s,
+//! avoids what the map does not model, wanders when it has nothing else to
+//! do, and stops the robot when its inputs go stale (the deadman).
+//!
+//! The logic is [`ReactiveController`], a pure synchronous core: it is given
+//! frames, goals and the current time (a [`Duration`] on any monotonic
+//! clock, so tests use fake time) and answers with a [`Decision`]. It reads
+//! only raw readings, odometry and bump flags — never ground truth.
+//! [`run`] is the thin async shell the supervisor restarts: it selects on the
+//! frame broadcast, the goal mpsc, a control interval and cancellation, and
+//! sends the decided velocity to the driver actor.
+//!
+//! Avoidance is Braitenberg-style: every proximity sensor gets an activation
+//! in `[0, 1]` from its raw reading (IR counts: higher = closer, mapped on a
+//! log scale because the response is roughly exponential in distance; sonar
+//! metres: lower = closer, mapped linearly), and a bearing derived from its
+//! heading and position on the body. Activations on one side turn the robot
+//! to the other side; activations ahead slow it down; a bump or a nearly
+//! touching frontal reading triggers a short escape (back off while turning).
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use cogmap_config::geom::normalize_angle;
+use cogmap_config::sections::motion::MotionSection;
+use cogmap_config::{RobotModel, SensorKind};
+use tokio::sync::{broadcast, mpsc, Mutex};
+use tokio_util::sync::CancellationToken;
+
+use crate::msg::{
+    DriverHandle, HandleError, MotionGoal, SensorFrame, StopReason, VelocityCmd, WallSide,
+};
+
+/// How one proximity reading is turned into an activation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ResponseScale {
+    /// IR counts, higher = closer: `ln(r / react) / ln(contact / react)`.
+    IrCounts { react: f64, contact: f64 },
+    /// Sonar metres, lower = closer: `(react - r) / (react - contact)`.
+    SonarMetres { react: f64, contact: f64 },
+}
+
+impl ResponseScale {
+    fn activation(&self, reading: f64) -> f64 {
+        if !reading.is_finite() {
+            // A garbled reading carries no evidence of an obstacle.
+            return 0.0;
+        }
+        let a = match *self {
+            ResponseScale::IrCounts { react, contact } => {
+                if reading <= react {
+                    0.0
+                } else {
+                    (reading / react).ln() / (contact / react).ln()
+                }
+            }
+            ResponseScale::SonarMetres { react, contact } => (react - reading) / (react - contact),
+        };
+        a.clamp(0.0, 1.0)
+    }
+}
+
+/// One proximity sensor as the controller sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ProximitySensor {
+    scale: ResponseScale,
+    /// Sine and cosine of the sensor's bearing in the body frame (x forward, y left):
+    /// the mean of the direction it faces and the direction of its position,
+    /// so that two forward-facing sensors left and right of the axis still
+    /// tell the two sides apart.
+    sin: f64,
+    cos: f64,
+}
+
+/// What the controller is doing; the shell logs every change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Activity {
+    /// No usable sensor frame within the deadline: standing still.
+    DeadmanStaleFrame,
+    /// A held velocity goal was not refreshed within the deadline: standing still.
+    DeadmanStaleGoal,
+    /// Wandering: straight ahead, turning away from obstacles.
+    Wandering,
+    /// Backing off and turning after a bump or a near contact.
+    Escaping,
+    /// Holding a velocity goal (with avoidance).
+    HoldingVelocity,
+    /// Driving to the next waypoint.
+    FollowingWaypoints,
+    /// The last waypoint was reached: standing still.
+    Arrived,
+    /// Following a wall.
+    FollowingWall,
+    /// Standing still on request.
+    Stopped,
+}
+
+impl Activity {
+    /// Whether the deadman is what holds the robot still.
+    pub fn is_deadman(self) -> bool {
+        matches!(
+            self,
+            Activity::DeadmanStaleFrame | Activity::DeadmanStaleGoal
+        )
+    }
+}
+
+/// The controller's answer for one control period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    /// The velocity to command (already within the model's limits).
+    pub cmd: VelocityCmd,
+    /// Why.
+    pub activity: Activity,
+}
+
+/// Summary of what the proximity sensors see.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Surroundings {
+    /// Σ activation·sin(bearing): positive when obstacles are mostly on the left.
+    lateral: f64,
+    /// Largest activation weighted by how much the sensor looks forward.
+    front: f64,
+    /// Largest activation weighted by how much the sensor looks backward.
+    rear: f64,
+    /// Largest activation on the left (bearing sine > 0.5) and on the right.
+    left: f64,
+    right: f64,
+    /// Whether any bump switch is pressed.
+    bumped: bool,
+}
+
+/// The reactive controller: a pure function of the frames and goals it was
+/// given and the time it is asked at.
+#[derive(Debug, Clone)]
+pub struct ReactiveController {
+    params: MotionSection,
+    sensors: Vec<ProximitySensor>,
+    /// Forward speed when nothing is in the way, m/s.
+    cruise_speed: f64,
+    /// Largest commanded speed and turn rate, from the model.
+    max_speed: f64,
+    max_turn_rate: f64,
+    /// The turn rate avoidance uses at full activation, rad/s.
+    avoid_turn_rate: f64,
+    waypoint_tolerance: f64,
+    /// The deadman deadline.
+    deadline: Duration,
+    goal: MotionGoal,
+    /// When the current goal arrived (for the held-velocity deadman).
+    goal_at: Option<Duration>,
+    frame: Option<SensorFrame>,
+    /// When the latest frame arrived, on the controller's clock.
+    frame_at: Option<Duration>,
+    /// End of the running escape manoeuvre.
+    escape_until: Option<Duration>,
+    /// Direction of the last avoidance turn (+1 left, −1 right): reused when
+    /// an obstacle is dead ahead so the robot does not dither in corners.
+    turn_memory: f64,
+}
+
+impl ReactiveController {
+    /// A controller for this robot, commanding once per `control_period`.
+    pub fn new(model: &RobotModel, params: &MotionSection, control_period: Duration) -> Self {
+        let sensors = model
+            .sensors
+            .iter()
+            .filter(|s| s.kind != SensorKind::Bump)
+            .map(|s| {
+                let scale = match s.kind {
+                    SensorKind::Sonar => ResponseScale::SonarMetres {
+                        react: params.sonar_react_distance,
+                        contact: params.sonar_contact_distance,
+                    },
+                    _ => ResponseScale::IrCounts {
+                        react: params.ir_react_level,
+                        contact: params.ir_contact_level,
+                    },
+                };
+                let facing = s.heading_deg.to_radians();
+                let (mut sy, mut sx) = facing.sin_cos();
+                let r = s.x.hypot(s.y);
+                if r > 0.0 {
+                    sx += s.x / r;
+                    sy += s.y / r;
+                }
+                let bearing = sy.atan2(sx);
+                ProximitySensor {
+                    scale,
+                    sin: bearing.sin(),
+                    cos: bearing.cos(),
+                }
+            })
+            .collect();
+        let max_speed = model.drive.max_speed;
+        let max_turn_rate = model.drive.max_turn_rate;
+        ReactiveController {
+            params: params.clone(),
+            sensors,
+            cruise_speed: max_speed * params.cruise_speed_fraction,
+            max_speed,
+            max_turn_rate,
+            avoid_turn_rate: max_turn_rate * params.turn_rate_fraction,
+            waypoint_tolerance: model.body_radius * params.waypoint_tolerance_radii,
+            deadline: control_period.mul_f64(params.deadman_periods),
+            goal: MotionGoal::Wander,
+            goal_at: None,
+            frame: None,
+            frame_at: None,
+            escape_until: None,
+            turn_memory: -1.0,
+        }
+    }
+
+    /// The deadman deadline.
+    pub fn deadline(&self) -> Duration {
+        self.deadline
+    }
+
+    /// The goal being executed.
+    pub fn goal(&self) -> &MotionGoal {
+        &self.goal
+    }
+
+    /// A fresh sensor frame arrived at `now`.
+    pub fn on_frame(&mut self, now: Duration, frame: SensorFrame) {
+        self.frame = Some(frame);
+        self.frame_at = Some(now);
+    }
+
+    /// A goal arrived at `now`; it replaces the current one.
+    pub fn on_goal(&mut self, now: Duration, goal: MotionGoal) {
+        self.goal = goal;
+        self.goal_at = Some(now);
+    }
+
+    fn surroundings(&self, frame: &SensorFrame) -> Surroundings {
+        let mut s = Surroundings {
+            bumped: frame.bumps.iter().any(|b| *b),
+            ..Surroundings::default()
+        };
+        for (sensor, reading) in self.sensors.iter().zip(&frame.readings) {
+            let a = sensor.scale.activation(*reading);
+            s.lateral += a * sensor.sin;
+            s.front = s.front.max(a * sensor.cos.max(0.0));
+            s.rear = s.rear.max(a * (-sensor.cos).max(0.0));
+            if sensor.sin > 0.5 {
+                s.left = s.left.max(a);
+            } else if sensor.sin < -0.5 {
+                s.right = s.right.max(a);
+            }
+        }
+        s
+    }
+
+    /// Avoidance: the turn rate away from obstacles and the speed limit they impose.
+    fn avoidance(&mut self, s: &Surroundings) -> (f64, f64) {
+        let gain = self.params.avoid_turn_gain;
+        let mut turn = -gain * s.lateral;
+        if s.front > 0.1 && turn.abs() < 0.5 * gain * s.front {
+            // Something ahead and no clear side to prefer: keep turning the
+            // way we last turned, hard enough to get clear.
+            turn = self.turn_memory * gain * s.front;
+        }
+        if turn.abs() > 0.05 {
+            self.turn_memory = turn.signum();
+        }
+        let omega = self.avoid_turn_rate * turn.clamp(-1.0, 1.0);
+        let speed_limit =
+            self.cruise_speed * (1.0 - self.params.avoid_slow_gain * s.front).max(0.0);
+        (omega, speed_limit)
+    }
+
+    fn clamp(&self, v: f64, omega: f64) -> VelocityCmd {
+        VelocityCmd {
+            v: v.clamp(-self.max_speed, self.max_speed),
+            omega: omega.clamp(-self.max_turn_rate, self.max_turn_rate),
+        }
+    }
+
+    fn stale(&self, now: Duration, at: Option<Duration>) -> bool {
+        at.is_none_or(|t| now.saturating_sub(t) > self.deadline)
+    }
+
+    /// The command for the control period starting at `now`.
+    pub fn decide(&mut self, now: Duration) -> Decision {
+        let still = |activity| Decision {
+            cmd: VelocityCmd::STOP,
+            activity,
+        };
+        if self.stale(now, self.frame_at) {
+            return still(Activity::DeadmanStaleFrame);
+        }
+        if matches!(self.goal, MotionGoal::Velocity(_)) && self.stale(now, self.goal_at) {
+            return still(Activity::DeadmanStaleGoal);
+        }
+        let Some(frame) = self.frame.clone() else {
+            return still(Activity::DeadmanStaleFrame);
+        };
+        if matches!(self.goal, MotionGoal::Stop) {
+            return still(Activity::Stopped);
+        }
+        let s = self.surroundings(&frame);
+
+        // Escape: a bump, or about to touch something ahead.
+        if s.bumped || s.front >= self.params.escape_activation {
+            self.escape_until = Some(now + Duration::from_secs_f64(self.params.escape_duration_s));
+            if s.lateral.abs() > 0.05 {
+                self.turn_memory = -s.lateral.signum();
+            }
+        }
+        if let Some(until) = self.escape_until {
+            if now < until {
+                let back = if s.rear > 0.5 {
+                    0.0
+                } else {
+                    -0.5 * self.cruise_speed
+                };
+                return Decision {
+                    cmd: self.clamp(back, self.turn_memory * self.avoid_turn_rate),
+                    activity: Activity::Escaping,
+                };
+            }
+            self.escape_until = None;
+        }
+
+        let (avoid_omega, speed_limit) = self.avoidance(&s);
+        match self.goal.clone() {
+            MotionGoal::Wander => Decision {
+                cmd: self.clamp(speed_limit, avoid_omega),
+                activity: Activity::Wandering,
+            },
+            MotionGoal::Velocity(cmd) => {
+                let v = if cmd.v > 0.0 {
+                    cmd.v
+                        .min(speed_limit.max(0.0) * self.max_speed / self.cruise_speed)
+                } else {
+                    cmd.v
+                };
+                Decision {
+                    cmd: self.clamp(v, cmd.omega + avoid_omega),
+                    activity: Activity::HoldingVelocity,
+                }
+            }
+            MotionGoal::Waypoints(mut points) => {
+                let pose = frame.odometry;
+                while let Some(&(x, y)) = points.first() {
+                    if (x - pose.x).hypot(y - pose.y) <= self.waypoint_tolerance {
+                        points.remove(0);
+                    } else {
+                        break;
+                    }
+                }
+                let Some(&(x, y)) = points.first() else {
+                    self.goal = MotionGoal::Waypoints(points);
+                    return still(Activity::Arrived);
+                };
+                self.goal = MotionGoal::Waypoints(points);
+                let error = normalize_angle((y - pose.y).atan2(x - pose.x) - pose.theta);
+                let v = (self.cruise_speed * error.cos().max(0.0)).min(speed_limit);
+                let omega = self.params.heading_gain * error + avoid_omega;
+                Decision {
+                    cmd: self.clamp(v, omega),
+                    activity: Activity::FollowingWaypoints,
+                }
+            }
+            MotionGoal::FollowWall { side } => {
+                let (sign, seen) = match side {
+                    WallSide::Left => (1.0, s.left),
+                    WallSide::Right => (-1.0, s.right),
+                };
+                // Too close → turn away from the wall side; nothing seen → curve towards it.
+                let keep = -sign
+                    * self.params.avoid_turn_gain
+                    * (seen - self.params.wall_follow_activation);
+                // Something ahead → turn away from the wall side, whatever the lateral sum says.
+                let ahead = -sign * self.params.avoid_turn_gain * s.front;
+                let omega = self.avoid_turn_rate * (keep + ahead).clamp(-1.0, 1.0);
+                Decision {
+                    cmd: self.clamp(speed_limit, omega),
+                    activity: Activity::FollowingWall,
+                }
+            }
+            MotionGoal::Stop => still(Activity::Stopped),
+        }
+    }
+}
+
+/// Why the motion actor ended.
+#[derive(Debug, thiserror::Error)]
+pub enum MotionError {
+    /// The driver actor failed a command or is gone.
+    #[error("motion could not command the robot: {0}")]
+    Driver(#[from] HandleError),
+    /// The frame broadcast closed: sensor-poll's sender is gone for good.
+    #[error("the sensor frame channel closed")]
+    FramesClosed,
+}
+
+/// The channel ends the motion actor works with. The supervisor keeps the
+/// originals and hands every generation the same ends (a fresh broadcast
+/// subscription, the shared goal receiver), so a restart loses no wiring.
+#[derive(Debug)]
+pub struct MotionEndpoints {
+    /// Sensor frames from sensor-poll.
+    pub frames: broadcast::Receiver<SensorFrame>,
+    /// Goals from explore / boundary-follow; locked for the generation's lifetime.
+    pub goals: Arc<Mutex<mpsc::Receiver<MotionGoal>>>,
+    /// Where velocity commands go.
+    pub driver: DriverHandle,
+}
+
+/// The motion actor's async shell: runs `controller` until `cancel` fires or
+/// the driver fails. Commands once per `control_period`.
+pub async fn run(
+    mut controller: ReactiveController,
+    control_period: Duration,
+    endpoints: MotionEndpoints,
+    cancel: CancellationToken,
+) -> Result<(), MotionError> {
+    let MotionEndpoints {
+        mut frames,
+        goals,
+        driver,
+    } = endpoints;
+    let mut goals = goals.lock_owned().await;
+    let start = tokio::time::Instant::now();
+    let mut ticks = tokio::time::interval(control_period);
+    ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut goals_open = true;
+    let mut last_activity: Option<Activity> = None;
+    tracing::info!(
+        deadline_ms = controller.deadline().as_millis() as u64,
+        "motion started"
+    );
+    loop {
+        tokio::select! {
+            biased;
+            _ = cancel.cancelled() => return Ok(()),
+            frame = frames.recv() => match frame {
+                Ok(frame) => controller.on_frame(start.elapsed(), frame),
+                Err(broadcast::error::RecvError::Lagged(missed)) => {
+                    tracing::debug!(missed, "motion lagged behind the sensor frames");
+                }
+                Err(broadcast::error::RecvError::Closed) => return Err(MotionError::FramesClosed),
+            },
+            goal = goals.recv(), if goals_open => match goal {
+                Some(goal) => {
+                    tracing::debug!(?goal, "new motion goal");
+                    controller.on_goal(start.elapsed(), goal);
+                }
+                // Every goal sender is gone; wander on with the current goal.
+                None => goals_open = false,
+            },
+            _ = ticks.tick() => {
+                let decision = controller.decide(start.elapsed());
+                let changed = last_activity != Some(decision.activity);
+                if changed {
+                    if decision.activity.is_deadman() {
+                        tracing::warn!(activity = ?decision.activity, "motion deadman: stopping the robot");
+                    } else {
+                        tracing::debug!(activity = ?decision.activity, "motion activity");
+                    }
+                }
+                last_activity = Some(decision.activity);
+                if decision.activity.is_deadman() {
+                    if changed {
+                        driver.stop(StopReason::Deadman).await?;
+                    }
+                } else {
+                    driver.command(decision.cmd).await?;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cogmap_config::Pose;
+
+    fn khepera() -> RobotModel {
+        RobotModel::resolve("khepera").expect("the khepera preset loads")
+    }
+
+    const PERIOD: Duration = Duration::from_millis(100);
+
+    fn frame(readings: [f64; 8]) -> SensorFrame {
+        SensorFrame {
+            t: Duration::ZERO,
+            odometry: Pose::default(),
+            readings: readings.to_vec(),
+            bumps: vec![],
+        }
+    }
+
+    fn at(ms: u64) -> Duration {
+        Duration::from_millis(ms)
+    }
+
+    const FLOOR: f64 = 80.0;
+
+    fn controller() -> ReactiveController {
+        ReactiveController::new(&khepera(), &MotionSection::default(), PERIOD)
+    }
+
+    #[test]
+    fn wanders_straight_at_cruise_speed_in_the_open() {
+        let mut c = controller();
+        c.on_frame(at(0), frame([FLOOR; 8]));
+        let d = c.decide(at(0));
+        assert_eq!(d.activity, Activity::Wandering);
+        assert!(
+            (d.cmd.v - 0.05).abs() < 1e-12,
+            "cruise = 0.5 × 0.1 m/s, got {}",
+            d.cmd.v
+        );
+        assert_eq!(d.cmd.omega, 0.0);
+    }
+
+    #[test]
+    fn turns_away_from_an_obstacle_on_the_left_and_on_the_right() {
+        let mut c = controller();
+        let mut left = [FLOOR; 8];
+        left[0] = 400.0; // sensor 0 faces +90°: something close on the left
+        left[1] = 300.0;
+        c.on_frame(at(0), frame(left));
+        let d = c.decide(at(0));
+        assert!(
+            d.cmd.omega < -0.1,
+            "must turn right (clockwise), got {}",
+            d.cmd.omega
+        );
+
+        let mut c = controller();
+        let mut right = [FLOOR; 8];
+        right[5] = 400.0;
+        right[4] = 300.0;
+        c.on_frame(at(0), frame(right));
+        let d = c.decide(at(0));
+        assert!(d.cmd.omega > 0.1, "must turn left, got {}", d.cmd.omega);
+    }
+
+    #[test]
+    fn slows_down_for_an_obstacle_ahead_and_turns_anyway() {
+        let mut c = controller();
+        let mut ahead = [FLOOR; 8];
+        ahead[2] = 300.0;
+        ahead[3] = 300.0;
+        c.on_frame(at(0), frame(ahead));
+        let d = c.decide(at(0));
+        assert_eq!(d.activity, Activity::Wandering);
+        assert!(d.cmd.v < 0.05 * 0.6, "must slow down, got {}", d.cmd.v);
+        assert!(
+            d.cmd.omega.abs() > 0.5,
+            "must turn to get clear, got {}",
+            d.cmd.omega
+        );
+    }
+
+    #[test]
+    fn sonar_reacts_to_short_ranges_not_long_ones() {
+        let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
+        let mut c = ReactiveController::new(&nomad, &MotionSection::default(), PERIOD);
+        let n = nomad.sensors.len();
+        let mut readings = vec![6.5; n];
+        c.on_frame(
+            at(0),
+            SensorFrame {
+                readings: readings.clone(),
+                ..frame([0.0; 8])
+            },
+        );
+        let open = c.decide(at(0));
+        assert_eq!(open.cmd.omega, 0.0);
+        assert!((open.cmd.v - 0.25).abs() < 1e-12);
+        // Sonar 4 faces +90° (16 evenly spaced): a wall 0.5 m to the left.
+        readings[4] = 0.5;
+        readings[3] = 0.6;
+        readings[5] = 0.6;
+        c.on_frame(
+            at(10),
+            SensorFrame {
+                readings,
+                ..frame([0.0; 8])
+            },
+        );
+        let d = c.decide(at(10));
+        assert!(d.cmd.omega < -0.05, "must turn right, got {}", d.cmd.omega);
+    }
+
+    #[test]
+    fn a_bump_starts_an_escape_that_ends_after_its_duration() {
+        let mut c = controller();
+        c.on_frame(
+            at(0),
+            SensorFrame {
+                bumps: vec![true],
+                ..frame([FLOOR; 8])
+            },
+        );
+        let d = c.decide(at(0));
+        assert_eq!(d.activity, Activity::Escaping);
+        assert!(d.cmd.v < 0.0, "backs off, got {}", d.cmd.v);
+        assert!(d.cmd.omega.abs() > 0.0);
+        c.on_frame(at(500), frame([FLOOR; 8]));
+        assert_eq!(c.decide(at(500)).activity, Activity::Escaping);
+        c.on_frame(at(900), frame([FLOOR; 8]));
+        assert_eq!(c.decide(at(900)).activity, Activity::Wandering);
+    }
+
+    #[test]
+    fn deadman_stops_when_frames_go_stale() {
+        let mut c = controller();
+        // No frame yet: stand still.
+        assert_eq!(c.decide(at(0)).activity, Activity::DeadmanStaleFrame);
+        c.on_frame(at(1000), frame([FLOOR; 8]));
+        let fresh = c.decide(at(1300));
+        assert_eq!(
+            fresh.activity,
+            Activity::Wandering,
+            "3 periods = 300 ms is still fresh"
+        );
+        assert!(fresh.cmd.v > 0.0);
+        let stale = c.decide(at(1301));
+        assert_eq!(stale.activity, Activity::DeadmanStaleFrame);
+        assert_eq!(stale.cmd, VelocityCmd::STOP);
+        // A fresh frame revives it.
+        c.on_frame(at(1400), frame([FLOOR; 8]));
+        assert_eq!(c.decide(at(1400)).activity, Activity::Wandering);
+    }
+
+    #[test]
+    fn deadman_stops_a_held_velocity_that_is_not_refreshed() {
+        let mut c = controller();
+        let cmd = VelocityCmd {
+            v: 0.03,
+            omega: 0.2,
+        };
+        c.on_goal(at(0), MotionGoal::Velocity(cmd));
+        c.on_frame(at(0), frame([FLOOR; 8]));
+        let d = c.decide(at(0));
+        assert_eq!(d.activity, Activity::HoldingVelocity);
+        assert_eq!(d.cmd, cmd);
+        // Frames keep coming, the goal does not.
+        c.on_frame(at(350), frame([FLOOR; 8]));
+        let d = c.decide(at(350));
+        assert_eq!(d.activity, Activity::DeadmanStaleGoal);
+        assert_eq!(d.cmd, VelocityCmd::STOP);
+        c.on_goal(at(400), MotionGoal::Velocity(cmd));
+        assert_eq!(c.decide(at(400)).cmd, cmd);
+    }
+
+    #[test]
+    fn drives_to_waypoints_and_stops_at_the_last() {
+        let mut c = controller();
+        c.on_goal(at(0), MotionGoal::Waypoints(vec![(0.0, 0.2), (0.3, 0.2)]));
+        c.on_frame(at(0), frame([FLOOR; 8]));
+        // The first point is 90° to the left: turn left, do not drive forward.
+        let d = c.decide(at(0));
+        assert_eq!(d.activity, Activity::FollowingWaypoints);
+        assert!(d.cmd.omega > 1.0);
+        assert!(d.cmd.v.abs() < 1e-9);
+        // At the first point facing +x: the second point is straight ahead.
+        c.on_frame(
+            at(100),
+            SensorFrame {
+                odometry: Pose::new(0.0, 0.2, 0.0),
+                ..frame([FLOOR; 8])
+            },
+        );
+        let d = c.decide(at(100));
+        assert!((d.cmd.v - 0.05).abs() < 1e-9 && d.cmd.omega.abs() < 1e-9);
+        assert_eq!(c.goal(), &MotionGoal::Waypoints(vec![(0.3, 0.2)]));
+        c.on_frame(
+            at(200),
+            SensorFrame {
+                odometry: Pose::new(0.295, 0.2, 0.0),
+                ..frame([FLOOR; 8])
+            },
+        );
+        let d = c.decide(at(200));
+        assert_eq!(d.activity, Activity::Arrived);
+        assert_eq!(d.cmd, VelocityCmd::STOP);
+    }
+
+    #[test]
+    fn follows_a_wall_by_keeping_its_side_activation() {
+        let mut c = controller();
+        c.on_goal(
+            at(0),
+            MotionGoal::FollowWall {
+                side: WallSide::Left,
+            },
+        );
+        let mut close = [FLOOR; 8];
+        close[0] = 900.0;
+        c.on_frame(at(0), frame(close));
+        assert!(
+            c.decide(at(0)).cmd.omega < 0.0,
+            "too close on the left: turn right"
+        );
+        c.on_frame(at(100), frame([FLOOR; 8]));
+        let d = c.decide(at(100));
+        assert_eq!(d.activity, Activity::FollowingWall);
+        assert!(d.cmd.omega > 0.0, "lost the wall: curve left towards it");
+    }
+
+    #[test]
+    fn stop_goal_holds_still_and_commands_stay_within_limits() {
+        let mut c = controller();
+        c.on_frame(at(0), frame([FLOOR; 8]));
+        c.on_goal(
+            at(0),
+            MotionGoal::Velocity(VelocityCmd {
+                v: 5.0,
+                omega: -50.0,
+            }),
+        );
+        let d = c.decide(at(0));
+        assert_eq!(
+            d.cmd,
+            VelocityCmd {
+                v: 0.1,
+                omega: -3.0
+            }
+        );
+        c.on_goal(at(0), MotionGoal::Stop);
+        assert_eq!(c.decide(at(0)).cmd, VelocityCmd::STOP);
+    }
+}

@@ -1,3 +1,150 @@
-//! Every message exchanged between actors, as Rust types.
+//! Every message exchanged between actors, as Rust types (DESIGN §2: no
+//! stringly-typed messages).
+//!
+//! - [`SensorFrame`] / [`VelocityCmd`]: the robot interface's own types,
+//!   re-exported; frames travel on a `broadcast` channel from sensor-poll.
+//! - [`MotionGoal`]: what the motion actor should do; explore and
+//!   boundary-follow send them on the motion actor's `mpsc`.
+//! - [`Mode`] / [`ModeCause`]: the supervisor's mode machine, published on a `watch`.
+//! - [`DriverRequest`] / [`DriverHandle`]: the protocol of the driver actor,
+//!   the one task that owns the robot driver ("actors with Tokio" style: an
+//!   mpsc of requests, each with a oneshot for its reply).
 
-pub use cogmap_drivers::{SensorFrame, VelocityCmd};
+use tokio::sync::{mpsc, oneshot};
+
+pub use cogmap_drivers::{DriverError, SensorFrame, VelocityCmd};
+
+/// Which side of the robot a wall is kept on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WallSide {
+    /// The wall on the robot's left.
+    Left,
+    /// The wall on the robot's right.
+    Right,
+}
+
+/// A goal for the motion actor. A new goal replaces the current one.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MotionGoal {
+    /// Hold this body-frame velocity, with obstacle avoidance on top. A held
+    /// velocity must be refreshed within the deadman deadline (like a
+    /// teleoperation stick), otherwise the robot stops.
+    Velocity(VelocityCmd),
+    /// Drive through these points, in the odometry frame (metres), in order,
+    /// avoiding what is in the way; then stand still.
+    Waypoints(Vec<(f64, f64)>),
+    /// Follow the boundary on this side at the configured distance.
+    FollowWall {
+        /// The side the wall is kept on.
+        side: WallSide,
+    },
+    /// Drive straight and turn away from whatever the proximity sensors see (the default).
+    Wander,
+    /// Stand still until another goal arrives.
+    Stop,
+}
+
+/// What the robot is doing at the top level (DESIGN §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Building the map by moving to the least explored partitions.
+    Exploring,
+    /// Modelling a newly met obstacle by following its boundary.
+    ModellingObstacle,
+}
+
+/// Why the mode changed; logged with every transition.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ModeCause {
+    /// Readings showed an obstacle inside a free partition (map-update).
+    Incoherency,
+    /// Boundary-follow closed the obstacle's polygon.
+    ObstacleModelled,
+    /// Boundary-follow gave up on the obstacle.
+    ModellingAborted {
+        /// Boundary-follow's explanation, for the log.
+        reason: String,
+    },
+}
+
+/// One request to the driver actor; the reply comes back on the oneshot.
+#[derive(Debug)]
+pub enum DriverRequest {
+    /// Read every sensor and the encoders.
+    ReadFrame(oneshot::Sender<Result<SensorFrame, DriverError>>),
+    /// Set a velocity.
+    Command(VelocityCmd, oneshot::Sender<Result<(), DriverError>>),
+    /// Zero velocity, now; `reason` goes to the driver actor's log and journal.
+    Stop(StopReason, oneshot::Sender<Result<(), DriverError>>),
+}
+
+/// Why the robot is being stopped (for the logs and the stop journal).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum StopReason {
+    /// An actor failed; the supervisor stops the robot before restarting it.
+    ActorFailed {
+        /// The failed actor's name.
+        actor: String,
+    },
+    /// The restart budget is spent; the daemon is exiting with code 70.
+    Escalation,
+    /// SIGINT/SIGTERM or the end of a batch run.
+    Shutdown,
+    /// The motion actor's deadman fired.
+    Deadman,
+    /// A motion goal asked for it.
+    Goal,
+}
+
+/// Why a driver-handle call failed.
+#[derive(Debug, thiserror::Error)]
+pub enum HandleError {
+    /// The driver itself reported an error.
+    #[error(transparent)]
+    Driver(#[from] DriverError),
+    /// The driver actor is gone (its task ended), so nothing reaches the robot.
+    #[error("the driver actor has stopped")]
+    Closed,
+}
+
+/// A cheap, cloneable handle to the driver actor. Every actor that reads
+/// sensors or commands the robot holds one; the driver itself is owned by
+/// exactly one task, so calls are serialised in arrival order.
+#[derive(Debug, Clone)]
+pub struct DriverHandle {
+    requests: mpsc::Sender<DriverRequest>,
+}
+
+impl DriverHandle {
+    /// A handle that sends on this channel (the driver actor owns the receiver).
+    pub fn new(requests: mpsc::Sender<DriverRequest>) -> Self {
+        DriverHandle { requests }
+    }
+
+    async fn call<T>(
+        &self,
+        make: impl FnOnce(oneshot::Sender<Result<T, DriverError>>) -> DriverRequest,
+    ) -> Result<T, HandleError> {
+        let (reply, answer) = oneshot::channel();
+        self.requests
+            .send(make(reply))
+            .await
+            .map_err(|_| HandleError::Closed)?;
+        Ok(answer.await.map_err(|_| HandleError::Closed)??)
+    }
+
+    /// Reads every sensor and the encoders.
+    pub async fn read_frame(&self) -> Result<SensorFrame, HandleError> {
+        self.call(DriverRequest::ReadFrame).await
+    }
+
+    /// Sets a velocity.
+    pub async fn command(&self, cmd: VelocityCmd) -> Result<(), HandleError> {
+        self.call(|reply| DriverRequest::Command(cmd, reply)).await
+    }
+
+    /// Zero velocity, now.
+    pub async fn stop(&self, reason: StopReason) -> Result<(), HandleError> {
+        self.call(|reply| DriverRequest::Stop(reason, reply)).await
+    }
+}

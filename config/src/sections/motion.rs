@@ -1,15 +1,163 @@
-//! The `[motion]` section of the configuration.
+//! The `[motion]` section of the configuration: the reactive controller's
+//! speeds, how raw proximity readings map to an avoidance activation, the
+//! escape manoeuvre and the deadman deadline.
+//!
+//! Speeds are fractions of the robot model's limits so that one section
+//! suits the 5 cm Khepera and the 53 cm Nomad 200 alike; proximity levels
+//! are in each sensor kind's own raw units (IR counts, sonar metres), because
+//! the controller works on raw readings, never on an interpreted map.
 
 use serde::{Deserialize, Serialize};
 
-/// Parameters of the motion subsystem.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+use crate::validate::{ensure, FieldError};
+
+/// Parameters of the reactive motion module.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct MotionSection {}
+pub struct MotionSection {
+    /// Wandering and path-following forward speed, as a fraction of the model's `max_speed`.
+    pub cruise_speed_fraction: f64,
+    /// Largest turn rate the controller asks for, as a fraction of the model's `max_turn_rate`.
+    pub turn_rate_fraction: f64,
+    /// An IR reading at or below this many counts means "nothing near" (activation 0).
+    pub ir_react_level: f64,
+    /// An IR reading at or above this many counts means "touching" (activation 1).
+    pub ir_contact_level: f64,
+    /// A sonar range at or beyond this distance, metres, means "nothing near".
+    pub sonar_react_distance: f64,
+    /// A sonar range at or below this distance, metres, means "touching".
+    pub sonar_contact_distance: f64,
+    /// How hard obstacles on one side turn the robot away (Braitenberg cross weight).
+    pub avoid_turn_gain: f64,
+    /// How hard obstacles ahead slow the robot down.
+    pub avoid_slow_gain: f64,
+    /// A frontal activation at or above this starts the escape manoeuvre (as a bump does).
+    pub escape_activation: f64,
+    /// How long the escape manoeuvre (back off while turning) lasts, seconds.
+    pub escape_duration_s: f64,
+    /// Turn-rate gain on the heading error when driving to a waypoint, 1/s.
+    pub heading_gain: f64,
+    /// A waypoint is reached within this many body radii.
+    pub waypoint_tolerance_radii: f64,
+    /// Wall following keeps the wall-side activation near this level (0..1).
+    pub wall_follow_activation: f64,
+    /// Deadman: no sensor frame (or, for a held velocity goal, no fresh goal)
+    /// within this many control periods stops the robot.
+    pub deadman_periods: f64,
+}
+
+impl Default for MotionSection {
+    fn default() -> Self {
+        MotionSection {
+            cruise_speed_fraction: 0.5,
+            turn_rate_fraction: 0.6,
+            ir_react_level: 130.0,
+            ir_contact_level: 1000.0,
+            sonar_react_distance: 1.0,
+            sonar_contact_distance: 0.25,
+            avoid_turn_gain: 3.0,
+            avoid_slow_gain: 1.5,
+            escape_activation: 0.85,
+            escape_duration_s: 0.8,
+            heading_gain: 2.0,
+            waypoint_tolerance_radii: 0.5,
+            wall_follow_activation: 0.4,
+            deadman_periods: 3.0,
+        }
+    }
+}
+
+fn fraction(value: f64, key: &str) -> Result<(), FieldError> {
+    ensure(
+        value.is_finite() && value > 0.0 && value <= 1.0,
+        key,
+        format!("must be in (0, 1], got {value}"),
+    )
+}
+
+fn positive(value: f64, key: &str) -> Result<(), FieldError> {
+    ensure(
+        value.is_finite() && value > 0.0,
+        key,
+        format!("must be a positive number, got {value}"),
+    )
+}
 
 impl MotionSection {
     /// Checks every value; the loader reports the error at the key's position.
-    pub fn validate(&self) -> Result<(), crate::validate::FieldError> {
-        Ok(())
+    pub fn validate(&self) -> Result<(), FieldError> {
+        fraction(self.cruise_speed_fraction, "cruise_speed_fraction")?;
+        fraction(self.turn_rate_fraction, "turn_rate_fraction")?;
+        positive(self.ir_react_level, "ir_react_level")?;
+        ensure(
+            self.ir_contact_level.is_finite() && self.ir_contact_level > self.ir_react_level,
+            "ir_contact_level",
+            format!(
+                "must be greater than ir_react_level ({}), got {}",
+                self.ir_react_level, self.ir_contact_level
+            ),
+        )?;
+        positive(self.sonar_contact_distance, "sonar_contact_distance")?;
+        ensure(
+            self.sonar_react_distance.is_finite()
+                && self.sonar_react_distance > self.sonar_contact_distance,
+            "sonar_react_distance",
+            format!(
+                "must be greater than sonar_contact_distance ({}), got {}",
+                self.sonar_contact_distance, self.sonar_react_distance
+            ),
+        )?;
+        positive(self.avoid_turn_gain, "avoid_turn_gain")?;
+        positive(self.avoid_slow_gain, "avoid_slow_gain")?;
+        fraction(self.escape_activation, "escape_activation")?;
+        positive(self.escape_duration_s, "escape_duration_s")?;
+        positive(self.heading_gain, "heading_gain")?;
+        positive(self.waypoint_tolerance_radii, "waypoint_tolerance_radii")?;
+        fraction(self.wall_follow_activation, "wall_follow_activation")?;
+        ensure(
+            self.deadman_periods.is_finite() && self.deadman_periods >= 1.0,
+            "deadman_periods",
+            format!(
+                "must be at least 1 control period, got {}",
+                self.deadman_periods
+            ),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid() {
+        assert_eq!(MotionSection::default().validate(), Ok(()));
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let s = MotionSection {
+            cruise_speed_fraction: 1.5,
+            ..MotionSection::default()
+        };
+        assert_eq!(s.validate().unwrap_err().key, "cruise_speed_fraction");
+        let s = MotionSection {
+            ir_contact_level: 100.0,
+            ..MotionSection::default()
+        };
+        assert_eq!(s.validate().unwrap_err().key, "ir_contact_level");
+        let s = MotionSection {
+            deadman_periods: 0.5,
+            ..MotionSection::default()
+        };
+        assert_eq!(s.validate().unwrap_err().key, "deadman_periods");
+    }
+
+    #[test]
+    fn partial_section_keeps_defaults() {
+        let s: MotionSection = toml::from_str("deadman_periods = 5.0").expect("parses");
+        assert_eq!(s.deadman_periods, 5.0);
+        assert_eq!(s.cruise_speed_fraction, 0.5);
+        assert!(toml::from_str::<MotionSection>("speed = 1.0").is_err());
     }
 }
