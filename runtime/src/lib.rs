@@ -3,10 +3,26 @@
 //!
 //! The binary (`src/main.rs`) only parses the command line and calls into
 //! this library, so tests can run every command in-process.
+//!
+//! - [`supervisor`]: restarts actors (bookkeeping in the pure [`restart`]),
+//!   holds the [`mode`] machine, stops the robot first, escalates.
+//! - [`driver_actor`]: the one task owning the robot driver.
+//! - [`journal`]: the ordered record of supervision events.
+//! - [`persist`]: state written on every exit path.
+//! - [`fault`]: scheduled panics for fault injection.
+//! - [`logging`]: the tracing subscriber.
 
 pub mod cli;
 pub mod commands;
+pub mod driver_actor;
 pub mod error;
+pub mod fault;
+pub mod journal;
+pub mod logging;
+pub mod mode;
+pub mod persist;
+pub mod restart;
+pub mod supervisor;
 pub mod training;
 
 pub use error::CommandError;
