@@ -33,6 +33,11 @@ pub enum Command {
 }
 
 impl Command {
+    /// Whether the command sets up logging itself (from its config's `[log]`).
+    pub fn configures_logging(&self) -> bool {
+        matches!(self, Command::Run(_) | Command::Sim(_))
+    }
+
     /// Runs the command.
     pub fn execute(&self) -> Result<(), crate::error::CommandError> {
         match self {

@@ -6,6 +6,7 @@
 //!
 //! - [`supervisor`]: restarts actors (bookkeeping in the pure [`restart`]),
 //!   holds the [`mode`] machine, stops the robot first, escalates.
+//! - [`daemon`]: the wiring of `cogmap run` and `cogmap sim`.
 //! - [`driver_actor`]: the one task owning the robot driver.
 //! - [`journal`]: the ordered record of supervision events.
 //! - [`persist`]: state written on every exit path.
@@ -14,6 +15,7 @@
 
 pub mod cli;
 pub mod commands;
+pub mod daemon;
 pub mod driver_actor;
 pub mod error;
 pub mod fault;

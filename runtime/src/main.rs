@@ -1,4 +1,6 @@
-//! The `cogmap` binary: parses the command line and runs the command.
+//! The `cogmap` binary: parses the command line, sets up logging for the
+//! commands that do not configure it themselves, runs the command and maps
+//! its outcome to the exit codes of DESIGN §5 (0, 2, 1, 70).
 
 use std::process::ExitCode;
 
@@ -7,9 +9,11 @@ use cogmap_runtime::cli::{Cli, Command};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let command = cli
-        .command
-        .unwrap_or(Command::Run(cogmap_runtime::commands::run::RunArgs {}));
+    let command = cli.command.unwrap_or(Command::Run(Default::default()));
+    if !command.configures_logging() {
+        // `run` and `sim` set up logging from their config's `[log]`.
+        let _ = cogmap_runtime::logging::init(&Default::default());
+    }
     match command.execute() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -93,7 +93,8 @@ pub struct SupervisorOutcome {
     pub robot_stopped: bool,
     /// The first persistence failure, if any.
     pub persist_error: Option<String>,
-    /// How long the run lasted (simulated time in a paused-time run).
+    /// Time from the start to the shutdown request or the escalation
+    /// (simulated time in a paused-time run).
     pub run_time: Duration,
 }
 
@@ -396,6 +397,9 @@ impl Supervisor {
         actors_cancel: CancellationToken,
         mut set: JoinSet<Result<(), ActorError>>,
     ) -> SupervisorOutcome {
+        // The run's length is up to the shutdown request or the escalation,
+        // not including the bounded wind-down below.
+        let run_time = self.journal.elapsed();
         if end == End::Shutdown {
             self.journal.record(RuntimeEvent::ShutdownRequested);
             tracing::info!("shutdown: cancelling actors");
@@ -420,7 +424,6 @@ impl Supervisor {
             .iter()
             .map(|c| (c.name.clone(), c.book.generation()))
             .collect();
-        let run_time = self.journal.elapsed();
         let mut persist_error = None;
         if let Some(p) = self.persistence.as_mut() {
             let session = SessionRecord {

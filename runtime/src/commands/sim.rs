@@ -1,14 +1,338 @@
-//! `cogmap sim`.
+//! `cogmap sim`: one batch run of the supervised actors over the simulator,
+//! in paused time on a current-thread runtime, as fast as the CPU allows
+//! (DESIGN §3, §5). Prints a summary, writes the JSON report (`--report`)
+//! and a picture (`--svg`), shows a progress bar on a terminal.
+//!
+//! The learning loop (interpret, boundary-follow, map-update, explore)
+//! comes in a later issue; today the robot wanders, so the report carries
+//! the map fields of an empty map (no partitions, error 1, coverage 0)
+//! beside the honest run figures: simulated and wall time, the true
+//! distance and collisions from the ground-truth probe, restarts,
+//! escalation. The same seed gives the same report, `wall_time_s` apart.
 
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use cogmap_config::{Config, RobotModel};
+use cogmap_drivers::sim::GroundTruth;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Serialize;
+
+use crate::commands::run::{build_runtime, load_config};
+use crate::daemon::{self, RunSummary};
 use crate::error::CommandError;
+use crate::fault::{FaultPlan, Injection};
+use crate::logging;
+
+/// The exploration strategy to compare (paper Fig. 14).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Explorer {
+    /// Counter-based active exploration (the paper's).
+    #[default]
+    Active,
+    /// A random walk.
+    Random,
+}
 
 /// Arguments of `cogmap sim`.
-#[derive(Debug, clap::Args)]
-pub struct SimArgs {}
+#[derive(Debug, Clone, clap::Args)]
+pub struct SimArgs {
+    /// The configuration file; without it, the embedded default.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// A built-in world name or a world file (overrides `sim.world`).
+    #[arg(long, value_name = "NAME|FILE")]
+    pub world: Option<String>,
+    /// The seed of the run (overrides `sim.seed`).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Simulated seconds to run.
+    #[arg(long, value_name = "SIM_SECONDS", default_value_t = 1800.0)]
+    pub duration: f64,
+    /// The exploration strategy.
+    #[arg(long, value_enum, default_value_t = Explorer::Active)]
+    pub explorer: Explorer,
+    /// Where to write the JSON report.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+    /// Where to write the SVG picture.
+    #[arg(long, value_name = "FILE")]
+    pub svg: Option<PathBuf>,
+    /// Make an actor panic at a simulated time (fault injection); repeatable.
+    #[arg(long = "inject-panic", value_name = "ACTOR@SIM_SECONDS")]
+    pub inject_panic: Vec<Injection>,
+}
+
+/// What a batch run needs beyond the configuration.
+#[derive(Debug, Clone, Default)]
+pub struct BatchOptions {
+    /// Simulated time to run.
+    pub duration: Duration,
+    /// Recorded in the report (no explorer runs yet).
+    pub explorer: Explorer,
+    /// Scheduled panics.
+    pub inject_panic: Vec<Injection>,
+    /// Show a progress bar (only drawn on a terminal).
+    pub progress: bool,
+}
+
+/// The JSON report (DESIGN §5 field names and units).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimReport {
+    /// The world's name.
+    pub world: String,
+    /// The robot model's name.
+    pub robot: String,
+    /// The seed of the run.
+    pub seed: u64,
+    /// The exploration strategy.
+    pub explorer: Explorer,
+    /// Partitions of the learned map.
+    pub partitions: u32,
+    /// Free partitions of the learned map.
+    pub free_partitions: u32,
+    /// e = A_e / A_tot (1 for an empty map: everything is uncovered).
+    pub error: f64,
+    /// Fraction of the bounds covered by partitions.
+    pub coverage: f64,
+    /// Simulated seconds run.
+    pub sim_time_s: f64,
+    /// Wall-clock seconds the run took.
+    pub wall_time_s: f64,
+    /// Metres truly travelled (ground truth).
+    pub distance_m: f64,
+    /// Obstacles modelled by boundary following.
+    pub obstacles_modelled: u32,
+    /// Restarts of all actors.
+    pub actor_restarts: u32,
+    /// U_m(t) after each exploration target selection: `[t_s, U_m]` pairs.
+    pub utility_curve: Vec<[f64; 2]>,
+    /// True contacts with walls or obstacles (ground truth).
+    pub collisions: u64,
+    /// Whether the run ended by supervisor escalation.
+    pub escalated: bool,
+}
+
+/// A finished batch run.
+#[derive(Debug, Clone)]
+pub struct BatchRun {
+    /// The report.
+    pub report: SimReport,
+    /// The runtime's account of the run.
+    pub summary: RunSummary,
+    /// The truth at the end (trajectory included), for pictures and tests.
+    pub truth: GroundTruth,
+    /// The true world.
+    pub world: cogmap_config::World,
+}
+
+fn progress_bar(options: &BatchOptions) -> ProgressBar {
+    if !options.progress || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(
+        Some(options.duration.as_secs()),
+        ProgressDrawTarget::stderr(),
+    );
+    if let Ok(style) =
+        ProgressStyle::with_template("{bar:40} {pos}/{len} sim s ({elapsed} wall, eta {eta})")
+    {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// Runs one batch inside the current (paused-time) runtime.
+pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchRun, CommandError> {
+    let model = RobotModel::resolve(&config.robot.model)?;
+    let (driver, probe) = daemon::open_simulator(config, &model)?;
+    let world = probe.world().clone();
+    let bar = progress_bar(options);
+    let wall = std::time::Instant::now();
+    let duration = options.duration;
+    let end = async {
+        // One-second progress steps; the bar is hidden off a terminal but
+        // the timer runs all the same, so a run is identical either way.
+        let start = tokio::time::Instant::now();
+        let mut ticks = tokio::time::interval(Duration::from_secs(1));
+        loop {
+            let remaining = duration.saturating_sub(start.elapsed());
+            if remaining.is_zero() {
+                break;
+            }
+            tokio::select! {
+                biased;
+                _ = tokio::time::sleep(remaining) => break,
+                _ = ticks.tick() => bar.set_position(start.elapsed().as_secs()),
+            }
+        }
+    };
+    let summary = daemon::supervise(
+        config,
+        &model,
+        Box::new(driver),
+        FaultPlan::new(options.inject_panic.iter().cloned()),
+        end,
+    )
+    .await?;
+    bar.finish_and_clear();
+    let truth = probe.snapshot();
+    let report = SimReport {
+        world: world.name.clone(),
+        robot: model.name.clone(),
+        seed: config.sim.seed,
+        explorer: options.explorer,
+        partitions: 0,
+        free_partitions: 0,
+        error: 1.0,
+        coverage: 0.0,
+        sim_time_s: summary.run_time.as_secs_f64(),
+        wall_time_s: wall.elapsed().as_secs_f64(),
+        distance_m: truth.distance,
+        obstacles_modelled: 0,
+        actor_restarts: summary.actor_restarts(),
+        utility_curve: Vec::new(),
+        collisions: truth.collisions,
+        escalated: summary.escalated(),
+    };
+    Ok(BatchRun {
+        report,
+        summary,
+        truth,
+        world,
+    })
+}
+
+/// The SVG picture: the true world (bounds, obstacles) and the true trajectory.
+pub fn picture(world: &cogmap_config::World, truth: &GroundTruth) -> svg::Document {
+    use svg::node::element::{Circle, Polyline, Rectangle, Title};
+    let b = world.bounds;
+    let scale = 1000.0 / b.width().max(b.height()).max(1e-9);
+    let px = |x: f64| (x - b.x0) * scale;
+    let py = |y: f64| (b.y1 - y) * scale; // y up in the world, down in SVG
+    let (w, h) = (b.width() * scale, b.height() * scale);
+    let mut doc = svg::Document::new()
+        .set("viewBox", (0.0, 0.0, w, h))
+        .set("width", w)
+        .set("height", h)
+        .add(Title::new(format!(
+            "{}: true world and trajectory",
+            world.name
+        )))
+        .add(
+            Rectangle::new()
+                .set("x", 0.0)
+                .set("y", 0.0)
+                .set("width", w)
+                .set("height", h)
+                .set("fill", "white")
+                .set("stroke", "black")
+                .set("stroke-width", 2.0),
+        );
+    for r in world.obstacle_rects() {
+        doc = doc.add(
+            Rectangle::new()
+                .set("x", px(r.x0))
+                .set("y", py(r.y1))
+                .set("width", r.width() * scale)
+                .set("height", r.height() * scale)
+                .set("fill", "#555"),
+        );
+    }
+    let points: Vec<String> = truth
+        .trajectory
+        .iter()
+        .map(|(_, p)| format!("{:.2},{:.2}", px(p.x), py(p.y)))
+        .collect();
+    doc = doc.add(
+        Polyline::new()
+            .set("points", points.join(" "))
+            .set("fill", "none")
+            .set("stroke", "#1f77b4")
+            .set("stroke-width", 1.0),
+    );
+    let start = world.start;
+    doc.add(
+        Circle::new()
+            .set("cx", px(start.x))
+            .set("cy", py(start.y))
+            .set("r", 4.0)
+            .set("fill", "green"),
+    )
+    .add(
+        Circle::new()
+            .set("cx", px(truth.pose.x))
+            .set("cy", py(truth.pose.y))
+            .set("r", 4.0)
+            .set("fill", "red"),
+    )
+}
+
+fn write_file(path: &Path, text: &str) -> Result<(), CommandError> {
+    std::fs::write(path, text)
+        .map_err(|e| CommandError::Runtime(format!("{}: cannot write: {e}", path.display())))
+}
+
+/// The configuration of a `cogmap sim` run: the file (or default) with the
+/// command line's overrides.
+pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError> {
+    let mut config = load_config(args.config.as_deref())?;
+    if let Some(world) = &args.world {
+        config.sim.world = world.clone();
+    }
+    if let Some(seed) = args.seed {
+        config.sim.seed = seed;
+    }
+    let duration = Duration::try_from_secs_f64(args.duration)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .ok_or_else(|| {
+            CommandError::Input(format!(
+                "--duration {}: must be a positive number of simulated seconds",
+                args.duration
+            ))
+        })?;
+    let options = BatchOptions {
+        duration,
+        explorer: args.explorer,
+        inject_panic: args.inject_panic.clone(),
+        progress: true,
+    };
+    Ok((config, options))
+}
 
 /// Runs `cogmap sim`.
-pub fn execute(_args: &SimArgs) -> Result<(), CommandError> {
-    Err(CommandError::Runtime(
-        "`cogmap sim` is not built yet".into(),
-    ))
+pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
+    let (config, options) = configure(args)?;
+    logging::init(&config.log)?;
+    let runtime = build_runtime(false)?;
+    let run = runtime.block_on(run_batch(&config, &options))?;
+    let r = &run.report;
+    println!(
+        "cogmap sim: {} / {} / seed {}: {:.1} sim s in {:.2} wall s ({:.0}x), {:.2} m travelled, \
+         {} collisions, {} actor restarts{}",
+        r.world,
+        r.robot,
+        r.seed,
+        r.sim_time_s,
+        r.wall_time_s,
+        r.sim_time_s / r.wall_time_s.max(1e-9),
+        r.distance_m,
+        r.collisions,
+        r.actor_restarts,
+        if r.escalated { ", ESCALATED" } else { "" }
+    );
+    if let Some(path) = &args.report {
+        let json = serde_json::to_string_pretty(r)
+            .map_err(|e| CommandError::Runtime(format!("encoding the report: {e}")))?;
+        write_file(path, &(json + "\n"))?;
+    }
+    if let Some(path) = &args.svg {
+        write_file(path, &picture(&run.world, &run.truth).to_string())?;
+    }
+    // Escalation → exit 70 (after the report is written); a failed final
+    // stop or persist → exit 1.
+    run.summary.into_result().map(|_| ())
 }
