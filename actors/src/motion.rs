@@ -454,17 +454,18 @@ pub async fn run(
             },
             _ = ticks.tick() => {
                 let decision = controller.decide(start.elapsed());
-                let changed = last_activity != Some(decision.activity);
-                if changed {
-                    if decision.activity.is_deadman() {
-                        tracing::warn!(activity = ?decision.activity, "motion deadman: stopping the robot");
-                    } else {
-                        tracing::debug!(activity = ?decision.activity, "motion activity");
-                    }
+                let previous = last_activity.replace(decision.activity);
+                if previous != Some(decision.activity) {
+                    tracing::debug!(activity = ?decision.activity, "motion activity");
                 }
-                last_activity = Some(decision.activity);
                 if decision.activity.is_deadman() {
-                    if changed {
+                    // Fire once, when a generation that was driving loses its
+                    // inputs. Before its first frame a generation has not
+                    // moved the robot (the supervisor stopped it before
+                    // restarting us), so there is nothing to stop.
+                    let was_driving = previous.is_some_and(|a| !a.is_deadman());
+                    if was_driving {
+                        tracing::warn!(activity = ?decision.activity, "motion deadman: stopping the robot");
                         driver.stop(StopReason::Deadman).await?;
                     }
                 } else {

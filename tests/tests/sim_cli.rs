@@ -1,0 +1,234 @@
+//! `cogmap sim` through the real binary: the JSON report carries the
+//! DESIGN §5 fields; the same seed gives the same report (`wall_time_s`
+//! apart); the SVG shows world and trajectory; exceeding the restart
+//! intensity with `--inject-panic` exits 70 after writing the report;
+//! malformed arguments exit 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use serde_json::Value;
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("cogmap-it-simcli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+/// The `cogmap` binary, built once per test process (the tests crate is
+/// not the binary's package, so cargo does not build it for us).
+fn cogmap() -> &'static PathBuf {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .current_dir(&root)
+            .args(["build", "-p", "cogmap-runtime", "--bin", "cogmap"])
+            .status()
+            .expect("cargo runs");
+        assert!(status.success(), "building the cogmap binary failed");
+        let target = std::env::var_os("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root.join("target"));
+        target.join("debug").join("cogmap")
+    })
+}
+
+/// A config that keeps the state directory inside `dir`, plus `extra` TOML.
+fn config(dir: &Path, extra: &str) -> PathBuf {
+    let path = dir.join("cogmap.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[state]\ndir = {:?}\n{extra}",
+            dir.join("state").display().to_string()
+        ),
+    )
+    .expect("config written");
+    path
+}
+
+fn sim(dir: &Path, config: &Path, args: &[&str]) -> Output {
+    Command::new(cogmap())
+        .current_dir(dir)
+        .arg("sim")
+        .arg("--config")
+        .arg(config)
+        .args(args)
+        .env_remove("RUST_LOG")
+        .output()
+        .expect("cogmap runs")
+}
+
+fn report(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("report written")).expect("JSON")
+}
+
+#[test]
+fn the_report_has_the_design_fields_and_the_same_seed_gives_the_same_report() {
+    let dir = temp_dir("report");
+    let cfg = config(&dir, "");
+    let run = |name: &str, seed: &str| {
+        let out = sim(
+            &dir,
+            &cfg,
+            &[
+                "--seed",
+                seed,
+                "--duration",
+                "90",
+                "--report",
+                name,
+                "--svg",
+                "run.svg",
+            ],
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(summary.contains("90.0 sim s"), "{summary}");
+        report(&dir.join(name))
+    };
+    let a = run("a.json", "3");
+    for (key, check) in [
+        ("world", Value::is_string as fn(&Value) -> bool),
+        ("robot", Value::is_string),
+        ("seed", Value::is_u64),
+        ("explorer", Value::is_string),
+        ("partitions", Value::is_u64),
+        ("free_partitions", Value::is_u64),
+        ("error", Value::is_f64),
+        ("coverage", Value::is_f64),
+        ("sim_time_s", Value::is_f64),
+        ("wall_time_s", Value::is_f64),
+        ("distance_m", Value::is_f64),
+        ("obstacles_modelled", Value::is_u64),
+        ("actor_restarts", Value::is_u64),
+        ("utility_curve", Value::is_array),
+        ("collisions", Value::is_u64),
+        ("escalated", Value::is_boolean),
+    ] {
+        assert!(check(&a[key]), "field {key} missing or mistyped in {a:#}");
+    }
+    assert_eq!(a["world"], "lab");
+    assert_eq!(a["robot"], "khepera");
+    assert_eq!(a["seed"], 3);
+    assert_eq!(a["explorer"], "active");
+    assert_eq!(a["sim_time_s"], 90.0);
+    // The map is empty until the learning loop lands: nothing covered, all misclassified.
+    assert_eq!(a["partitions"], 0);
+    assert_eq!(a["error"], 1.0);
+    assert_eq!(a["coverage"], 0.0);
+    assert!(a["distance_m"].as_f64().expect("number") > 2.0, "{a:#}");
+    assert_eq!(a["collisions"], 0);
+    assert_eq!(a["escalated"], false);
+
+    let svg = std::fs::read_to_string(dir.join("run.svg")).expect("svg written");
+    assert!(svg.contains("<svg") && svg.contains("<polyline"), "{svg}");
+    // The lab's one obstacle is drawn, besides the bounds.
+    assert_eq!(svg.matches("<rect").count(), 2, "{svg}");
+
+    let mut b = run("b.json", "3");
+    let mut a_same = a.clone();
+    a_same["wall_time_s"] = Value::Null;
+    b["wall_time_s"] = Value::Null;
+    assert_eq!(a_same, b, "same seed, different report");
+    let c = run("c.json", "4");
+    assert_ne!(a["distance_m"], c["distance_m"], "the seed has no effect");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn exceeding_the_restart_intensity_exits_70_after_writing_the_report() {
+    let dir = temp_dir("escalate");
+    let cfg = config(
+        &dir,
+        "[supervisor]\nintensity_restarts = 2\nintensity_period_s = 10.0\n",
+    );
+    let out = sim(
+        &dir,
+        &cfg,
+        &[
+            "--duration",
+            "60",
+            "--report",
+            "r.json",
+            "--inject-panic",
+            "motion@2.0",
+            "--inject-panic",
+            "motion@2.5",
+            "--inject-panic",
+            "motion@3.0",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(70), "{stderr}");
+    assert!(stderr.contains("restart intensity exceeded"), "{stderr}");
+    assert!(stderr.contains("escalation"), "{stderr}");
+    let r = report(&dir.join("r.json"));
+    assert_eq!(r["escalated"], true);
+    assert_eq!(r["actor_restarts"], 2);
+    assert_eq!(r["sim_time_s"], 3.0);
+    let session = report(&dir.join("state").join("session.json"));
+    assert_eq!(session["reason"], "escalation");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn two_restarts_within_the_limit_do_not_escalate() {
+    let dir = temp_dir("within");
+    let cfg = config(&dir, "[supervisor]\nintensity_restarts = 2\n");
+    let out = sim(
+        &dir,
+        &cfg,
+        &[
+            "--duration",
+            "20",
+            "--report",
+            "r.json",
+            "--inject-panic",
+            "motion@2",
+            "--inject-panic",
+            "sensor-poll@4",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = report(&dir.join("r.json"));
+    assert_eq!(r["escalated"], false);
+    assert_eq!(r["actor_restarts"], 2);
+    assert_eq!(r["sim_time_s"], 20.0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn malformed_arguments_exit_2() {
+    let dir = temp_dir("usage");
+    let cfg = config(&dir, "");
+    for args in [
+        &["--inject-panic", "motion"][..],
+        &["--inject-panic", "nobody@1"],
+        &["--duration=-5"],
+        &["--duration", "0"],
+        &["--explorer", "lazy"],
+        &["--world", "atlantis"],
+    ] {
+        let out = sim(&dir, &cfg, args);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
