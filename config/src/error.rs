@@ -33,4 +33,12 @@ pub enum ConfigError {
         key: String,
         message: String,
     },
+    /// Two valid inputs that do not fit together (a world's start pose with
+    /// no room for the robot's body, a network trained for another robot).
+    #[error("{origin}: {key}: {message}")]
+    Mismatch {
+        origin: String,
+        key: String,
+        message: String,
+    },
 }

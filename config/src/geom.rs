@@ -93,6 +93,13 @@ impl Rect {
         }
     }
 
+    /// Shortest distance between two rectangles (0 when they touch or overlap).
+    pub fn gap_to(&self, other: &Rect) -> f64 {
+        let dx = (other.x0 - self.x1).max(self.x0 - other.x1).max(0.0);
+        let dy = (other.y0 - self.y1).max(self.y0 - other.y1).max(0.0);
+        dx.hypot(dy)
+    }
+
     /// Distance from `(x, y)` to the rectangle (0 inside).
     pub fn distance_to(&self, x: f64, y: f64) -> f64 {
         let dx = (self.x0 - x).max(0.0).max(x - self.x1);
@@ -171,6 +178,14 @@ mod tests {
         assert_eq!(a.area(), 2.0);
         let touching = Rect::from([2.0, 0.0, 3.0, 1.0]);
         assert!(!a.overlaps(&touching));
+    }
+
+    #[test]
+    fn gap_between_rectangles() {
+        let a = Rect::from([0.0, 0.0, 1.0, 1.0]);
+        assert_eq!(a.gap_to(&Rect::from([1.0, 0.0, 2.0, 1.0])), 0.0);
+        assert!((a.gap_to(&Rect::from([1.3, 0.2, 2.0, 0.4])) - 0.3).abs() < 1e-12);
+        assert!((a.gap_to(&Rect::from([4.0, 5.0, 6.0, 6.0])) - 5.0).abs() < 1e-12);
     }
 
     #[test]

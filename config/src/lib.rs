@@ -14,6 +14,7 @@ pub mod networks;
 pub mod robot;
 pub mod schema;
 pub mod sections;
+pub mod span;
 pub mod validate;
 pub mod world;
 

@@ -7,6 +7,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::geom::{Pose, Rect};
+use crate::validate::{ensure, FieldError};
+use crate::ConfigError;
 
 /// A world as written in a world file.
 ///
@@ -47,5 +49,239 @@ impl World {
     /// Whether a point is inside an obstacle or outside the bounds.
     pub fn is_solid(&self, x: f64, y: f64) -> bool {
         !self.bounds.contains(x, y) || self.obstacles.iter().any(|o| o.rect.contains(x, y))
+    }
+}
+
+fn finite(values: &[f64]) -> bool {
+    values.iter().all(|v| v.is_finite())
+}
+
+fn show(r: &Rect) -> String {
+    format!("[{}, {}, {}, {}]", r.x0, r.y0, r.x1, r.y1)
+}
+
+impl World {
+    /// Checks the world on its own (DESIGN §5): bounds of positive size,
+    /// obstacles of positive size inside or touching the bounds, the start
+    /// point inside the bounds and in free space. Room for a given robot's
+    /// body is [`World::check_start_clearance`]'s job: a world knows no robot.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        ensure(!self.name.trim().is_empty(), "name", "must not be empty")?;
+        let b = self.bounds;
+        ensure(
+            finite(&[b.x0, b.y0, b.x1, b.y1]),
+            "bounds",
+            "coordinates must be finite numbers",
+        )?;
+        ensure(
+            b.width() > 0.0 && b.height() > 0.0,
+            "bounds",
+            format!(
+                "must have positive size (x0 < x1, y0 < y1), got {}",
+                show(&b)
+            ),
+        )?;
+        for (i, obstacle) in self.obstacles.iter().enumerate() {
+            let r = obstacle.rect;
+            let key = format!("obstacle[{i}].rect");
+            ensure(
+                finite(&[r.x0, r.y0, r.x1, r.y1]),
+                &key,
+                format!("obstacle[{i}]: coordinates must be finite numbers"),
+            )?;
+            ensure(
+                r.width() > 0.0 && r.height() > 0.0,
+                &key,
+                format!(
+                    "obstacle[{i}] {} has zero or negative size (x0 < x1, y0 < y1 needed)",
+                    show(&r)
+                ),
+            )?;
+            ensure(
+                b.contains_rect(&r),
+                &key,
+                format!(
+                    "obstacle[{i}] {} reaches outside the bounds {}",
+                    show(&r),
+                    show(&b)
+                ),
+            )?;
+        }
+        let s = self.start;
+        ensure(
+            finite(&[s.x, s.y, s.theta]),
+            "start",
+            "must be finite numbers",
+        )?;
+        ensure(
+            s.x > b.x0 && s.x < b.x1 && s.y > b.y0 && s.y < b.y1,
+            "start",
+            format!("({}, {}) is not inside the bounds {}", s.x, s.y, show(&b)),
+        )?;
+        if let Some(i) = self
+            .obstacles
+            .iter()
+            .position(|o| o.rect.contains(s.x, s.y))
+        {
+            return Err(FieldError::new(
+                "start",
+                format!(
+                    "({}, {}) lies inside obstacle[{i}] {}",
+                    s.x,
+                    s.y,
+                    show(&self.obstacles[i].rect)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Distance from `(x, y)` to the nearest obstacle or wall (0 when solid).
+    pub fn clearance_at(&self, x: f64, y: f64) -> f64 {
+        if self.is_solid(x, y) {
+            return 0.0;
+        }
+        let b = self.bounds;
+        let walls = (x - b.x0).min(b.x1 - x).min(y - b.y0).min(b.y1 - y);
+        self.obstacles
+            .iter()
+            .map(|o| o.rect.distance_to(x, y))
+            .fold(walls, f64::min)
+    }
+
+    /// Why a round robot of `radius` does not fit at the start pose, if it does not.
+    pub fn start_clearance_problem(&self, radius: f64) -> Option<String> {
+        let (x, y) = (self.start.x, self.start.y);
+        let clearance = self.clearance_at(x, y);
+        (clearance < radius).then(|| {
+            format!(
+                "start ({x}, {y}) of world `{}` is {clearance:.4} m from the nearest wall or obstacle, \
+                 less than the robot's body radius {radius} m",
+                self.name
+            )
+        })
+    }
+
+    /// Whether a round robot of `radius` fits at the start pose without
+    /// touching anything; the simulator calls this before placing the robot.
+    pub fn check_start_clearance(&self, radius: f64) -> Result<(), ConfigError> {
+        match self.start_clearance_problem(radius) {
+            None => Ok(()),
+            Some(message) => Err(ConfigError::Mismatch {
+                origin: format!("world {}", self.name),
+                key: "start".into(),
+                message,
+            }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = "name = \"w\"\nbounds = [0.0, 0.0, 1.0, 0.6]\nstart = [0.1, 0.1, 0.0]\n\n[[obstacle]]\nrect = [0.3, 0.2, 0.45, 0.35]\n\n[[obstacle]]\nrect = [0.6, 0.0, 0.7, 0.1]\n";
+
+    fn invalid(src: &str) -> (usize, usize, String, String) {
+        match World::from_toml_str(src, "w.toml") {
+            Err(ConfigError::Invalid {
+                origin,
+                line,
+                column,
+                key,
+                message,
+            }) => {
+                assert_eq!(origin, "w.toml");
+                (line, column, key, message)
+            }
+            other => panic!("expected an Invalid error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_good_world_loads() {
+        let w = World::from_toml_str(GOOD, "w.toml").expect("valid world");
+        assert_eq!(w.obstacles.len(), 2);
+        assert_eq!(w.bounds, Rect::from([0.0, 0.0, 1.0, 0.6]));
+        assert_eq!(w.start, Pose::new(0.1, 0.1, 0.0));
+    }
+
+    #[test]
+    fn obstacle_outside_the_bounds_is_named() {
+        let src = GOOD.replace("[0.6, 0.0, 0.7, 0.1]", "[0.6, 0.0, 1.2, 0.1]");
+        let (line, column, key, message) = invalid(&src);
+        assert_eq!((line, column), (9, 8));
+        assert_eq!(key, "obstacle[1].rect");
+        assert!(message.contains("obstacle[1]") && message.contains("outside the bounds"));
+    }
+
+    #[test]
+    fn obstacle_of_zero_size_is_named() {
+        let src = GOOD.replace("[0.3, 0.2, 0.45, 0.35]", "[0.3, 0.2, 0.3, 0.35]");
+        let (line, _, key, message) = invalid(&src);
+        assert_eq!(line, 6);
+        assert_eq!(key, "obstacle[0].rect");
+        assert!(message.contains("zero or negative size"), "{message}");
+    }
+
+    #[test]
+    fn start_inside_an_obstacle_names_it() {
+        let src = GOOD.replace("start = [0.1, 0.1, 0.0]", "start = [0.4, 0.3, 0.0]");
+        let (line, column, key, message) = invalid(&src);
+        assert_eq!((line, column, key.as_str()), (3, 9, "start"));
+        assert!(message.contains("inside obstacle[0]"), "{message}");
+    }
+
+    #[test]
+    fn start_outside_the_bounds_is_refused() {
+        let src = GOOD.replace("start = [0.1, 0.1, 0.0]", "start = [1.5, 0.1, 0.0]");
+        let (_, _, key, message) = invalid(&src);
+        assert_eq!(key, "start");
+        assert!(message.contains("not inside the bounds"), "{message}");
+    }
+
+    #[test]
+    fn empty_bounds_are_refused() {
+        let src = GOOD.replace(
+            "bounds = [0.0, 0.0, 1.0, 0.6]",
+            "bounds = [0.0, 0.0, 0.0, 0.6]",
+        );
+        let (line, _, key, _) = invalid(&src);
+        assert_eq!((line, key.as_str()), (2, "bounds"));
+    }
+
+    #[test]
+    fn wrong_types_and_unknown_keys_name_their_key() {
+        let (line, column, key, message) =
+            invalid(&GOOD.replace("rect = [0.6, 0.0, 0.7, 0.1]", "rect = [0.6, 0.0, 0.7]"));
+        assert_eq!((line, column, key.as_str()), (9, 8, "obstacle[1].rect"));
+        assert!(message.contains("length 4"), "{message}");
+        let (line, column, key, message) =
+            invalid(&GOOD.replace("rect = [0.3", "colour = 1\nrect = [0.3"));
+        assert_eq!((line, column, key.as_str()), (6, 1, "obstacle[0].colour"));
+        assert!(message.contains("unknown field `colour`"), "{message}");
+    }
+
+    #[test]
+    fn a_missing_field_is_named() {
+        let (_, _, key, message) = invalid(&GOOD.replace("name = \"w\"\n", ""));
+        assert_eq!(key, "name");
+        assert!(message.contains("missing field"), "{message}");
+        let (line, _, key, _) = invalid(&GOOD.replace("rect = [0.6, 0.0, 0.7, 0.1]", ""));
+        assert_eq!((line, key.as_str()), (8, "obstacle[1].rect"));
+    }
+
+    #[test]
+    fn start_clearance_depends_on_the_robot() {
+        let w = World::from_toml_str(GOOD, "w.toml").expect("valid world");
+        assert!((w.clearance_at(0.1, 0.1) - 0.1).abs() < 1e-12);
+        assert!(w.check_start_clearance(0.0275).is_ok());
+        match w.check_start_clearance(0.265) {
+            Err(ConfigError::Mismatch { key, message, .. }) => {
+                assert_eq!(key, "start");
+                assert!(message.contains("0.265"), "{message}");
+            }
+            other => panic!("expected a Mismatch, got {other:?}"),
+        }
     }
 }
