@@ -4,8 +4,9 @@
 //! validation then checks values (ranges, known names) and reports them the
 //! same way.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
+use crate::schema::DriverKind;
 use crate::span::SpanIndex;
 use crate::validate::FieldError;
 use crate::{builtin, Config, ConfigError, RobotModel, World};
@@ -74,15 +75,188 @@ fn read(path: &Path) -> Result<String, ConfigError> {
     })
 }
 
+/// Whether a robot or world reference is meant as a file path rather than a
+/// built-in name: it has a directory part or a `.toml` ending.
+fn looks_like_path(reference: &str) -> bool {
+    reference.contains('/') || reference.contains('\\') || reference.ends_with(".toml")
+}
+
+/// `reference` as a path, relative ones taken from `base_dir`.
+fn resolve_path(reference: &str, base_dir: Option<&Path>) -> PathBuf {
+    let path = Path::new(reference);
+    match base_dir {
+        Some(dir) if path.is_relative() => dir.join(path),
+        _ => path.to_path_buf(),
+    }
+}
+
+/// What a robot or world reference names.
+enum Target {
+    /// A built-in file: its name and text.
+    Builtin(&'static str),
+    /// A file to read.
+    File(PathBuf),
+}
+
+/// Resolves a reference: a built-in name first, then an existing file, then
+/// anything path-like (so that a missing file reports as such); a bare word
+/// that is neither is an unknown name.
+fn locate(
+    reference: &str,
+    base_dir: Option<&Path>,
+    builtin: Option<&'static str>,
+    what: &str,
+    known: &[&str],
+) -> Result<Target, ConfigError> {
+    if let Some(text) = builtin {
+        return Ok(Target::Builtin(text));
+    }
+    let path = resolve_path(reference, base_dir);
+    if path.is_file() || looks_like_path(reference) {
+        return Ok(Target::File(path));
+    }
+    Err(ConfigError::Unknown {
+        origin: "config".into(),
+        key: String::new(),
+        message: format!(
+            "unknown {what} `{reference}`; built-in: {} (or give the path of a {what} file ending in .toml)",
+            known.join(", ")
+        ),
+    })
+}
+
+impl World {
+    /// A built-in world by name, or else a world file by path, relative
+    /// paths taken from `base_dir` (the current directory when `None`).
+    pub fn resolve_in(name_or_path: &str, base_dir: Option<&Path>) -> Result<World, ConfigError> {
+        match locate(
+            name_or_path,
+            base_dir,
+            builtin::world(name_or_path),
+            "world",
+            &builtin::world_names(),
+        )
+        .map_err(|e| with_key(e, "sim.world"))?
+        {
+            Target::Builtin(text) => {
+                World::from_toml_str(text, &format!("<built-in world {name_or_path}>"))
+            }
+            Target::File(path) => World::from_toml_str(&read(&path)?, &path.display().to_string()),
+        }
+    }
+}
+
+impl RobotModel {
+    /// A shipped preset by name, or else a robot file by path, relative
+    /// paths taken from `base_dir` (the current directory when `None`).
+    pub fn resolve_in(
+        name_or_path: &str,
+        base_dir: Option<&Path>,
+    ) -> Result<RobotModel, ConfigError> {
+        match locate(
+            name_or_path,
+            base_dir,
+            builtin::robot_preset(name_or_path),
+            "robot",
+            &builtin::robot_preset_names(),
+        )
+        .map_err(|e| with_key(e, "robot.model"))?
+        {
+            Target::Builtin(text) => {
+                RobotModel::from_toml_str(text, &format!("<robot preset {name_or_path}>"))
+            }
+            Target::File(path) => {
+                RobotModel::from_toml_str(&read(&path)?, &path.display().to_string())
+            }
+        }
+    }
+}
+
+/// Fills in the config key of an [`ConfigError::Unknown`] made without one.
+fn with_key(e: ConfigError, key: &str) -> ConfigError {
+    match e {
+        ConfigError::Unknown {
+            origin,
+            key: k,
+            message,
+        } if k.is_empty() => ConfigError::Unknown {
+            origin,
+            key: key.into(),
+            message,
+        },
+        other => other,
+    }
+}
+
+/// Re-reports a failure to resolve the reference at `key` of the config
+/// text at that key's value. Errors inside a referenced file (which name
+/// their own file, line and column) pass through unchanged.
+fn at_reference(src: &str, origin: &str, key: &str, e: ConfigError) -> ConfigError {
+    let message = match e {
+        ConfigError::Unknown { message, .. } => message,
+        ConfigError::Io { path, source } => {
+            format!("cannot read `{}`: {source}", path.display())
+        }
+        ConfigError::Mismatch { message, .. } => message,
+        invalid @ ConfigError::Invalid { .. } => return invalid,
+    };
+    field_error(src, origin, "", FieldError::new(key, message))
+}
+
 impl Config {
-    /// Parses and validates configuration text; `origin` names it in errors.
+    /// Parses and validates configuration text; `origin` names it in
+    /// errors. Relative robot and world paths are taken from the current
+    /// directory. Besides every value, checks that `robot.model` and
+    /// `sim.world` resolve to valid files and that, in simulation, the
+    /// robot fits at the world's start pose.
     pub fn from_toml_str(src: &str, origin: &str) -> Result<Config, ConfigError> {
-        parse(src, origin)
+        Config::parse_checked(src, origin, None)
     }
 
-    /// Reads, parses and validates a configuration file.
+    /// Reads, parses and validates a configuration file; relative robot and
+    /// world paths in it are taken from the file's directory.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        Config::from_toml_str(&read(path)?, &path.display().to_string())
+        let base_dir = match path.parent() {
+            Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        Config::parse_checked(&read(path)?, &path.display().to_string(), Some(base_dir))
+    }
+
+    fn parse_checked(
+        src: &str,
+        origin: &str,
+        base_dir: Option<PathBuf>,
+    ) -> Result<Config, ConfigError> {
+        let mut config: Config = parse(src, origin)?;
+        config.base_dir = base_dir;
+        config
+            .validate()
+            .map_err(|e| field_error(src, origin, "", e))?;
+        let robot = config
+            .robot_model()
+            .map_err(|e| at_reference(src, origin, "robot.model", e))?;
+        let world = config
+            .world()
+            .map_err(|e| at_reference(src, origin, "sim.world", e))?;
+        if config.driver.kind == DriverKind::Sim {
+            world
+                .check_start_clearance(robot.body_radius)
+                .map_err(|e| at_reference(src, origin, "sim.world", e))?;
+        }
+        Ok(config)
+    }
+
+    /// The robot model `robot.model` names: a shipped preset, else a robot
+    /// file (relative to the config file's directory).
+    pub fn robot_model(&self) -> Result<RobotModel, ConfigError> {
+        RobotModel::resolve_in(&self.robot.model, self.base_dir.as_deref())
+    }
+
+    /// The world `sim.world` names: a built-in world, else a world file
+    /// (relative to the config file's directory).
+    pub fn world(&self) -> Result<World, ConfigError> {
+        World::resolve_in(&self.sim.world, self.base_dir.as_deref())
     }
 }
 
@@ -96,28 +270,26 @@ impl World {
         Ok(world)
     }
 
-    /// A built-in world by name, or else a world file by path.
+    /// A built-in world by name, or else a world file by path (relative to
+    /// the current directory).
     pub fn resolve(name_or_path: &str) -> Result<World, ConfigError> {
-        if let Some(text) = builtin::world(name_or_path) {
-            return World::from_toml_str(text, &format!("<built-in world {name_or_path}>"));
-        }
-        let path = Path::new(name_or_path);
-        World::from_toml_str(&read(path)?, name_or_path)
+        World::resolve_in(name_or_path, None)
     }
 }
 
 impl RobotModel {
     /// Parses and validates robot text; `origin` names it in errors.
     pub fn from_toml_str(src: &str, origin: &str) -> Result<RobotModel, ConfigError> {
-        parse(src, origin)
+        let model: RobotModel = parse(src, origin)?;
+        model
+            .validate()
+            .map_err(|e| field_error(src, origin, "", e))?;
+        Ok(model)
     }
 
-    /// A shipped preset by name, or else a robot file by path.
+    /// A shipped preset by name, or else a robot file by path (relative to
+    /// the current directory).
     pub fn resolve(name_or_path: &str) -> Result<RobotModel, ConfigError> {
-        if let Some(text) = builtin::robot_preset(name_or_path) {
-            return RobotModel::from_toml_str(text, &format!("<robot preset {name_or_path}>"));
-        }
-        let path = Path::new(name_or_path);
-        RobotModel::from_toml_str(&read(path)?, name_or_path)
+        RobotModel::resolve_in(name_or_path, None)
     }
 }

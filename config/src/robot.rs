@@ -8,6 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::validate::{ensure, FieldError};
+
 /// A robot model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -191,4 +193,233 @@ pub struct LocalGridSpec {
     pub cells: u32,
     /// Side of one square cell, metres (Nomad 200: 0.13; Khepera: 0.01).
     pub cell_size: f64,
+}
+
+fn positive(value: f64, key: &str, what: &str) -> Result<(), FieldError> {
+    ensure(
+        value.is_finite() && value > 0.0,
+        key,
+        format!("{what} must be a positive number, got {value}"),
+    )
+}
+
+fn non_negative(value: f64, key: &str, what: &str) -> Result<(), FieldError> {
+    ensure(
+        value.is_finite() && value >= 0.0,
+        key,
+        format!("{what} must be zero or positive, got {value}"),
+    )
+}
+
+/// Sensors may sit on the body's rim but not beyond it; the slack absorbs
+/// rounding in hand-written positions and catches millimetres typed as metres.
+const SENSOR_RIM_SLACK: f64 = 1.05;
+
+impl RobotModel {
+    /// Checks the model: a positive body, drive parameters consistent with
+    /// the drive kind, a monotone IR response, sane sonar figures, sensors on
+    /// the body with apertures in (0°, 360°), and a usable local grid.
+    /// Keys are relative to the robot file (`sensor[3].aperture_deg`).
+    pub fn validate(&self) -> Result<(), FieldError> {
+        ensure(!self.name.trim().is_empty(), "name", "must not be empty")?;
+        positive(self.body_radius, "body_radius", "the body radius")?;
+        self.validate_drive()?;
+        self.validate_ir()?;
+        self.validate_sonar()?;
+        ensure(
+            self.sensors.iter().any(|s| s.kind != SensorKind::Bump),
+            "sensor",
+            "a robot needs at least one IR or sonar sensor",
+        )?;
+        for (i, s) in self.sensors.iter().enumerate() {
+            let key = |field: &str| format!("sensor[{i}].{field}");
+            ensure(s.x.is_finite(), &key("x"), "must be a finite number")?;
+            ensure(s.y.is_finite(), &key("y"), "must be a finite number")?;
+            let rim = s.x.hypot(s.y);
+            ensure(
+                rim <= self.body_radius * SENSOR_RIM_SLACK,
+                &key("x"),
+                format!(
+                    "sensor[{i}] at ({}, {}) lies {rim:.4} m from the centre, outside the body \
+                     (radius {} m; positions are in metres)",
+                    s.x, s.y, self.body_radius
+                ),
+            )?;
+            ensure(
+                s.heading_deg.is_finite(),
+                &key("heading_deg"),
+                "must be a finite number",
+            )?;
+            ensure(
+                s.aperture_deg > 0.0 && s.aperture_deg < 360.0,
+                &key("aperture_deg"),
+                format!("must be in (0, 360) degrees, got {}", s.aperture_deg),
+            )?;
+            positive(s.gain, &key("gain"), "the gain")?;
+            ensure(
+                s.offset.is_finite(),
+                &key("offset"),
+                "must be a finite number",
+            )?;
+        }
+        ensure(
+            self.local_grid.cells >= 2,
+            "local_grid.cells",
+            format!("must be at least 2, got {}", self.local_grid.cells),
+        )?;
+        positive(
+            self.local_grid.cell_size,
+            "local_grid.cell_size",
+            "the cell size",
+        )?;
+        Ok(())
+    }
+
+    fn validate_drive(&self) -> Result<(), FieldError> {
+        let d = &self.drive;
+        if d.kind == DriveKind::Differential {
+            positive(
+                d.wheel_base,
+                "drive.wheel_base",
+                "a differential drive's wheel base",
+            )?;
+            positive(
+                d.encoder_resolution,
+                "drive.encoder_resolution",
+                "a differential drive's encoder resolution",
+            )?;
+        } else {
+            non_negative(d.wheel_base, "drive.wheel_base", "the wheel base")?;
+            non_negative(
+                d.encoder_resolution,
+                "drive.encoder_resolution",
+                "the encoder resolution",
+            )?;
+        }
+        positive(
+            d.wheel_diameter,
+            "drive.wheel_diameter",
+            "the wheel diameter",
+        )?;
+        non_negative(d.speed_unit, "drive.speed_unit", "the speed unit")?;
+        positive(d.max_speed, "drive.max_speed", "the largest speed")?;
+        positive(
+            d.max_turn_rate,
+            "drive.max_turn_rate",
+            "the largest turn rate",
+        )?;
+        ensure(
+            d.speed_unit <= d.max_speed,
+            "drive.speed_unit",
+            format!(
+                "one speed unit ({} m/s) exceeds max_speed ({} m/s)",
+                d.speed_unit, d.max_speed
+            ),
+        )
+    }
+
+    fn validate_ir(&self) -> Result<(), FieldError> {
+        let ir = &self.ir;
+        positive(ir.max_value, "ir.max_value", "the largest raw value")?;
+        ensure(
+            !ir.response.is_empty(),
+            "ir.response",
+            "needs at least one [distance, value] pair",
+        )?;
+        for (i, pair) in ir.response.iter().enumerate() {
+            let [distance, value] = *pair;
+            let key = format!("ir.response[{i}]");
+            ensure(
+                distance.is_finite() && distance >= 0.0,
+                &key,
+                format!("entry {i}: distance must be zero or positive, got {distance}"),
+            )?;
+            ensure(
+                value.is_finite() && (0.0..=ir.max_value).contains(&value),
+                &key,
+                format!(
+                    "entry {i}: value {value} is outside [0, max_value = {}]",
+                    ir.max_value
+                ),
+            )?;
+            if i > 0 {
+                let [previous_distance, previous_value] = ir.response[i - 1];
+                ensure(
+                    distance > previous_distance,
+                    &key,
+                    format!(
+                        "distances must increase: entry {i} ({distance} m) after {previous_distance} m"
+                    ),
+                )?;
+                ensure(
+                    value <= previous_value,
+                    &key,
+                    format!(
+                        "values must not increase with distance: entry {i} ({value}) after {previous_value}"
+                    ),
+                )?;
+            }
+        }
+        ensure(
+            ir.noise_floor.is_finite() && (0.0..=ir.max_value).contains(&ir.noise_floor),
+            "ir.noise_floor",
+            format!(
+                "must be in [0, max_value = {}], got {}",
+                ir.max_value, ir.noise_floor
+            ),
+        )?;
+        non_negative(ir.noise_rel, "ir.noise_rel", "the relative noise")?;
+        non_negative(ir.noise_abs, "ir.noise_abs", "the absolute noise")?;
+        positive(ir.range_max, "ir.range_max", "the range")?;
+        ensure(ir.rays >= 1, "ir.rays", "must be at least 1")
+    }
+
+    fn validate_sonar(&self) -> Result<(), FieldError> {
+        let s = &self.sonar;
+        non_negative(s.range_min, "sonar.range_min", "the shortest range")?;
+        ensure(
+            s.range_max.is_finite() && s.range_max > s.range_min,
+            "sonar.range_max",
+            format!(
+                "must exceed range_min ({} m), got {}",
+                s.range_min, s.range_max
+            ),
+        )?;
+        non_negative(s.noise_rel, "sonar.noise_rel", "the relative noise")?;
+        non_negative(s.resolution, "sonar.resolution", "the resolution")?;
+        ensure(
+            s.critical_angle_deg > 0.0 && s.critical_angle_deg <= 90.0,
+            "sonar.critical_angle_deg",
+            format!("must be in (0, 90] degrees, got {}", s.critical_angle_deg),
+        )?;
+        ensure(
+            (0.0..=1.0).contains(&s.phantom_probability),
+            "sonar.phantom_probability",
+            format!("is a probability, in [0, 1]; got {}", s.phantom_probability),
+        )?;
+        ensure(s.rays >= 1, "sonar.rays", "must be at least 1")
+    }
+
+    /// The kind of range sensor the neural interpretation reads: the sonars
+    /// when the robot has any (the Nomad 200's IR ring is short-range
+    /// help for the reactive module), else the IR sensors (the Khepera).
+    pub fn interpretation_kind(&self) -> SensorKind {
+        if self.sensors.iter().any(|s| s.kind == SensorKind::Sonar) {
+            SensorKind::Sonar
+        } else {
+            SensorKind::Ir
+        }
+    }
+
+    /// The sensors whose readings feed the neural interpretation: pairs of
+    /// (index in the readings vector, i.e. among non-bump sensors; spec).
+    pub fn interpretation_sensors(&self) -> Vec<(usize, &SensorSpec)> {
+        let kind = self.interpretation_kind();
+        self.sensors
+            .iter()
+            .filter(|s| s.kind != SensorKind::Bump)
+            .enumerate()
+            .filter(|(_, s)| s.kind == kind)
+            .collect()
+    }
 }

@@ -11,6 +11,8 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+use crate::validate::{ensure, FieldError};
+
 pub use crate::sections::explore::ExploreSection;
 pub use crate::sections::map::MapSection;
 pub use crate::sections::motion::MotionSection;
@@ -31,6 +33,11 @@ pub struct Config {
     pub neural: NeuralSection,
     pub map: MapSection,
     pub explore: ExploreSection,
+    /// The directory that relative robot and world paths are resolved
+    /// against: the config file's directory when loaded from a file, `None`
+    /// (the current directory) otherwise. Not a key of the file.
+    #[serde(skip)]
+    pub base_dir: Option<PathBuf>,
 }
 
 /// Which robot.
@@ -226,5 +233,184 @@ impl Default for LogSection {
             format: LogFormat::Pretty,
             filter: "info".into(),
         }
+    }
+}
+
+/// The actor names a `[supervisor.policy]` table may name (DESIGN §2).
+pub const ACTOR_NAMES: &[&str] = &[
+    "sensor-poll",
+    "interpret",
+    "boundary-follow",
+    "map-update",
+    "explore",
+    "motion",
+    "driver",
+];
+
+/// The baud rates of the Khepera's serial link (DESIGN §7).
+pub const BAUD_RATES: &[u32] = &[9600, 19200, 38400, 57600, 115200];
+
+/// The levels a `tracing` filter directive may end in.
+const LOG_LEVELS: &[&str] = &["trace", "debug", "info", "warn", "error", "off"];
+
+fn positive(value: f64, key: &str) -> Result<(), FieldError> {
+    ensure(
+        value.is_finite() && value > 0.0,
+        key,
+        format!("must be a positive number, got {value}"),
+    )
+}
+
+/// A light syntax check of a `tracing` filter: comma-separated directives,
+/// each a level, a target, or `target=level`. Span filters (`[span{..}]`)
+/// are passed through for `tracing-subscriber` to judge.
+fn check_log_filter(filter: &str) -> Result<(), String> {
+    for directive in filter.split(',').map(str::trim) {
+        if directive.is_empty() {
+            return Err(format!("`{filter}` has an empty directive"));
+        }
+        if directive.contains('[') {
+            continue;
+        }
+        if let Some((target, level)) = directive.rsplit_once('=') {
+            if target.is_empty() || !LOG_LEVELS.contains(&level.to_ascii_lowercase().as_str()) {
+                return Err(format!(
+                    "directive `{directive}` is not `target=level` with a level among {}",
+                    LOG_LEVELS.join(", ")
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Prefixes a section's relative key with the section name.
+fn in_section(section: &str, result: Result<(), FieldError>) -> Result<(), FieldError> {
+    result.map_err(|e| FieldError::new(format!("{section}.{}", e.key), e.message))
+}
+
+impl Config {
+    /// The embedded default: a simulated Khepera in the built-in `lab`, in
+    /// real time. Equal to the configuration an empty file gives.
+    pub fn embedded_default() -> Config {
+        Config::default()
+    }
+
+    /// Checks every value of the file's own sections and of the sections of
+    /// the other subsystems; keys in the error are dotted from the top
+    /// (`supervisor.backoff_initial_ms`). Robot and world names are checked
+    /// by the loader, which can read the files they point to.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        ensure(
+            !self.robot.model.trim().is_empty(),
+            "robot.model",
+            "must name a preset (khepera | nomad200) or a robot file",
+        )?;
+        self.validate_driver()?;
+        self.validate_sim()?;
+        positive(self.rates.sensor_poll_hz, "rates.sensor_poll_hz")?;
+        positive(self.rates.motion_hz, "rates.motion_hz")?;
+        self.validate_supervisor()?;
+        ensure(
+            !self.state.dir.as_os_str().is_empty(),
+            "state.dir",
+            "must name a directory",
+        )?;
+        check_log_filter(&self.log.filter).map_err(|m| FieldError::new("log.filter", m))?;
+        in_section("motion", self.motion.validate())?;
+        in_section("neural", self.neural.validate())?;
+        in_section("map", self.map.validate())?;
+        in_section("explore", self.explore.validate())?;
+        Ok(())
+    }
+
+    fn validate_driver(&self) -> Result<(), FieldError> {
+        let d = &self.driver;
+        ensure(
+            BAUD_RATES.contains(&d.baud),
+            "driver.baud",
+            format!(
+                "{} is not a Khepera baud rate; use one of {}",
+                d.baud,
+                BAUD_RATES
+                    .iter()
+                    .map(u32::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        )?;
+        ensure(d.timeout_ms > 0, "driver.timeout_ms", "must be positive")?;
+        ensure(
+            d.kind != DriverKind::KheperaSerial || !d.port.trim().is_empty(),
+            "driver.port",
+            "a khepera-serial driver needs a serial device",
+        )
+    }
+
+    fn validate_sim(&self) -> Result<(), FieldError> {
+        let s = &self.sim;
+        ensure(
+            !s.world.trim().is_empty(),
+            "sim.world",
+            "must name a built-in world or a world file",
+        )?;
+        ensure(s.step_ms > 0, "sim.step_ms", "must be positive")?;
+        let o = &s.odometry;
+        // Ratios far from 1 are not odometry errors but a wrong robot model.
+        ensure(
+            o.wheel_diameter_ratio.is_finite() && (0.5..=2.0).contains(&o.wheel_diameter_ratio),
+            "sim.odometry.wheel_diameter_ratio",
+            format!(
+                "must be in [0.5, 2] (1 = equal wheels), got {}",
+                o.wheel_diameter_ratio
+            ),
+        )?;
+        ensure(
+            o.wheel_base_ratio.is_finite() && (0.5..=2.0).contains(&o.wheel_base_ratio),
+            "sim.odometry.wheel_base_ratio",
+            format!(
+                "must be in [0.5, 2] (1 = exact), got {}",
+                o.wheel_base_ratio
+            ),
+        )?;
+        ensure(
+            o.slip.is_finite() && (0.0..1.0).contains(&o.slip),
+            "sim.odometry.slip",
+            format!("must be in [0, 1), got {}", o.slip),
+        )
+    }
+
+    fn validate_supervisor(&self) -> Result<(), FieldError> {
+        let s = &self.supervisor;
+        ensure(
+            s.backoff_initial_ms > 0,
+            "supervisor.backoff_initial_ms",
+            "must be positive",
+        )?;
+        ensure(
+            s.backoff_initial_ms <= s.backoff_max_ms,
+            "supervisor.backoff_initial_ms",
+            format!(
+                "{} ms exceeds backoff_max_ms ({} ms)",
+                s.backoff_initial_ms, s.backoff_max_ms
+            ),
+        )?;
+        ensure(
+            s.intensity_restarts > 0,
+            "supervisor.intensity_restarts",
+            "must be positive",
+        )?;
+        positive(s.intensity_period_s, "supervisor.intensity_period_s")?;
+        for actor in s.policy.keys() {
+            ensure(
+                ACTOR_NAMES.contains(&actor.as_str()),
+                &format!("supervisor.policy.{actor}"),
+                format!(
+                    "`{actor}` is not an actor; actors: {}",
+                    ACTOR_NAMES.join(", ")
+                ),
+            )?;
+        }
+        Ok(())
     }
 }
