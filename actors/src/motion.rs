@@ -22,6 +22,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use cogmap_config::geom::normalize_angle;
+use cogmap_config::robot::IrModel;
 use cogmap_config::sections::motion::MotionSection;
 use cogmap_config::{RobotModel, SensorKind};
 use tokio::sync::{broadcast, mpsc, Mutex};
@@ -57,6 +58,47 @@ impl ResponseScale {
             ResponseScale::SonarMetres { react, contact } => (react - reading) / (react - contact),
         };
         a.clamp(0.0, 1.0)
+    }
+}
+
+/// The model's nominal IR response at `distance` (its table, linearly
+/// interpolated; the noise floor beyond it). Per-sensor gains are not
+/// applied: the controller reacts to nominal levels.
+fn ir_response(ir: &IrModel, distance: f64) -> f64 {
+    let table = &ir.response;
+    let Some(first) = table.first() else {
+        return ir.noise_floor;
+    };
+    if distance <= first[0] {
+        return first[1];
+    }
+    for pair in table.windows(2) {
+        let ([d0, v0], [d1, v1]) = (pair[0], pair[1]);
+        if distance <= d1 {
+            let f = if d1 > d0 {
+                (distance - d0) / (d1 - d0)
+            } else {
+                1.0
+            };
+            return v0 + f * (v1 - v0);
+        }
+    }
+    ir.noise_floor
+}
+
+/// The IR activation scale of a model: the counts it reads at the react
+/// and contact ranges. A degenerate table (no rise towards contact) falls
+/// back to the noise floor and the largest value.
+fn ir_scale(ir: &IrModel, params: &MotionSection) -> ResponseScale {
+    let react = ir_response(ir, params.ir_react_range * ir.range_max);
+    let contact = ir_response(ir, params.ir_contact_range * ir.range_max);
+    if react > 0.0 && contact > react {
+        ResponseScale::IrCounts { react, contact }
+    } else {
+        ResponseScale::IrCounts {
+            react: ir.noise_floor.max(1.0),
+            contact: ir.max_value.max(ir.noise_floor.max(1.0) * 2.0),
+        }
     }
 }
 
@@ -119,8 +161,12 @@ pub struct Decision {
 struct Surroundings {
     /// Σ activation·sin(bearing): positive when obstacles are mostly on the left.
     lateral: f64,
-    /// Largest activation weighted by how much the sensor looks forward.
+    /// Largest activation weighted by how much the sensor looks forward
+    /// (full weight within ±45°, none from ±90°).
     front: f64,
+    /// Largest activation of any sensor not looking backward: how close the
+    /// nearest thing ahead or beside is.
+    near: f64,
     /// Largest activation weighted by how much the sensor looks backward.
     rear: f64,
     /// Largest activation on the left (bearing sine > 0.5) and on the right.
@@ -172,10 +218,7 @@ impl ReactiveController {
                         react: params.sonar_react_distance,
                         contact: params.sonar_contact_distance,
                     },
-                    _ => ResponseScale::IrCounts {
-                        react: params.ir_react_level,
-                        contact: params.ir_contact_level,
-                    },
+                    _ => ir_scale(&model.ir, params),
                 };
                 let facing = s.heading_deg.to_radians();
                 let (mut sy, mut sx) = facing.sin_cos();
@@ -242,7 +285,13 @@ impl ReactiveController {
         for (sensor, reading) in self.sensors.iter().zip(&frame.readings) {
             let a = sensor.scale.activation(*reading);
             s.lateral += a * sensor.sin;
-            s.front = s.front.max(a * sensor.cos.max(0.0));
+            // Everything within ±45° of straight ahead is fully "in the way";
+            // the weight falls to 0 at ±90°.
+            let ahead = (sensor.cos / std::f64::consts::FRAC_1_SQRT_2).clamp(0.0, 1.0);
+            s.front = s.front.max(a * ahead);
+            if sensor.cos > -0.3 {
+                s.near = s.near.max(a);
+            }
             s.rear = s.rear.max(a * (-sensor.cos).max(0.0));
             if sensor.sin > 0.5 {
                 s.left = s.left.max(a);
@@ -265,9 +314,13 @@ impl ReactiveController {
         if turn.abs() > 0.05 {
             self.turn_memory = turn.signum();
         }
-        let omega = self.avoid_turn_rate * turn.clamp(-1.0, 1.0);
-        let speed_limit =
-            self.cruise_speed * (1.0 - self.params.avoid_slow_gain * s.front).max(0.0);
+        let turn = turn.clamp(-1.0, 1.0);
+        let omega = self.avoid_turn_rate * turn;
+        // Slow for what is ahead, and while turning hard (a corner can
+        // sweep into a sensor's beam from between two beams).
+        let speed_limit = self.cruise_speed
+            * (1.0 - self.params.avoid_slow_gain * s.front).max(0.0)
+            * (1.0 - 0.7 * turn.abs());
         (omega, speed_limit)
     }
 
@@ -302,8 +355,8 @@ impl ReactiveController {
         }
         let s = self.surroundings(&frame);
 
-        // Escape: a bump, or about to touch something ahead.
-        if s.bumped || s.front >= self.params.escape_activation {
+        // Escape: a bump, or about to touch something ahead or beside.
+        if s.bumped || s.near >= self.params.escape_activation {
             self.escape_until = Some(now + Duration::from_secs_f64(self.params.escape_duration_s));
             if s.lateral.abs() > 0.05 {
                 self.turn_memory = -s.lateral.signum();
@@ -311,10 +364,13 @@ impl ReactiveController {
         }
         if let Some(until) = self.escape_until {
             if now < until {
-                let back = if s.rear > 0.5 {
-                    0.0
+                // Turning on the spot cannot make a round body touch
+                // anything; backing off (blind but for the rear sensors) is
+                // only worth it while something is right ahead.
+                let back = if s.front >= self.params.escape_activation && s.rear < 0.3 {
+                    -0.3 * self.cruise_speed
                 } else {
-                    -0.5 * self.cruise_speed
+                    0.0
                 };
                 return Decision {
                     cmd: self.clamp(back, self.turn_memory * self.avoid_turn_rate),
@@ -425,7 +481,10 @@ pub async fn run(
     } = endpoints;
     let mut goals = goals.lock_owned().await;
     let start = tokio::time::Instant::now();
-    let mut ticks = tokio::time::interval(control_period);
+    // Decide half a period out of phase with a sensor-poll started at the
+    // same time: at equal rates every decision then sees a frame half a
+    // period old rather than a whole one (the controller copes with either).
+    let mut ticks = tokio::time::interval_at(start + control_period / 2, control_period);
     ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut goals_open = true;
     let mut last_activity: Option<Activity> = None;
@@ -504,6 +563,21 @@ mod tests {
 
     fn controller() -> ReactiveController {
         ReactiveController::new(&khepera(), &MotionSection::default(), PERIOD)
+    }
+
+    #[test]
+    fn ir_levels_come_from_the_model_response_table() {
+        let k = khepera();
+        // Khepera: range 10 cm; react at 6 cm (125 counts), contact at 1 cm (1000).
+        let ResponseScale::IrCounts { react, contact } = ir_scale(&k.ir, &MotionSection::default())
+        else {
+            panic!("an IR scale for IR sensors");
+        };
+        assert!((react - 125.0).abs() < 1e-9, "{react}");
+        assert!((contact - 1000.0).abs() < 1e-9, "{contact}");
+        assert!((ir_response(&k.ir, 0.015) - 725.0).abs() < 1e-9);
+        assert_eq!(ir_response(&k.ir, 0.5), k.ir.noise_floor);
+        assert_eq!(ir_response(&k.ir, 0.001), 1023.0);
     }
 
     #[test]
@@ -603,12 +677,31 @@ mod tests {
         );
         let d = c.decide(at(0));
         assert_eq!(d.activity, Activity::Escaping);
-        assert!(d.cmd.v < 0.0, "backs off, got {}", d.cmd.v);
-        assert!(d.cmd.omega.abs() > 0.0);
+        // Nothing ahead: turn on the spot (a round body cannot hit anything so).
+        assert_eq!(d.cmd.v, 0.0);
+        assert!(d.cmd.omega.abs() > 1.0);
         c.on_frame(at(500), frame([FLOOR; 8]));
         assert_eq!(c.decide(at(500)).activity, Activity::Escaping);
         c.on_frame(at(900), frame([FLOOR; 8]));
         assert_eq!(c.decide(at(900)).activity, Activity::Wandering);
+    }
+
+    #[test]
+    fn nearly_touching_ahead_backs_off_while_turning() {
+        let mut c = controller();
+        let mut touching = [FLOOR; 8];
+        touching[2] = 1000.0;
+        touching[3] = 950.0;
+        c.on_frame(at(0), frame(touching));
+        let d = c.decide(at(0));
+        assert_eq!(d.activity, Activity::Escaping);
+        assert!(d.cmd.v < 0.0, "backs off, got {}", d.cmd.v);
+        assert!(d.cmd.omega.abs() > 1.0);
+        // Unless something is right behind too.
+        touching[6] = 900.0;
+        touching[7] = 900.0;
+        c.on_frame(at(100), frame(touching));
+        assert_eq!(c.decide(at(100)).cmd.v, 0.0);
     }
 
     #[test]
@@ -696,7 +789,7 @@ mod tests {
             },
         );
         let mut close = [FLOOR; 8];
-        close[0] = 900.0;
+        close[0] = 600.0;
         c.on_frame(at(0), frame(close));
         assert!(
             c.decide(at(0)).cmd.omega < 0.0,
@@ -706,6 +799,41 @@ mod tests {
         let d = c.decide(at(100));
         assert_eq!(d.activity, Activity::FollowingWall);
         assert!(d.cmd.omega > 0.0, "lost the wall: curve left towards it");
+    }
+
+    /// The pure loop over the simulator core, with the worst latency the
+    /// actors can see (each decision uses the frame of the period before).
+    /// Ground truth is read here only to judge the result.
+    fn wander_with_one_period_latency(world: &str, seed: u64, seconds: u32) -> (f64, u64) {
+        let mut config = cogmap_config::Config::default();
+        config.sim.world = world.into();
+        config.sim.seed = seed;
+        let model = config.robot_model().expect("model");
+        let mut sim = cogmap_drivers::sim::Simulator::new(
+            model.clone(),
+            config.world().expect("world"),
+            &config.sim,
+        )
+        .expect("simulator");
+        let mut c = ReactiveController::new(&model, &config.motion, PERIOD);
+        for k in 0..seconds * 10 {
+            let t = PERIOD * k;
+            sim.advance_to(t);
+            let frame = sim.sense(t);
+            let decision = c.decide(t);
+            c.on_frame(t, frame);
+            sim.set_command(decision.cmd);
+        }
+        (sim.distance_travelled(), sim.collisions())
+    }
+
+    #[test]
+    fn wanders_lab_and_office_without_contact_despite_a_period_of_latency() {
+        for (world, seed) in [("lab", 1), ("lab", 2), ("office", 1)] {
+            let (distance, collisions) = wander_with_one_period_latency(world, seed, 600);
+            assert_eq!(collisions, 0, "{world} seed {seed}");
+            assert!(distance > 15.0, "{world} seed {seed}: only {distance} m");
+        }
     }
 
     #[test]

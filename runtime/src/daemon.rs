@@ -20,7 +20,7 @@ use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
 use cogmap_actors::msg::{MotionGoal, SensorFrame};
 use cogmap_actors::sensor_poll::{self, poll_period};
 use cogmap_config::schema::DriverKind;
-use cogmap_config::{Config, RobotModel, World};
+use cogmap_config::{Config, RobotModel};
 use cogmap_drivers::sim::{GroundTruthProbe, SimDriver};
 use cogmap_drivers::{DriverError, RobotDriver};
 use tokio::sync::{broadcast, mpsc, Mutex};
@@ -115,7 +115,7 @@ pub fn open_simulator(
     config: &Config,
     model: &RobotModel,
 ) -> Result<(SimDriver, GroundTruthProbe), CommandError> {
-    let world = World::resolve(&config.sim.world)?;
+    let world = config.world()?;
     SimDriver::new(model.clone(), world, &config.sim).map_err(driver_error)
 }
 
@@ -125,7 +125,7 @@ pub async fn run(
     config: Config,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
-    let model = RobotModel::resolve(&config.robot.model)?;
+    let model = config.robot_model()?;
     let driver: Box<dyn RobotDriver> =
         match config.driver.kind {
             DriverKind::Sim => Box::new(open_simulator(&config, &model)?.0),

@@ -19,10 +19,12 @@ pub struct MotionSection {
     pub cruise_speed_fraction: f64,
     /// Largest turn rate the controller asks for, as a fraction of the model's `max_turn_rate`.
     pub turn_rate_fraction: f64,
-    /// An IR reading at or below this many counts means "nothing near" (activation 0).
-    pub ir_react_level: f64,
-    /// An IR reading at or above this many counts means "touching" (activation 1).
-    pub ir_contact_level: f64,
+    /// IR: something at this fraction of the model's IR range (`ir.range_max`)
+    /// or farther is "nothing near" (activation 0). Converted to counts through
+    /// the model's response table, so one value suits every robot.
+    pub ir_react_range: f64,
+    /// IR: something at this fraction of the IR range or nearer is "touching" (activation 1).
+    pub ir_contact_range: f64,
     /// A sonar range at or beyond this distance, metres, means "nothing near".
     pub sonar_react_distance: f64,
     /// A sonar range at or below this distance, metres, means "touching".
@@ -51,10 +53,10 @@ impl Default for MotionSection {
         MotionSection {
             cruise_speed_fraction: 0.5,
             turn_rate_fraction: 0.6,
-            ir_react_level: 130.0,
-            ir_contact_level: 1000.0,
-            sonar_react_distance: 1.0,
-            sonar_contact_distance: 0.25,
+            ir_react_range: 0.6,
+            ir_contact_range: 0.1,
+            sonar_react_distance: 0.6,
+            sonar_contact_distance: 0.15,
             avoid_turn_gain: 3.0,
             avoid_slow_gain: 1.5,
             escape_activation: 0.85,
@@ -88,13 +90,15 @@ impl MotionSection {
     pub fn validate(&self) -> Result<(), FieldError> {
         fraction(self.cruise_speed_fraction, "cruise_speed_fraction")?;
         fraction(self.turn_rate_fraction, "turn_rate_fraction")?;
-        positive(self.ir_react_level, "ir_react_level")?;
+        fraction(self.ir_react_range, "ir_react_range")?;
         ensure(
-            self.ir_contact_level.is_finite() && self.ir_contact_level > self.ir_react_level,
-            "ir_contact_level",
+            self.ir_contact_range.is_finite()
+                && self.ir_contact_range > 0.0
+                && self.ir_contact_range < self.ir_react_range,
+            "ir_contact_range",
             format!(
-                "must be greater than ir_react_level ({}), got {}",
-                self.ir_react_level, self.ir_contact_level
+                "must be in (0, ir_react_range = {}), got {}",
+                self.ir_react_range, self.ir_contact_range
             ),
         )?;
         positive(self.sonar_contact_distance, "sonar_contact_distance")?;
@@ -142,10 +146,10 @@ mod tests {
         };
         assert_eq!(s.validate().unwrap_err().key, "cruise_speed_fraction");
         let s = MotionSection {
-            ir_contact_level: 100.0,
+            ir_contact_range: 0.7,
             ..MotionSection::default()
         };
-        assert_eq!(s.validate().unwrap_err().key, "ir_contact_level");
+        assert_eq!(s.validate().unwrap_err().key, "ir_contact_range");
         let s = MotionSection {
             deadman_periods: 0.5,
             ..MotionSection::default()

@@ -24,7 +24,7 @@ pub struct RunArgs {
 pub fn load_config(path: Option<&Path>) -> Result<Config, CommandError> {
     match path {
         Some(p) => Ok(Config::load(p)?),
-        None => Ok(Config::default()),
+        None => Ok(Config::embedded_default()),
     }
 }
 

@@ -14,7 +14,7 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use cogmap_config::{Config, RobotModel};
+use cogmap_config::Config;
 use cogmap_drivers::sim::GroundTruth;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
@@ -146,7 +146,7 @@ fn progress_bar(options: &BatchOptions) -> ProgressBar {
 
 /// Runs one batch inside the current (paused-time) runtime.
 pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchRun, CommandError> {
-    let model = RobotModel::resolve(&config.robot.model)?;
+    let model = config.robot_model()?;
     let (driver, probe) = daemon::open_simulator(config, &model)?;
     let world = probe.world().clone();
     let bar = progress_bar(options);
@@ -280,7 +280,14 @@ fn write_file(path: &Path, text: &str) -> Result<(), CommandError> {
 pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError> {
     let mut config = load_config(args.config.as_deref())?;
     if let Some(world) = &args.world {
-        config.sim.world = world.clone();
+        // A world file on the command line is relative to the current
+        // directory, not to the config file's.
+        config.sim.world = match cogmap_config::builtin::world(world) {
+            Some(_) => world.clone(),
+            None => std::path::absolute(world)
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|_| world.clone()),
+        };
     }
     if let Some(seed) = args.seed {
         config.sim.seed = seed;
