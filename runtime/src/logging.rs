@@ -46,8 +46,33 @@ pub fn init(log: &LogSection) -> Result<(), CommandError> {
             .try_init(),
     };
     // Already installed: fine, the first one stays.
-    let _ = result;
+    if result.is_ok() {
+        install_panic_hook();
+    }
     Ok(())
+}
+
+/// Routes panics (a failing actor's included) through tracing, so they come
+/// out in the configured format, inside the panicking actor's span. The
+/// standard report (with a backtrace) follows only when `RUST_BACKTRACE` is set.
+fn install_panic_hook() {
+    let standard = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let location = info
+            .location()
+            .map(|l| format!("{}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        let payload = info.payload();
+        let message = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "non-text panic payload".into());
+        tracing::error!(%location, panic = %message, "panic");
+        if std::env::var_os("RUST_BACKTRACE").is_some() {
+            standard(info);
+        }
+    }));
 }
 
 #[cfg(test)]

@@ -59,6 +59,7 @@ fn sim(dir: &Path, config: &Path, args: &[&str]) -> Output {
         .arg(config)
         .args(args)
         .env_remove("RUST_LOG")
+        .env_remove("RUST_BACKTRACE")
         .output()
         .expect("cogmap runs")
 }
@@ -175,6 +176,13 @@ fn exceeding_the_restart_intensity_exits_70_after_writing_the_report() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(70), "{stderr}");
     assert!(stderr.contains("restart intensity exceeded"), "{stderr}");
+    // The panics are logged through tracing, inside the actor's span.
+    let panics: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.contains("ERROR") && l.contains("panic=injected panic in motion"))
+        .collect();
+    assert_eq!(panics.len(), 3, "{stderr}");
+    assert!(panics[2].contains("generation=2"), "{}", panics[2]);
     assert!(stderr.contains("escalation"), "{stderr}");
     let r = report(&dir.join("r.json"));
     assert_eq!(r["escalated"], true);
