@@ -551,20 +551,24 @@ impl Scene {
             extend(k * quarter);
             k += 1.0;
         }
+        let (axis_y, axis_x) = heading.sin_cos();
+        let cos_half = half_angle.min(std::f64::consts::PI).cos();
         let mut candidates: Vec<(f64, f64, f64)> = Vec::new();
         let (ax, ay, bx, by) = self.grid.range(x0, y0, x1, y1);
         for cy in ay..=by {
             for cx in ax..=bx {
                 for &i in self.corner_buckets.cell(cy * self.grid.nx + cx) {
                     let c = self.corners[i as usize];
-                    let d = (c.x - ox).hypot(c.y - oy);
-                    if d > max_distance || d == 0.0 {
+                    let (vx, vy) = (c.x - ox, c.y - oy);
+                    let along = vx * axis_x + vy * axis_y;
+                    if along <= 0.0 && cos_half >= 0.0 {
                         continue;
                     }
-                    let a = (c.y - oy).atan2(c.x - ox);
-                    if cogmap_config::geom::normalize_angle(a - heading).abs() <= half_angle {
-                        candidates.push((d, c.x, c.y));
+                    let d = vx.hypot(vy);
+                    if d > max_distance || d == 0.0 || along < d * cos_half {
+                        continue;
                     }
+                    candidates.push((d, c.x, c.y));
                 }
             }
         }

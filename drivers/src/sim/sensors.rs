@@ -20,7 +20,9 @@
 //!   echo from a wall only if the incidence angle is within the critical
 //!   angle (specular reflection otherwise sends the ping away); a corner of
 //!   the outline (convex or concave) in line of sight inside the cone
-//!   returns an echo whatever the incidence. The first echo is the reading;
+//!   returns an echo whatever the incidence (a corner counts if it is no
+//!   farther than the beam's farthest ray hit plus [`CORNER_REACH_MARGIN`]:
+//!   the rays sample the beam). The first echo is the reading;
 //!   with `phantom_probability` it is replaced by a longer phantom (uniform
 //!   between it and `range_max`: a multiple reflection); then Gaussian
 //!   relative noise (σ = `noise_rel`), quantization to `resolution`
@@ -45,6 +47,11 @@ use super::scene::Scene;
 /// How close a solid must come to the body to press a bump switch, as a
 /// fraction of the body radius (Khepera ≈ 0.55 mm, Nomad 200 ≈ 5 mm).
 pub const CONTACT_TOLERANCE_FRACTION: f64 = 0.02;
+
+/// How far beyond the farthest ray hit of a sonar beam a corner still
+/// counts as inside the beam, metres: a corner is the end of the surface a
+/// ray hits, so it lies a little beyond that hit.
+pub const CORNER_REACH_MARGIN: f64 = 0.05;
 
 /// One ray of a beam: its direction relative to the sensor's axis and its
 /// weight in the beam profile.
@@ -237,15 +244,24 @@ impl SensorSuite {
         let axis = pose.theta + s.heading;
         let critical = m.critical_angle_deg.to_radians();
         let mut echo: Option<f64> = None;
+        // How far the beam's rays reach before meeting anything: corners
+        // farther than every ray are out of the sampled beam.
+        let mut beam_reach: f64 = 0.0;
         for ray in &s.rays {
             let angle = axis + ray.offset;
-            if let Some(hit) = scene.cast(origin, angle, m.range_max) {
-                if hit.incidence(angle) <= critical && echo.is_none_or(|e| hit.distance < e) {
-                    echo = Some(hit.distance);
+            match scene.cast(origin, angle, m.range_max) {
+                Some(hit) => {
+                    beam_reach = beam_reach.max(hit.distance);
+                    if hit.incidence(angle) <= critical && echo.is_none_or(|e| hit.distance < e) {
+                        echo = Some(hit.distance);
+                    }
                 }
+                None => beam_reach = m.range_max,
             }
         }
-        let corner_reach = echo.unwrap_or(m.range_max);
+        let corner_reach = echo
+            .unwrap_or(m.range_max)
+            .min(beam_reach + CORNER_REACH_MARGIN);
         if let Some(d) = scene.nearest_visible_corner(origin, axis, s.half_aperture, corner_reach) {
             echo = Some(echo.map_or(d, |e| e.min(d)));
         }
