@@ -71,12 +71,14 @@ fn ir_beyond_its_range_reads_the_noise_floor() {
     // The middle of an empty 1 × 0.6 m box: every wall 30 cm away or more.
     let pose = Pose::new(0.5, 0.3, 0.3);
     let suite = SensorSuite::new(&model);
-    for i in 0..8 {
+    for (i, spec) in model.sensors.iter().enumerate() {
+        // The floor through each sensor's own gain and offset.
+        let floor = spec.gain * model.ir.noise_floor + spec.offset;
         let readings = sample(&suite, &scene, pose, i, 300);
         let m = mean(&readings);
         assert!(
-            (m - model.ir.noise_floor).abs() < 3.0,
-            "sensor {i}: mean {m}"
+            (m - floor).abs() < 3.0,
+            "sensor {i}: mean {m}, floor {floor}"
         );
         assert!(readings.iter().all(|&r| (0.0..=1023.0).contains(&r)));
     }
@@ -174,7 +176,12 @@ fn bumps_press_at_contact_in_their_arc_only() {
     let model = nomad();
     let suite = SensorSuite::new(&model);
     assert_eq!(suite.bump_count(), 20);
-    assert_eq!(suite.reading_count(), 16);
+    let ranging = model
+        .sensors
+        .iter()
+        .filter(|s| s.kind != cogmap_config::SensorKind::Bump)
+        .count();
+    assert_eq!(suite.reading_count(), ranging);
     let scene = Scene::new(&world([0.0, 0.0, 10.0, 10.0], &[]));
     let mut rng = Pcg64::seed_from_u64(1);
 

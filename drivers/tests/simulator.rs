@@ -323,3 +323,84 @@ async fn sim_driver_follows_the_paused_tokio_clock() {
     );
     assert!(!probe.trajectory().is_empty());
 }
+
+/// A crude wander from raw readings only: back off while a front bump is
+/// pressed, turn on the spot while anything ahead is close (IR high, sonar
+/// short), else forward.
+fn wander_command(model: &RobotModel, frame: &cogmap_drivers::SensorFrame) -> VelocityCmd {
+    use cogmap_config::SensorKind;
+    let bump_ahead = model
+        .sensors
+        .iter()
+        .filter(|s| s.kind == SensorKind::Bump)
+        .zip(&frame.bumps)
+        .any(|(s, &b)| b && s.heading_deg.abs() < 90.0);
+    let close_ahead = model
+        .sensors
+        .iter()
+        .filter(|s| s.kind != SensorKind::Bump)
+        .zip(&frame.readings)
+        .any(|(s, &r)| {
+            s.heading_deg.abs() <= 50.0
+                && match s.kind {
+                    SensorKind::Ir => r > 0.5 * model.ir.max_value,
+                    _ => r < 2.0 * model.body_radius,
+                }
+        });
+    let turn = model.drive.max_turn_rate * 0.5;
+    if bump_ahead {
+        cmd(-0.3 * model.drive.max_speed, turn)
+    } else if close_ahead {
+        cmd(0.0, turn)
+    } else {
+        cmd(model.drive.max_speed * 0.5, 0.0)
+    }
+}
+
+#[test]
+fn every_built_in_world_takes_its_robot_and_is_never_penetrated() {
+    use cogmap_config::builtin;
+    let sets = [
+        (
+            "khepera",
+            builtin::load_set(builtin::TRAINING_WORLDS_KHEPERA),
+        ),
+        ("khepera", builtin::load_set(builtin::TEST_WORLDS_KHEPERA)),
+        (
+            "nomad200",
+            builtin::load_set(builtin::TRAINING_WORLDS_NOMAD),
+        ),
+        ("nomad200", builtin::load_set(builtin::TEST_WORLDS_NOMAD)),
+    ];
+    let mut worlds: Vec<(&str, World)> = vec![
+        ("khepera", World::resolve("lab").expect("lab")),
+        ("nomad200", World::resolve("office").expect("office")),
+        ("nomad200", World::resolve("corridor").expect("corridor")),
+    ];
+    for (robot, set) in sets {
+        worlds.extend(set.expect("world set").into_iter().map(|w| (robot, w)));
+    }
+    for (robot, w) in worlds {
+        let model = RobotModel::resolve(robot).expect("preset");
+        let name = w.name.clone();
+        let mut sim = Simulator::new(model.clone(), w, &sim_section(3, OdometryErrors::default()))
+            .unwrap_or_else(|e| panic!("{robot} in {name}: {e}"));
+        let r = model.body_radius;
+        for i in 0..600 {
+            let frame = sim.sense(Duration::from_millis(100 * i));
+            sim.set_command(wander_command(&model, &frame));
+            sim.advance(Duration::from_millis(100));
+            let p = sim.true_pose();
+            assert_eq!(
+                sim.scene().circle_penetration(p.x, p.y, r),
+                0.0,
+                "{robot} in {name} penetrates at {p:?}"
+            );
+            assert!(frame.readings.iter().all(|v| v.is_finite()));
+        }
+        assert!(
+            sim.distance_travelled() > 10.0 * r,
+            "{robot} in {name} stuck"
+        );
+    }
+}

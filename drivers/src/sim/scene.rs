@@ -358,8 +358,12 @@ impl Scene {
     /// The first solid surface a ray meets within `max_range`, if any.
     ///
     /// `origin` in the world frame, `angle` in radians from +x. An origin
-    /// outside the bounds or inside an obstacle hits at distance 0.
+    /// outside the bounds or inside an obstacle hits at distance 0; a
+    /// non-finite angle or a NaN range hits nothing.
     pub fn cast(&self, origin: (f64, f64), angle: f64, max_range: f64) -> Option<RayHit> {
+        if !angle.is_finite() || max_range.is_nan() {
+            return None;
+        }
         let (ox, oy) = origin;
         let (dy, dx) = angle.sin_cos();
         if !self.bounds.contains(ox, oy) {
