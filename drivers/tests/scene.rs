@@ -154,6 +154,10 @@ fn corners_are_the_outline_vertices() {
         .corners()
         .iter()
         .any(|c| !c.convex && c.x == 0.8 && c.y == 1.0));
+    // Near (1.0, 0.85): the crossing (1.0, 0.8) first, then (0.8, 1.0) is too far.
+    let near = s.corners_within(1.0, 0.85, 0.1);
+    assert_eq!(near.len(), 1);
+    assert_eq!((near[0].x, near[0].y), (1.0, 0.8));
     // The buried vertices are not corners.
     assert!(!s.corners().iter().any(|c| c.x == 1.0 && c.y == 1.0));
     assert!(!s.corners().iter().any(|c| c.x == 0.8 && c.y == 0.8));

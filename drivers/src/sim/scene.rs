@@ -521,6 +521,28 @@ impl Scene {
         points
     }
 
+    /// The corners within `radius` of `(x, y)`, nearest first (line of
+    /// sight not checked).
+    pub fn corners_within(&self, x: f64, y: f64, radius: f64) -> Vec<Corner> {
+        let mut found: Vec<(f64, Corner)> = Vec::new();
+        let (ax, ay, bx, by) = self
+            .grid
+            .range(x - radius, y - radius, x + radius, y + radius);
+        for cy in ay..=by {
+            for cx in ax..=bx {
+                for &i in self.corner_buckets.cell(cy * self.grid.nx + cx) {
+                    let c = self.corners[i as usize];
+                    let d = (c.x - x).hypot(c.y - y);
+                    if d <= radius {
+                        found.push((d, c));
+                    }
+                }
+            }
+        }
+        found.sort_by(|p, q| p.0.total_cmp(&q.0));
+        found.into_iter().map(|(_, c)| c).collect()
+    }
+
     /// The distance to the nearest corner that lies inside the cone
     /// `heading ± half_angle` from `origin`, within `max_distance`, and in
     /// line of sight (no solid in between): the retro-reflected sonar echo.
