@@ -47,7 +47,9 @@ pub const MAX_SPEED_UNITS: i32 = 127;
 /// turning by `dtheta` (radians, counter-clockwise positive).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Arc {
+    /// Path length, metres (negative backwards).
     pub ds: f64,
+    /// Heading change, radians.
     pub dtheta: f64,
 }
 
@@ -302,7 +304,9 @@ impl SynchroDrive {
 /// The drive of a robot model, with its wheels' state.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Drive {
+    /// Two driven wheels with encoders (Khepera).
     Differential(DifferentialDrive),
+    /// Translation and steering (Nomad 200).
     Synchro(SynchroDrive),
 }
 

@@ -39,7 +39,9 @@ impl RayHit {
 /// A vertex of the solid region's outline: where sonar pings retro-reflect.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Corner {
+    /// Position in the world frame, metres.
     pub x: f64,
+    /// Position in the world frame, metres.
     pub y: f64,
     /// Convex (an obstacle's outer vertex, one solid quadrant around it) or
     /// concave (a room corner, three solid quadrants). Both retro-reflect.
@@ -49,18 +51,23 @@ pub struct Corner {
 /// Largest number of grid cells along one axis: bounds the index's memory.
 const MAX_CELLS_PER_AXIS: usize = 512;
 
-/// A uniform grid over the bounds; each cell lists the items overlapping it
-/// in compressed-row form (`starts[c]..starts[c + 1]` into `items`).
+/// A uniform grid of square cells over the bounds, cell `(cx, cy)` at index
+/// `cy * nx + cx`; [`Buckets`] say what each cell holds.
 #[derive(Debug, Clone)]
 struct Grid {
+    /// The bounds' lower-left corner: cell (0, 0) starts there.
     x0: f64,
     y0: f64,
+    /// Side of a cell, metres: about one obstacle per cell.
     cell: f64,
+    /// Cells along x and y (together they cover the bounds).
     nx: usize,
     ny: usize,
 }
 
-/// Items per cell, compressed (one `Vec` for all cells keeps them contiguous).
+/// Item indices per grid cell in compressed-row form: cell `c` holds
+/// `items[starts[c]..starts[c + 1]]`. One `Vec` for all cells keeps a walk
+/// along a ray cache-friendly.
 #[derive(Debug, Clone, Default)]
 struct Buckets {
     starts: Vec<u32>,
@@ -138,19 +145,25 @@ impl Grid {
 /// The indexed world.
 #[derive(Debug, Clone)]
 pub struct Scene {
+    /// Outside is solid: the enclosing walls, handled analytically.
     bounds: Rect,
+    /// The obstacles that reach into the bounds.
     obstacles: Vec<Rect>,
+    /// Vertices of the solid outline, for sonar retro-reflection.
     corners: Vec<Corner>,
     grid: Grid,
+    /// Which obstacles overlap each cell (an obstacle is in every cell it covers).
     obstacle_buckets: Buckets,
+    /// Which corners lie in each cell (each corner in exactly one).
     corner_buckets: Buckets,
 }
 
 /// Offset used to probe the four quadrants around a candidate corner.
 const QUADRANT_PROBE: f64 = 1e-7;
 
-/// The slab test: where a ray meets a closed rectangle, with the normal of
-/// the face it enters by. `inv` are the reciprocal direction components.
+/// The slab test: where a ray from `(ox, oy)` along the unit direction
+/// `(dx, dy)` meets a closed rectangle, with the normal of the face it
+/// enters by; distance 0 when the origin is inside.
 fn slab(r: &Rect, ox: f64, oy: f64, dx: f64, dy: f64) -> Option<(f64, (f64, f64))> {
     let (tx0, tx1) = if dx == 0.0 {
         if ox < r.x0 || ox > r.x1 {
