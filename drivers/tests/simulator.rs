@@ -404,3 +404,30 @@ fn every_built_in_world_takes_its_robot_and_is_never_penetrated() {
         );
     }
 }
+
+#[test]
+fn a_long_physics_step_does_not_tunnel_through_a_thin_wall() {
+    // One-second steps at 0.1 m/s move 10 cm, more than the 5.5 cm body plus
+    // the 1 cm wall 2 cm ahead of it: only probing along the arc stops it.
+    let mut sim = Simulator::new(
+        khepera(),
+        world(
+            [0.0, 0.0, 1.0, 0.6],
+            [0.2, 0.3, 0.0],
+            &[[0.2475, 0.1, 0.2575, 0.5]],
+        ),
+        &SimSection {
+            step_ms: 1000,
+            ..sim_section(1, no_errors())
+        },
+    )
+    .expect("simulator");
+    sim.set_command(cmd(0.1, 0.0));
+    sim.advance(secs(3.0));
+    let x = sim.true_pose().x;
+    assert!(
+        x <= 0.2475 - 0.0275 && x > 0.2475 - 0.0275 - 1e-6,
+        "x = {x}"
+    );
+    assert_eq!(sim.collisions(), 1);
+}

@@ -8,9 +8,11 @@
 //! carries the remainder, so the async driver can follow a tokio clock,
 //! paused or real, and tests can step it directly.
 //!
-//! Collisions: each step's true motion is shortened (bisection on the
-//! step's fraction) so that the body never penetrates a solid; the robot
-//! stops at contact, and the bump switches then read pressed.
+//! Collisions: each step's true motion is probed every half body radius
+//! along its arc (no tunnelling through thin obstacles, whatever `step_ms`)
+//! and shortened by bisection on the step's fraction so that the body never
+//! penetrates a solid; the robot stops at contact, and the bump switches
+//! then read pressed.
 //!
 //! [`Simulator::true_pose`], [`Simulator::distance_travelled`] and
 //! [`Simulator::collisions`] are ground truth for evaluation only; what a
@@ -140,21 +142,26 @@ impl Simulator {
         let planned = self.drive.plan(dt, &mut self.rng);
         let r = self.model.body_radius;
         let collides = |p: Pose| self.scene.circle_collides(p.x, p.y, r);
-        let fraction = if !collides(integrate_arc(self.true_pose, planned)) {
-            1.0
-        } else {
-            // The current pose is free: find the largest free fraction.
-            let (mut free, mut blocked) = (0.0, 1.0);
-            for _ in 0..CONTACT_BISECTION_ROUNDS {
-                let mid = 0.5 * (free + blocked);
-                if collides(integrate_arc(self.true_pose, planned.scaled(mid))) {
-                    blocked = mid;
-                } else {
-                    free = mid;
+        // Probe the arc every half radius so that no long step tunnels
+        // through a thin obstacle, then bisect inside the first blocked piece.
+        let pieces = (planned.ds.abs() / (0.5 * r)).ceil().clamp(1.0, 1e6) as u32;
+        let mut fraction = 1.0;
+        for k in 1..=pieces {
+            let end = k as f64 / pieces as f64;
+            if collides(integrate_arc(self.true_pose, planned.scaled(end))) {
+                let (mut free, mut blocked) = ((k - 1) as f64 / pieces as f64, end);
+                for _ in 0..CONTACT_BISECTION_ROUNDS {
+                    let mid = 0.5 * (free + blocked);
+                    if collides(integrate_arc(self.true_pose, planned.scaled(mid))) {
+                        blocked = mid;
+                    } else {
+                        free = mid;
+                    }
                 }
+                fraction = free;
+                break;
             }
-            free
-        };
+        }
         let actual = planned.scaled(fraction);
         self.true_pose = integrate_arc(self.true_pose, actual);
         self.distance += actual.ds.abs();
