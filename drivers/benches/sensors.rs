@@ -1,5 +1,6 @@
 //! Sensor-frame cost of the simulator: one full Nomad 200 frame (16 sonars ×
-//! rays, corners, 20 bumps) in a generated 1,000-obstacle world, one Khepera
+//! rays with corners, 16 IR × rays, 20 bumps) in a generated 1,000-obstacle
+//! world and in the built-in `office`, one Khepera
 //! frame (8 IR × rays) in `lab`, a single indexed ray cast against brute
 //! force in the 1,000-obstacle world, and one simulated second of Khepera
 //! physics. Run: `cargo bench -p cogmap-drivers --bench sensors`.
@@ -67,6 +68,13 @@ fn bench(c: &mut Criterion) {
     let mut rng = Pcg64::seed_from_u64(1);
     c.bench_function("nomad200 frame, 1000-obstacle world", |b| {
         b.iter(|| black_box(suite.read(&big, black_box(pose), &mut rng)))
+    });
+
+    let office_world = World::resolve("office").expect("office world");
+    let office = Scene::new(&office_world);
+    let pose = office_world.start;
+    c.bench_function("nomad200 frame, office", |b| {
+        b.iter(|| black_box(suite.read(&office, black_box(pose), &mut rng)))
     });
 
     let suite = SensorSuite::new(&khepera);

@@ -204,6 +204,11 @@ impl Simulator {
         &self.model
     }
 
+    /// The sensor models of the robot.
+    pub fn sensors(&self) -> &SensorSuite {
+        &self.sensors
+    }
+
     /// The drive's state (wheel units, encoder counters).
     pub fn drive(&self) -> &Drive {
         &self.drive
