@@ -6,3 +6,4 @@ pub mod robot;
 pub mod sim;
 
 pub use robot::{DriverError, RobotDriver, SensorFrame, VelocityCmd};
+pub use sim::{open_sim, GroundTruthProbe, SimDriver};

@@ -189,6 +189,20 @@ impl SensorSuite {
 
     /// Reads every sensor with the robot at `true_pose` in `scene`.
     ///
+    /// ```
+    /// use cogmap_config::{Pose, RobotModel, World};
+    /// use cogmap_drivers::sim::{Scene, SensorSuite};
+    /// use rand::SeedableRng;
+    ///
+    /// let model = RobotModel::resolve("khepera").unwrap();
+    /// let scene = Scene::new(&World::resolve("lab").unwrap());
+    /// let suite = SensorSuite::new(&model);
+    /// let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
+    /// let (readings, bumps) = suite.read(&scene, Pose::new(0.1, 0.1, 0.0), &mut rng);
+    /// assert_eq!(readings.len(), 8); // the Khepera's 8 IR sensors, in model order
+    /// assert!(bumps.is_empty()); // it has no bump switches
+    /// ```
+    ///
     /// Returns the readings of the IR and sonar sensors in model order (bump
     /// sensors skipped; IR in raw counts, higher = closer; sonar in metres)
     /// and one flag per bump sensor in model order. Noise comes from `rng`:
