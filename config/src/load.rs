@@ -240,9 +240,18 @@ impl Config {
             .world()
             .map_err(|e| at_reference(src, origin, "sim.world", e))?;
         if config.driver.kind == DriverKind::Sim {
+            // Blame whichever of the two the file names, the world first.
+            let index = SpanIndex::new(src);
+            let key = if index.value_span("sim.world").is_none()
+                && index.value_span("robot.model").is_some()
+            {
+                "robot.model"
+            } else {
+                "sim.world"
+            };
             world
                 .check_start_clearance(robot.body_radius)
-                .map_err(|e| at_reference(src, origin, "sim.world", e))?;
+                .map_err(|e| at_reference(src, origin, key, e))?;
         }
         Ok(config)
     }

@@ -1,4 +1,9 @@
-//! `cogmap worlds`.
+//! `cogmap worlds`: lists the worlds compiled into the binary, with their
+//! sizes and obstacle counts: first the paper's three environments (usable
+//! as `sim.world` or `--world`), then the training and test worlds of the
+//! neural sensor interpretation.
+
+use cogmap_config::builtin::{self, FileSet};
 
 use crate::error::CommandError;
 
@@ -8,7 +13,105 @@ pub struct WorldsArgs {}
 
 /// Runs `cogmap worlds`.
 pub fn execute(_args: &WorldsArgs) -> Result<(), CommandError> {
-    Err(CommandError::Runtime(
-        "`cogmap worlds` is not built yet".into(),
-    ))
+    print!("{}", listing()?);
+    Ok(())
+}
+
+/// The sections of the listing: a heading and the worlds under it.
+const SECTIONS: &[(&str, FileSet)] = &[
+    (
+        "Built-in worlds (the paper's environments)",
+        builtin::WORLDS,
+    ),
+    (
+        "Training worlds of the neural interpretation, Khepera scale",
+        builtin::TRAINING_WORLDS_KHEPERA,
+    ),
+    (
+        "Training worlds of the neural interpretation, Nomad 200 scale",
+        builtin::TRAINING_WORLDS_NOMAD,
+    ),
+    (
+        "Test worlds of the neural interpretation, Khepera scale",
+        builtin::TEST_WORLDS_KHEPERA,
+    ),
+    (
+        "Test worlds of the neural interpretation, Nomad 200 scale",
+        builtin::TEST_WORLDS_NOMAD,
+    ),
+];
+
+/// The text `cogmap worlds` prints: one line per world, `name  w × h m  n obstacles`.
+pub fn listing() -> Result<String, CommandError> {
+    let mut out = String::new();
+    for (i, (heading, set)) in SECTIONS.iter().enumerate() {
+        if i > 0 {
+            out.push('\n');
+        }
+        out.push_str(heading);
+        out.push_str(":\n");
+        for world in builtin::load_set(set)? {
+            let size = format!(
+                "{} × {} m",
+                metres(world.bounds.width()),
+                metres(world.bounds.height())
+            );
+            out.push_str(&format!(
+                "  {:<16} {:>13}  {:>3} obstacles\n",
+                world.name,
+                size,
+                world.obstacles.len()
+            ));
+        }
+    }
+    Ok(out)
+}
+
+/// A length with at least one decimal (`1.0`, `14.5`, `0.65`).
+pub fn metres(value: f64) -> String {
+    let tenths = value * 10.0;
+    if (tenths - tenths.round()).abs() < 1e-9 {
+        format!("{value:.1}")
+    } else {
+        format!("{value}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_listing_names_every_world_with_its_size() {
+        let text = listing().expect("built-in worlds are valid");
+        let lab = text
+            .lines()
+            .find(|l| l.trim_start().starts_with("lab "))
+            .expect("lab listed");
+        assert!(lab.contains("1.0 × 0.6 m"), "{lab}");
+        assert!(lab.contains("6 obstacles"), "{lab}");
+        assert!(text.contains("14.5 × 10.5 m") && text.contains("20.0 × 2.5 m"));
+        for name in builtin::world_names() {
+            assert!(
+                text.lines()
+                    .any(|l| l.split_whitespace().next() == Some(name)),
+                "{name} missing"
+            );
+        }
+        // The paper's worlds come first, before any training world.
+        let first_section: Vec<&str> = text
+            .split("\n\n")
+            .next()
+            .expect("sections")
+            .lines()
+            .collect();
+        assert_eq!(first_section.len(), 4, "{first_section:?}");
+    }
+
+    #[test]
+    fn lengths_keep_one_decimal_at_least() {
+        assert_eq!(metres(1.0), "1.0");
+        assert_eq!(metres(14.5), "14.5");
+        assert_eq!(metres(0.65), "0.65");
+    }
 }
