@@ -74,9 +74,12 @@ fn ir_beyond_its_range_reads_the_noise_floor() {
     for i in 0..8 {
         let readings = sample(&suite, &scene, pose, i, 300);
         let m = mean(&readings);
+        // Each preset sensor has its own gain and offset, applied to the floor too.
+        let s = &model.sensors[i];
+        let floor = s.gain * model.ir.noise_floor + s.offset;
         assert!(
-            (m - model.ir.noise_floor).abs() < 3.0,
-            "sensor {i}: mean {m}"
+            (m - floor).abs() < 3.0,
+            "sensor {i}: mean {m}, floor {floor}"
         );
         assert!(readings.iter().all(|&r| (0.0..=1023.0).contains(&r)));
     }
@@ -174,7 +177,8 @@ fn bumps_press_at_contact_in_their_arc_only() {
     let model = nomad();
     let suite = SensorSuite::new(&model);
     assert_eq!(suite.bump_count(), 20);
-    assert_eq!(suite.reading_count(), 16);
+    // 16 sonars and 16 IR sensors; the bumps are reported apart.
+    assert_eq!(suite.reading_count(), 32);
     let scene = Scene::new(&world([0.0, 0.0, 10.0, 10.0], &[]));
     let mut rng = Pcg64::seed_from_u64(1);
 
