@@ -19,6 +19,7 @@ fn cogmap() -> &'static Path {
             .parent()
             .and_then(Path::parent)
             .expect("test executable in <target>/<profile>/deps");
+        let target_dir = profile_dir.parent().expect("<target>/<profile>");
         let mut build = Command::new(env!("CARGO"));
         build
             .args([
@@ -29,6 +30,8 @@ fn cogmap() -> &'static Path {
                 "--bin",
                 "cogmap",
             ])
+            .arg("--target-dir")
+            .arg(target_dir)
             .current_dir(env!("CARGO_MANIFEST_DIR"));
         if profile_dir.file_name().is_some_and(|n| n == "release") {
             build.arg("--release");
