@@ -122,6 +122,7 @@ impl Default for SimSection {
 #[serde(deny_unknown_fields, default)]
 pub struct OdometryErrors {
     /// E_d: true right wheel diameter over true left one (1 = equal).
+    /// The defaults are the residual errors of a UMBmark-calibrated robot, as in the paper.
     pub wheel_diameter_ratio: f64,
     /// E_b: true effective wheel base over the nominal one (1 = exact).
     pub wheel_base_ratio: f64,
@@ -132,9 +133,9 @@ pub struct OdometryErrors {
 impl Default for OdometryErrors {
     fn default() -> Self {
         OdometryErrors {
-            wheel_diameter_ratio: 1.002,
-            wheel_base_ratio: 1.01,
-            slip: 0.01,
+            wheel_diameter_ratio: 1.0005,
+            wheel_base_ratio: 1.003,
+            slip: 0.005,
         }
     }
 }

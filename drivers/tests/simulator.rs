@@ -383,7 +383,13 @@ fn every_built_in_world_takes_its_robot_and_is_never_penetrated() {
     for (robot, w) in worlds {
         let model = RobotModel::resolve(robot).expect("preset");
         let name = w.name.clone();
-        let mut sim = Simulator::new(model.clone(), w, &sim_section(3, OdometryErrors::default()))
+        // Fixed errors (not the defaults), so the test's path does not move with them.
+        let errors = OdometryErrors {
+            wheel_diameter_ratio: 1.002,
+            wheel_base_ratio: 1.01,
+            slip: 0.01,
+        };
+        let mut sim = Simulator::new(model.clone(), w, &sim_section(3, errors))
             .unwrap_or_else(|e| panic!("{robot} in {name}: {e}"));
         let r = model.body_radius;
         for i in 0..600 {
