@@ -347,13 +347,16 @@ impl ReactiveController {
         if matches!(self.goal, MotionGoal::Velocity(_)) && self.stale(now, self.goal_at) {
             return still(Activity::DeadmanStaleGoal);
         }
-        let Some(frame) = self.frame.clone() else {
+        let Some((s, pose)) = self
+            .frame
+            .as_ref()
+            .map(|frame| (self.surroundings(frame), frame.odometry))
+        else {
             return still(Activity::DeadmanStaleFrame);
         };
         if matches!(self.goal, MotionGoal::Stop) {
             return still(Activity::Stopped);
         }
-        let s = self.surroundings(&frame);
 
         // Escape: a bump, or about to touch something ahead or beside.
         if s.bumped || s.near >= self.params.escape_activation {
@@ -390,6 +393,9 @@ impl ReactiveController {
                 let v = if cmd.v > 0.0 {
                     cmd.v
                         .min(speed_limit.max(0.0) * self.max_speed / self.cruise_speed)
+                } else if s.rear > 0.5 {
+                    // Reversing into something the rear sensors see: hold.
+                    0.0
                 } else {
                     cmd.v
                 };
@@ -399,7 +405,6 @@ impl ReactiveController {
                 }
             }
             MotionGoal::Waypoints(mut points) => {
-                let pose = frame.odometry;
                 while let Some(&(x, y)) = points.first() {
                     if (x - pose.x).hypot(y - pose.y) <= self.waypoint_tolerance {
                         points.remove(0);
@@ -701,6 +706,23 @@ mod tests {
         touching[6] = 900.0;
         touching[7] = 900.0;
         c.on_frame(at(100), frame(touching));
+        assert_eq!(c.decide(at(100)).cmd.v, 0.0);
+    }
+
+    #[test]
+    fn a_reverse_velocity_goal_holds_when_something_is_behind() {
+        let mut c = controller();
+        let back = VelocityCmd {
+            v: -0.03,
+            omega: 0.0,
+        };
+        c.on_goal(at(0), MotionGoal::Velocity(back));
+        c.on_frame(at(0), frame([FLOOR; 8]));
+        assert_eq!(c.decide(at(0)).cmd, back);
+        let mut behind = [FLOOR; 8];
+        behind[6] = 700.0;
+        behind[7] = 700.0;
+        c.on_frame(at(100), frame(behind));
         assert_eq!(c.decide(at(100)).cmd.v, 0.0);
     }
 
