@@ -90,6 +90,8 @@ pub enum StopReason {
     Escalation,
     /// SIGINT/SIGTERM or the end of a batch run.
     Shutdown,
+    /// The supervisor itself failed (a bug); the daemon stops the robot and exits 1.
+    SupervisorFailed,
     /// The motion actor's deadman fired.
     Deadman,
     /// A motion goal asked for it.

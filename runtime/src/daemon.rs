@@ -17,7 +17,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
-use cogmap_actors::msg::{MotionGoal, SensorFrame};
+use cogmap_actors::msg::{MotionGoal, SensorFrame, StopReason};
 use cogmap_actors::sensor_poll::{self, poll_period};
 use cogmap_config::schema::DriverKind;
 use cogmap_config::{Config, RobotModel};
@@ -211,7 +211,6 @@ pub async fn supervise(
         })
     };
     supervisor.add_child(MOTION, motion_factory);
-    drop(handle);
 
     tracing::info!(
         robot = %model.name,
@@ -220,23 +219,31 @@ pub async fn supervise(
         "daemon starting"
     );
     let stop = CancellationToken::new();
-    let finished = CancellationToken::new();
-    let supervise = async {
-        let outcome = supervisor.run(stop.clone()).await;
-        finished.cancel();
-        outcome
-    };
-    let watch_shutdown = async {
-        tokio::select! {
-            biased;
-            _ = finished.cancelled() => {}
-            _ = shutdown => {
-                tracing::info!("shutdown requested");
-                stop.cancel();
-            }
+    // The supervisor runs in its own task so that even a bug in it (a
+    // panic) comes back here as a `JoinError`, and the robot still gets
+    // stopped below through the handle kept for that purpose.
+    let mut supervisor_task = tokio::spawn(supervisor.run(stop.clone()));
+    let mut shutdown = std::pin::pin!(shutdown);
+    let joined = tokio::select! {
+        biased;
+        joined = &mut supervisor_task => joined,
+        _ = &mut shutdown => {
+            tracing::info!("shutdown requested");
+            stop.cancel();
+            supervisor_task.await
         }
     };
-    let (outcome, ()) = tokio::join!(supervise, watch_shutdown);
+    let outcome = match joined {
+        Ok(outcome) => outcome,
+        Err(e) => {
+            tracing::error!(error = %e, "the supervisor itself failed; stopping the robot");
+            let stopped = handle.stop(StopReason::SupervisorFailed).await.is_ok();
+            return Err(CommandError::Runtime(format!(
+                "the supervisor failed ({e}); robot stopped: {stopped}"
+            )));
+        }
+    };
+    drop(handle);
     let driver = driver_actor.counters.snapshot();
     // Every handle is gone with the supervisor: the driver actor ends by itself.
     drop(driver_actor.task);
