@@ -245,3 +245,30 @@ fn malformed_arguments_exit_2() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_log_filter_comes_from_the_config_unless_rust_log_is_set() {
+    let dir = temp_dir("filter");
+    let run = |config_filter: &str, rust_log: Option<&str>| {
+        let cfg = config(&dir, &format!("[log]\nfilter = {config_filter:?}\n"));
+        let mut cmd = Command::new(cogmap());
+        cmd.current_dir(&dir)
+            .args(["sim", "--duration", "2", "--config"])
+            .arg(&cfg)
+            .env_remove("RUST_LOG");
+        if let Some(filter) = rust_log {
+            cmd.env("RUST_LOG", filter);
+        }
+        let out = cmd.output().expect("cogmap runs");
+        assert!(out.status.success());
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        stderr.lines().filter(|l| l.contains(" INFO ")).count()
+    };
+    assert!(run("info", None) > 3, "info events from the config filter");
+    assert_eq!(run("warn", None), 0, "the config filter silences info");
+    assert!(
+        run("warn", Some("info")) > 3,
+        "RUST_LOG wins over the config"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
