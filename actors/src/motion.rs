@@ -105,6 +105,7 @@ fn ir_scale(ir: &IrModel, params: &MotionSection) -> ResponseScale {
 /// One proximity sensor as the controller sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct ProximitySensor {
+    /// How its raw reading becomes an activation (its kind's units).
     scale: ResponseScale,
     /// Sine and cosine of the sensor's bearing in the body frame (x forward, y left):
     /// the mean of the direction it faces and the direction of its position,
@@ -180,7 +181,9 @@ struct Surroundings {
 /// given and the time it is asked at.
 #[derive(Debug, Clone)]
 pub struct ReactiveController {
+    /// The `[motion]` section: gains, thresholds, durations.
     params: MotionSection,
+    /// One per reading of a frame, in the frame's order (bumps are apart).
     sensors: Vec<ProximitySensor>,
     /// Forward speed when nothing is in the way, m/s.
     cruise_speed: f64,

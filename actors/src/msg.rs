@@ -114,6 +114,7 @@ pub enum HandleError {
 /// exactly one task, so calls are serialised in arrival order.
 #[derive(Debug, Clone)]
 pub struct DriverHandle {
+    /// Bounded: a driver that falls behind slows its callers rather than queueing without end.
     requests: mpsc::Sender<DriverRequest>,
 }
 

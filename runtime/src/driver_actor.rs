@@ -21,12 +21,18 @@ use crate::journal::{Journal, RuntimeEvent};
 /// Requests that may wait for the driver actor before senders block.
 const QUEUE: usize = 32;
 
-/// Live counters of what the driver actor has executed.
+/// Live counters of what the driver actor has executed (atomics: the
+/// driver actor writes them while reports and the session record read them
+/// from other tasks).
 #[derive(Debug, Default)]
 pub struct DriverCounters {
+    /// Sensor frames read.
     reads: AtomicU64,
+    /// Velocity commands sent (stops apart).
     commands: AtomicU64,
+    /// Stops executed: what "the robot was stopped before the restart" is checked against.
     stops: AtomicU64,
+    /// Requests the driver failed.
     errors: AtomicU64,
 }
 

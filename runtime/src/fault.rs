@@ -27,7 +27,9 @@ pub struct Injection {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("--inject-panic {given:?}: {problem} (expected ACTOR@SIM_SECONDS, e.g. motion@5.0)")]
 pub struct InjectionParseError {
+    /// The argument as given.
     given: String,
+    /// What is wrong with it.
     problem: &'static str,
 }
 
@@ -59,6 +61,7 @@ impl FromStr for Injection {
 /// The shared schedule: per actor, the pending panic times in order.
 #[derive(Debug, Clone, Default)]
 pub struct FaultPlan {
+    /// Shared by every clone (one per armed generation), so a fired panic is gone for all.
     pending: Arc<Mutex<BTreeMap<String, VecDeque<Duration>>>>,
 }
 

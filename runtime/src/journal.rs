@@ -59,7 +59,9 @@ pub struct JournalEntry {
 /// A cheap, cloneable, bounded, ordered journal shared by the supervisor and the driver actor.
 #[derive(Debug, Clone)]
 pub struct Journal {
+    /// Time zero of the run: entries are stamped relative to it.
     start: tokio::time::Instant,
+    /// Shared by every clone; a std mutex because it is never held across an await.
     entries: Arc<Mutex<VecDeque<JournalEntry>>>,
 }
 

@@ -62,9 +62,13 @@ pub struct ActorContext {
     pub generation: u32,
 }
 
+/// One supervised actor.
 struct Child {
+    /// For logs, policies (`supervisor.policy`) and fault injection.
     name: String,
+    /// Builds each generation from the same captured endpoints.
     factory: ActorFactory,
+    /// Its policy and restart history.
     book: RestartBook,
 }
 
@@ -100,23 +104,37 @@ pub struct SupervisorOutcome {
 
 /// Where and what to persist on exit.
 struct Persistence {
+    /// `state.dir`.
     dir: PathBuf,
+    /// Each writes its part of the state there.
     hooks: Vec<Box<dyn PersistHook>>,
 }
 
 /// The supervisor. Build it, add children, then [`Supervisor::run`] it.
 pub struct Supervisor {
+    /// In start order (also the order of the restart report).
     children: Vec<Child>,
+    /// Kept for the per-actor policies of children added later.
     section: SupervisorSection,
+    /// Backoff and intensity, shared by every child's book.
     limits: RestartLimits,
+    /// To stop the robot before every restart and on every exit path.
     driver: DriverHandle,
+    /// Where starts, exits and escalation are recorded, in order.
     journal: Journal,
+    /// Scheduled panics, armed into each generation.
     faults: FaultPlan,
+    /// What to write on exit; `None` writes nothing (unit tests).
     persistence: Option<Persistence>,
+    /// For the session record only.
     driver_counters: Option<Arc<DriverCounters>>,
+    /// The current mode and its transition rule.
     mode: ModeMachine,
+    /// Publishes the mode to whoever subscribes.
     mode_tx: watch::Sender<Mode>,
+    /// Handed to actors that report incoherencies and modelling results.
     causes_tx: mpsc::Sender<ModeCause>,
+    /// Where those reports arrive.
     causes_rx: mpsc::Receiver<ModeCause>,
 }
 

@@ -43,7 +43,9 @@ pub fn build_runtime(real_time: bool) -> Result<tokio::runtime::Runtime, Command
 
 /// SIGINT and SIGTERM, registered up front so a signal that comes early is not lost.
 pub struct Termination {
+    /// SIGINT (Ctrl-C at a terminal).
     interrupt: Signal,
+    /// SIGTERM (what service managers send).
     terminate: Signal,
 }
 
