@@ -295,6 +295,6 @@ fn worlds_lists_the_built_in_worlds_with_sizes() {
     assert!(line("lab").contains("1.0 × 0.6 m"));
     assert!(line("office").contains("14.5 × 10.5 m"));
     assert!(line("corridor").contains("20.0 × 2.5 m"));
-    assert!(line("corridor").contains("15 obstacles"));
+    assert!(line("corridor").contains("12 obstacles"));
     assert!(line("khepera-rooms").contains("obstacles"));
 }
