@@ -61,17 +61,17 @@ fn contains(span: &Range<usize>, offset: usize) -> bool {
     span.start <= offset && offset < span.end.max(span.start + 1)
 }
 
-/// A spanned parse of a TOML document; empty when the text does not parse.
+/// A spanned parse of a TOML document, as complete as its syntax allows.
 pub struct SpanIndex<'a> {
     root: Option<Spanned<DeTable<'a>>>,
 }
 
 impl<'a> SpanIndex<'a> {
-    /// Parses `src`; a syntax error leaves the index empty (the syntax error
-    /// itself is reported by the typed parse).
+    /// Parses `src`, recovering from syntax errors (reported by the typed
+    /// parse) so that even a syntax error inside a value can name its key.
     pub fn new(src: &'a str) -> Self {
         SpanIndex {
-            root: DeTable::parse(src).ok(),
+            root: Some(DeTable::parse_recoverable(src).0),
         }
     }
 

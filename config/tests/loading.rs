@@ -261,8 +261,11 @@ fn a_syntax_error_names_line_and_column() {
     assert_eq!((line, key.as_str()), (3, "-"));
     assert!(column >= 9, "column {column}");
     assert!(!message.is_empty());
-    let (line, _, _, _) = invalid("[sim\n");
-    assert_eq!(line, 1);
+    let (line, column, key, _) = invalid("[sim\n");
+    assert_eq!((line, column, key.as_str()), (1, 5, "-"));
+    let (line, column, key, message) = invalid("[sim]\nseed = 1x\n");
+    assert_eq!((line, column, key.as_str()), (2, 8, "sim.seed"));
+    assert!(message.contains("quoted"), "{message}");
 }
 
 #[test]

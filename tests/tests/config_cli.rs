@@ -209,7 +209,25 @@ fn a_missing_file_exits_2_naming_it() {
 #[test]
 fn a_toml_syntax_error_exits_2_naming_line_and_column() {
     let (path, stderr) = rejected("syntax", "c.toml", "[sim]\nseed = 1\nworld = lab\n");
-    assert!(stderr.contains(&format!("{path}:3:9: -: ")), "{stderr}");
+    // The spanned parse recovers from the error, so the key is named too.
+    assert!(
+        stderr.contains(&format!(
+            "{path}:3:9: sim.world: string values must be quoted"
+        )),
+        "{stderr}"
+    );
+    let (path, stderr) = rejected(
+        "syntax-header",
+        "c.toml",
+        "[sim]
+seed = 1
+[rates
+",
+    );
+    assert!(
+        stderr.contains(&format!("{path}:3:7: -: unclosed table")),
+        "{stderr}"
+    );
 }
 
 /// A config naming `world.toml` beside it, for world validation errors.
