@@ -25,6 +25,7 @@ fn missing_field(message: &str) -> Option<&str> {
     rest.split('`').next()
 }
 
+/// A TOML or serde error as [`ConfigError::Invalid`], its key found from its span.
 fn de_error(src: &str, origin: &str, e: &toml::de::Error) -> ConfigError {
     let offset = e.span().map(|s| s.start);
     let (line, column) = offset.map_or((1, 1), |o| line_col(src, o));
@@ -50,20 +51,15 @@ fn de_error(src: &str, origin: &str, e: &toml::de::Error) -> ConfigError {
     }
 }
 
-/// A validation error of `src` at the value of `prefix.key`.
-pub(crate) fn field_error(src: &str, origin: &str, prefix: &str, err: FieldError) -> ConfigError {
-    let key = if prefix.is_empty() {
-        err.key
-    } else {
-        format!("{prefix}.{}", err.key)
-    };
-    let span = SpanIndex::new(src).value_span(&key);
+/// A validation error of `src`, placed at the value of its (dotted) key.
+pub(crate) fn field_error(src: &str, origin: &str, err: FieldError) -> ConfigError {
+    let span = SpanIndex::new(src).value_span(&err.key);
     let (line, column) = span.map_or((1, 1), |s| line_col(src, s.start));
     ConfigError::Invalid {
         origin: origin.to_string(),
         line,
         column,
-        key,
+        key: err.key,
         message: err.message,
     }
 }
@@ -92,7 +88,7 @@ fn resolve_path(reference: &str, base_dir: Option<&Path>) -> PathBuf {
 
 /// What a robot or world reference names.
 enum Target {
-    /// A built-in file: its name and text.
+    /// A compiled-in file: its TOML text.
     Builtin(&'static str),
     /// A file to read.
     File(PathBuf),
@@ -200,7 +196,7 @@ fn at_reference(src: &str, origin: &str, key: &str, e: ConfigError) -> ConfigErr
         ConfigError::Mismatch { message, .. } => message,
         invalid @ ConfigError::Invalid { .. } => return invalid,
     };
-    field_error(src, origin, "", FieldError::new(key, message))
+    field_error(src, origin, FieldError::new(key, message))
 }
 
 impl Config {
@@ -230,9 +226,7 @@ impl Config {
     ) -> Result<Config, ConfigError> {
         let mut config: Config = parse(src, origin)?;
         config.base_dir = base_dir;
-        config
-            .validate()
-            .map_err(|e| field_error(src, origin, "", e))?;
+        config.validate().map_err(|e| field_error(src, origin, e))?;
         let robot = config
             .robot_model()
             .map_err(|e| at_reference(src, origin, "robot.model", e))?;
@@ -273,9 +267,7 @@ impl World {
     /// Parses and validates world text; `origin` names it in errors.
     pub fn from_toml_str(src: &str, origin: &str) -> Result<World, ConfigError> {
         let world: World = parse(src, origin)?;
-        world
-            .validate()
-            .map_err(|e| field_error(src, origin, "", e))?;
+        world.validate().map_err(|e| field_error(src, origin, e))?;
         Ok(world)
     }
 
@@ -290,9 +282,7 @@ impl RobotModel {
     /// Parses and validates robot text; `origin` names it in errors.
     pub fn from_toml_str(src: &str, origin: &str) -> Result<RobotModel, ConfigError> {
         let model: RobotModel = parse(src, origin)?;
-        model
-            .validate()
-            .map_err(|e| field_error(src, origin, "", e))?;
+        model.validate().map_err(|e| field_error(src, origin, e))?;
         Ok(model)
     }
 
