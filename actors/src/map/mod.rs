@@ -1,1 +1,72 @@
 //! The variable-resolution cognitive map: pure code for paper §III-B to §III-E.
+//!
+//! - [`lines`]: χ² fit of boundary points, acceptance, axis snapping,
+//!   alignment with d_ε, corners and the closed polygon of an obstacle.
+//! - [`partition`]: the partitioning P (split, label, merge) with stable
+//!   identities and visit counters; [`negative`]: the database D.
+//! - [`minimal`] (crate-internal): minimum rectangle partitions, the p_min
+//!   lower bound and the `minimal` strategy.
+//! - [`graph`]: the topological graph; [`planner`]: Dijkstra on it and the
+//!   low-level axis-parallel waypoints.
+//! - [`explorer`]: counter-based exploration with decay.
+//! - [`evaluate`]: error, coverage and p_min against a world; [`ideal`]:
+//!   the map perfect perception would build; [`picture`]: SVG drawings.
+//! - [`state`]: the serializable [`MapState`] the map-update actor persists.
+//!
+//! No tokio and no I/O here: the actors and commands do that around it.
+
+pub mod evaluate;
+pub mod explorer;
+pub mod geom;
+pub mod graph;
+pub(crate) mod grid;
+pub mod ideal;
+pub mod lines;
+pub(crate) mod minimal;
+pub mod negative;
+pub mod partition;
+pub mod picture;
+pub mod planner;
+pub mod state;
+
+pub use evaluate::{evaluate, p_min, Evaluation};
+pub use explorer::{Explorer, Selection};
+pub use geom::{AxisSegment, Orientation, Point, RectilinearPolygon};
+pub use graph::TopologicalGraph;
+pub use lines::{AxisLine, BoundaryFit, LineAcceptance, LineFit};
+pub use negative::{NegativeExperience, NegativeExperiences};
+pub use partition::{BoundaryKind, Label, Partition, PartitionId, PartitionParams, Partitioning};
+pub use planner::Plan;
+pub use state::MapState;
+
+/// What can go wrong in the map core.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MapError {
+    /// An outline that is not a closed rectilinear polygon.
+    #[error("bad outline: {0}")]
+    BadPolygon(String),
+    /// A line fit that cannot be computed.
+    #[error("line fit: {0}")]
+    Fit(String),
+    /// A fit that is not accepted as a boundary line.
+    #[error("line rejected: {0}")]
+    LineRejected(String),
+    /// A partition id that is not in P.
+    #[error("no partition {0}")]
+    UnknownPartition(PartitionId),
+    /// Two partitions that share no boundary.
+    #[error("partitions {0} and {1} are not adjacent")]
+    NotAdjacent(PartitionId, PartitionId),
+    /// No free partition holds the point.
+    #[error("({0}, {1}) is in no free partition")]
+    NotInFreeSpace(f64, f64),
+    /// The target cannot be reached on the graph.
+    #[error("no path to {0}")]
+    NoPath(PartitionId),
+    /// A persisted map that cannot be used.
+    #[error("bad map state: {0}")]
+    State(String),
+    /// A world whose free space cannot be outlined.
+    #[error("world: {0}")]
+    World(String),
+}

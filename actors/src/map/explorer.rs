@@ -1,0 +1,180 @@
+//! The explorer (paper §III-D): counter-based exploration with decay. On
+//! every target selection each counter decays, c(p) ← λ·c(p); the utility
+//! is U_e(p) = 1/c(p), or K if c(p) = 0; the target is argmax U_e (ties: the
+//! smallest id). U_m is the mean utility, the paper's Fig. 14 measure; it is
+//! taken over the free partitions, the only ones the robot can visit (the
+//! occupied ones would sit at K for ever). Visits are counted on the
+//! partitioning ([`Partitioning::record_visit`]) so that counters follow
+//! splits and merges. A uniformly random choice is the Fig. 14 baseline.
+
+use rand::Rng;
+
+use super::partition::{Label, PartitionId, Partitioning};
+
+/// The explorer's constants.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Explorer {
+    /// Decay λ ≤ 1.
+    pub lambda: f64,
+    /// Utility of a partition never visited, K > 1.
+    pub k: f64,
+}
+
+/// A target choice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Selection {
+    pub target: PartitionId,
+    /// U_e of the target at selection.
+    pub utility: f64,
+    /// U_m after the decay, over the free partitions.
+    pub mean_utility: f64,
+}
+
+impl Explorer {
+    /// From an `[explore]` config section.
+    pub fn from_config(c: &cogmap_config::schema::ExploreSection) -> Self {
+        Explorer {
+            lambda: c.lambda,
+            k: c.k,
+        }
+    }
+
+    /// U_e of a counter.
+    pub fn utility(&self, visits: f64) -> f64 {
+        if visits > 0.0 {
+            1.0 / visits
+        } else {
+            self.k
+        }
+    }
+
+    /// U_m: the mean U_e over the free partitions (None while there are none).
+    pub fn mean_utility(&self, p: &Partitioning) -> Option<f64> {
+        let (sum, n) = p.free_partitions().fold((0.0, 0usize), |(s, n), q| {
+            (s + self.utility(q.visits), n + 1)
+        });
+        (n > 0).then(|| sum / n as f64)
+    }
+
+    /// Decays every counter and picks the free partition of highest utility
+    /// among those `eligible` accepts (e.g. reachable on the graph).
+    pub fn select_target(
+        &self,
+        p: &mut Partitioning,
+        eligible: &dyn Fn(PartitionId) -> bool,
+    ) -> Option<Selection> {
+        p.decay_visits(self.lambda);
+        let mut best: Option<(PartitionId, f64)> = None;
+        for q in p.free_partitions().filter(|q| eligible(q.id)) {
+            let u = self.utility(q.visits);
+            if best.is_none_or(|(_, bu)| u > bu) {
+                best = Some((q.id, u));
+            }
+        }
+        let mean_utility = self.mean_utility(p)?;
+        best.map(|(target, utility)| Selection {
+            target,
+            utility,
+            mean_utility,
+        })
+    }
+
+    /// The random-walk baseline: decays the counters the same way (so U_m
+    /// stays comparable) and picks an eligible free partition uniformly.
+    pub fn select_random<R: Rng + ?Sized>(
+        &self,
+        p: &mut Partitioning,
+        eligible: &dyn Fn(PartitionId) -> bool,
+        rng: &mut R,
+    ) -> Option<Selection> {
+        p.decay_visits(self.lambda);
+        let ids: Vec<(PartitionId, f64)> = p
+            .partitions()
+            .filter(|q| q.label == Label::Free && eligible(q.id))
+            .map(|q| (q.id, q.visits))
+            .collect();
+        if ids.is_empty() {
+            return None;
+        }
+        let (target, visits) = ids[rng.random_range(0..ids.len())];
+        Some(Selection {
+            target,
+            utility: self.utility(visits),
+            mean_utility: self.mean_utility(p)?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::geom::RectilinearPolygon;
+    use crate::map::partition::{BoundaryKind, PartitionParams};
+    use cogmap_config::Rect;
+    use rand::SeedableRng;
+
+    fn room() -> Partitioning {
+        let mut p = Partitioning::new(PartitionParams::default());
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 3.0, 3.0])),
+            BoundaryKind::Enclosure,
+        )
+        .unwrap();
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([1.0, 1.0, 2.0, 2.0])),
+            BoundaryKind::Obstacle,
+        )
+        .unwrap();
+        p
+    }
+
+    #[test]
+    fn decay_utilities_and_argmax() {
+        let mut p = room();
+        let ex = Explorer {
+            lambda: 0.5,
+            k: 10.0,
+        };
+        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        assert_eq!(free.len(), 4);
+        // All unvisited: utility K, the smallest id wins, U_m = K.
+        let s = ex.select_target(&mut p, &|_| true).unwrap();
+        assert_eq!(s.target, free[0]);
+        assert_eq!((s.utility, s.mean_utility), (10.0, 10.0));
+        for &id in &free[..3] {
+            p.record_visit(id).unwrap();
+        }
+        p.record_visit(free[0]).unwrap();
+        // Counters 2,1,1,0 → after decay 1, 0.5, 0.5, 0 → U = 1, 2, 2, 10.
+        let s = ex.select_target(&mut p, &|_| true).unwrap();
+        assert_eq!(s.target, free[3]);
+        assert!((s.mean_utility - 15.0 / 4.0).abs() < 1e-12);
+        assert_eq!(p.get(free[0]).unwrap().visits, 1.0);
+        // With the unvisited one excluded, the least recently/least often visited wins.
+        let s = ex.select_target(&mut p, &|id| id != free[3]).unwrap();
+        assert_eq!(s.target, free[1]);
+        assert_eq!(s.utility, 4.0);
+    }
+
+    #[test]
+    fn random_choice_is_seeded() {
+        let ex = Explorer {
+            lambda: 1.0,
+            k: 2.0,
+        };
+        let picks = |seed| {
+            let mut p = room();
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+            (0..8)
+                .map(|_| {
+                    ex.select_random(&mut p, &|_| true, &mut rng)
+                        .unwrap()
+                        .target
+                })
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(picks(3), picks(3));
+        let all: std::collections::BTreeSet<_> = picks(3).into_iter().collect();
+        assert!(all.len() > 1);
+    }
+}

@@ -1,0 +1,920 @@
+//! The variable-resolution partitioning P (paper §III-C): axis-aligned
+//! rectangles labelled free or occupied that tile a universe.
+//!
+//! The universe starts empty. Inserting an obstacle outline grows it to take
+//! the obstacle in (the new area is free until proven otherwise); inserting
+//! an *enclosure* (an outline around the robot: a room's walls) makes the
+//! universe that outline's bounding box and everything outside the outline
+//! occupied. Insertion follows the paper: every free partition the outline
+//! cuts is split along the outline, and each corner of the outline inside it
+//! is connected to the closest perpendicular edge (a wall of the partition,
+//! the outline, or an earlier cut), which always leaves rectangles; the
+//! pieces are labelled, D records the obstacle's transitions to its
+//! neighbours, and redundant partitions (same label, union a rectangle,
+//! transition not forbidden in D) are merged over all of P.
+//!
+//! **Identities and visit counters** (the documented rule):
+//! - split: the largest piece keeps the id (ties: the first piece in
+//!   row-major order from the lower left), the others get new ids; every
+//!   piece inherits the counter (the robot visited that whole area);
+//! - merge: the larger partition's id survives (ties: the smaller id); the
+//!   counter is the area-weighted mean of the two;
+//! - `minimal` re-partitioning: each new rectangle takes the id of the old
+//!   partition it overlaps most (greedy, largest overlap first, each old id
+//!   used once) and the area-weighted mean of the counters it overlaps.
+//!
+//! Merging only after an update is equivalent to a pass over all of P: P
+//! had no redundant pair before, so every redundant pair involves a
+//! partition created by this update (a worklist of them is enough).
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::fmt;
+
+use cogmap_config::sections::map::PartitionStrategy;
+use cogmap_config::Rect;
+use serde::{Deserialize, Serialize};
+
+use super::geom::{shared_boundary, union_is_rect, AxisSegment, Orientation, RectilinearPolygon};
+use super::grid::{coord_index, sorted_unique, CellGrid};
+use super::negative::NegativeExperiences;
+use super::{minimal, MapError};
+
+/// A partition's stable identity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct PartitionId(pub u64);
+
+impl fmt::Display for PartitionId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "p{}", self.0)
+    }
+}
+
+/// What a partition models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Label {
+    Free,
+    Occupied,
+}
+
+/// One rectangle of P.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Partition {
+    pub id: PartitionId,
+    pub rect: Rect,
+    pub label: Label,
+    /// The explorer's visit counter c(p) (decayed, so fractional).
+    pub visits: f64,
+}
+
+/// Which side of an outline is solid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundaryKind {
+    /// The inside is solid: an obstacle the robot went around.
+    Obstacle,
+    /// The outside is solid: the walls of the room the robot is in.
+    Enclosure,
+}
+
+impl BoundaryKind {
+    /// An outline that encloses the robot is the room's walls.
+    pub fn classify(outline: &RectilinearPolygon, robot: (f64, f64)) -> BoundaryKind {
+        if outline.contains(robot.0, robot.1) {
+            BoundaryKind::Enclosure
+        } else {
+            BoundaryKind::Obstacle
+        }
+    }
+}
+
+/// Parameters of the partitioning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PartitionParams {
+    pub strategy: PartitionStrategy,
+    /// Margin around an obstacle when the universe grows to take it in, metres.
+    pub universe_margin: f64,
+}
+
+impl PartitionParams {
+    /// From a `[map]` config section.
+    pub fn from_config(c: &cogmap_config::schema::MapSection) -> Self {
+        PartitionParams {
+            strategy: c.strategy,
+            universe_margin: c.universe_margin,
+        }
+    }
+}
+
+impl Default for PartitionParams {
+    fn default() -> Self {
+        PartitionParams::from_config(&cogmap_config::schema::MapSection::default())
+    }
+}
+
+/// What an insertion changed.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct InsertReport {
+    /// Partitions labelled occupied by this outline (before merging).
+    pub obstacle_pieces: usize,
+    /// Partitions split.
+    pub splits: usize,
+    /// Merges of redundant partitions.
+    pub merges: usize,
+}
+
+/// Lookup of partitions by the coordinate of each of their four edges, so
+/// neighbours and merge partners are found without scanning all of P.
+#[derive(Debug, Clone, Default)]
+struct EdgeIndex {
+    by_x0: HashMap<u64, Vec<PartitionId>>,
+    by_x1: HashMap<u64, Vec<PartitionId>>,
+    by_y0: HashMap<u64, Vec<PartitionId>>,
+    by_y1: HashMap<u64, Vec<PartitionId>>,
+}
+
+fn bits(v: f64) -> u64 {
+    // +0.0 and −0.0 must meet.
+    (v + 0.0).to_bits()
+}
+
+impl EdgeIndex {
+    fn add(&mut self, id: PartitionId, r: &Rect) {
+        self.by_x0.entry(bits(r.x0)).or_default().push(id);
+        self.by_x1.entry(bits(r.x1)).or_default().push(id);
+        self.by_y0.entry(bits(r.y0)).or_default().push(id);
+        self.by_y1.entry(bits(r.y1)).or_default().push(id);
+    }
+
+    fn remove(&mut self, id: PartitionId, r: &Rect) {
+        for (map, v) in [
+            (&mut self.by_x0, r.x0),
+            (&mut self.by_x1, r.x1),
+            (&mut self.by_y0, r.y0),
+            (&mut self.by_y1, r.y1),
+        ] {
+            if let Some(list) = map.get_mut(&bits(v)) {
+                list.retain(|&x| x != id);
+                if list.is_empty() {
+                    map.remove(&bits(v));
+                }
+            }
+        }
+    }
+}
+
+/// The partitioning P with its database D of negative experiences.
+#[derive(Debug, Clone)]
+pub struct Partitioning {
+    params: PartitionParams,
+    universe: Option<Rect>,
+    /// Set once an enclosure fixed the universe: it no longer grows.
+    enclosed: bool,
+    parts: BTreeMap<PartitionId, Partition>,
+    next_id: u64,
+    negative: NegativeExperiences,
+    index: EdgeIndex,
+}
+
+impl Partitioning {
+    /// An empty partitioning (P = ∅).
+    pub fn new(params: PartitionParams) -> Self {
+        Partitioning {
+            params,
+            universe: None,
+            enclosed: false,
+            parts: BTreeMap::new(),
+            next_id: 0,
+            negative: NegativeExperiences::new(),
+            index: EdgeIndex::default(),
+        }
+    }
+
+    /// Rebuilds a partitioning from persisted parts (see [`super::MapState`]).
+    /// Checks that ids are unique and below `next_id`, rectangles are finite
+    /// with positive area and do not overlap.
+    pub fn from_parts(
+        params: PartitionParams,
+        universe: Option<Rect>,
+        enclosed: bool,
+        partitions: Vec<Partition>,
+        next_id: u64,
+        negative: NegativeExperiences,
+    ) -> Result<Self, MapError> {
+        let mut p = Partitioning::new(params);
+        p.universe = universe;
+        p.enclosed = enclosed;
+        p.next_id = next_id;
+        for part in partitions {
+            let r = part.rect;
+            let finite = [r.x0, r.y0, r.x1, r.y1].iter().all(|v| v.is_finite());
+            if !finite || r.x0 >= r.x1 || r.y0 >= r.y1 {
+                return Err(MapError::State(format!(
+                    "partition {} has a bad rectangle {r:?}",
+                    part.id
+                )));
+            }
+            if part.id.0 >= next_id {
+                return Err(MapError::State(format!(
+                    "partition {} is not below next_id {next_id}",
+                    part.id
+                )));
+            }
+            if !part.visits.is_finite() || part.visits < 0.0 {
+                return Err(MapError::State(format!(
+                    "partition {} has a bad visit counter",
+                    part.id
+                )));
+            }
+            if p.parts.contains_key(&part.id) {
+                return Err(MapError::State(format!(
+                    "partition {} appears twice",
+                    part.id
+                )));
+            }
+            p.insert_part(part);
+        }
+        let all: Vec<&Partition> = p.parts.values().collect();
+        for (i, a) in all.iter().enumerate() {
+            if let Some(b) = all[i + 1..].iter().find(|b| a.rect.overlaps(&b.rect)) {
+                return Err(MapError::State(format!(
+                    "partitions {} and {} overlap",
+                    a.id, b.id
+                )));
+            }
+        }
+        p.negative = negative;
+        Ok(p)
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> PartitionParams {
+        self.params
+    }
+
+    /// The tiled universe (None while P = ∅).
+    pub fn universe(&self) -> Option<Rect> {
+        self.universe
+    }
+
+    /// Whether an enclosure fixed the universe.
+    pub fn is_enclosed(&self) -> bool {
+        self.enclosed
+    }
+
+    /// The next id to be given out.
+    pub fn next_id(&self) -> u64 {
+        self.next_id
+    }
+
+    /// Number of partitions P.
+    pub fn len(&self) -> usize {
+        self.parts.len()
+    }
+
+    /// Whether P = ∅.
+    pub fn is_empty(&self) -> bool {
+        self.parts.is_empty()
+    }
+
+    /// Every partition, by id.
+    pub fn partitions(&self) -> impl Iterator<Item = &Partition> + '_ {
+        self.parts.values()
+    }
+
+    /// The free partitions, by id.
+    pub fn free_partitions(&self) -> impl Iterator<Item = &Partition> + '_ {
+        self.parts.values().filter(|p| p.label == Label::Free)
+    }
+
+    /// One partition.
+    pub fn get(&self, id: PartitionId) -> Option<&Partition> {
+        self.parts.get(&id)
+    }
+
+    /// The partition holding a point (on a shared edge: the free one, then the smaller id).
+    pub fn partition_at(&self, x: f64, y: f64) -> Option<&Partition> {
+        let mut best: Option<&Partition> = None;
+        for p in self.parts.values().filter(|p| p.rect.contains(x, y)) {
+            if best.is_none_or(|b| b.label == Label::Occupied && p.label == Label::Free) {
+                best = Some(p);
+            }
+        }
+        best
+    }
+
+    /// The database D.
+    pub fn negative(&self) -> &NegativeExperiences {
+        &self.negative
+    }
+
+    /// The partitions sharing a boundary segment with `id`, with that
+    /// segment, ordered by id.
+    pub fn neighbours(&self, id: PartitionId) -> Vec<(PartitionId, AxisSegment)> {
+        let Some(p) = self.parts.get(&id) else {
+            return Vec::new();
+        };
+        let r = p.rect;
+        let mut out = Vec::new();
+        for list in [
+            self.index.by_x0.get(&bits(r.x1)),
+            self.index.by_x1.get(&bits(r.x0)),
+            self.index.by_y0.get(&bits(r.y1)),
+            self.index.by_y1.get(&bits(r.y0)),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            for &q in list {
+                if let Some(seg) = shared_boundary(&r, &self.parts[&q].rect) {
+                    out.push((q, seg));
+                }
+            }
+        }
+        out.sort_by_key(|(q, _)| *q);
+        out.dedup_by_key(|(q, _)| *q);
+        out
+    }
+
+    /// Counts a visit of partition `id` (c(p) += 1).
+    pub fn record_visit(&mut self, id: PartitionId) -> Result<(), MapError> {
+        let p = self
+            .parts
+            .get_mut(&id)
+            .ok_or(MapError::UnknownPartition(id))?;
+        p.visits += 1.0;
+        Ok(())
+    }
+
+    /// Multiplies every visit counter by `lambda` (c(p) ← λ·c(p)).
+    pub fn decay_visits(&mut self, lambda: f64) {
+        for p in self.parts.values_mut() {
+            p.visits *= lambda;
+        }
+    }
+
+    /// Records that the robot failed to cross from `a` to `b`: (a, b, false)
+    /// along their shared boundary. They must be adjacent.
+    pub fn record_failed_crossing(
+        &mut self,
+        a: PartitionId,
+        b: PartitionId,
+    ) -> Result<(), MapError> {
+        let ra = self
+            .parts
+            .get(&a)
+            .ok_or(MapError::UnknownPartition(a))?
+            .rect;
+        let rb = self
+            .parts
+            .get(&b)
+            .ok_or(MapError::UnknownPartition(b))?
+            .rect;
+        let seg = shared_boundary(&ra, &rb).ok_or(MapError::NotAdjacent(a, b))?;
+        self.negative.insert(a, b, seg);
+        Ok(())
+    }
+
+    fn fresh_id(&mut self) -> PartitionId {
+        let id = PartitionId(self.next_id);
+        self.next_id += 1;
+        id
+    }
+
+    fn insert_part(&mut self, p: Partition) {
+        self.index.add(p.id, &p.rect);
+        self.parts.insert(p.id, p);
+    }
+
+    fn remove_part(&mut self, id: PartitionId) -> Option<Partition> {
+        let p = self.parts.remove(&id)?;
+        self.index.remove(id, &p.rect);
+        Some(p)
+    }
+
+    fn add_free(&mut self, rect: Rect) -> PartitionId {
+        let id = self.fresh_id();
+        self.insert_part(Partition {
+            id,
+            rect,
+            label: Label::Free,
+            visits: 0.0,
+        });
+        id
+    }
+
+    /// Carries D's entries of a partition that no longer exists as it was
+    /// over to the partitions that now cover it.
+    fn remap_negative(&mut self, old: PartitionId, replacements: &[PartitionId]) {
+        for (other, seg) in self.negative.take_involving(old) {
+            let Some(ro) = self.parts.get(&other).map(|p| p.rect) else {
+                continue;
+            };
+            for &new in replacements {
+                if new == other {
+                    continue;
+                }
+                let Some(rn) = self.parts.get(&new).map(|p| p.rect) else {
+                    continue;
+                };
+                if let Some(ov) = shared_boundary(&rn, &ro).and_then(|s| s.overlap(&seg)) {
+                    self.negative.insert(new, other, ov);
+                }
+            }
+        }
+    }
+
+    /// Grows the universe to `target` (which holds it): the new area is free.
+    fn grow_universe(&mut self, target: Rect, changed: &mut BTreeSet<PartitionId>) {
+        let Some(u) = self.universe else {
+            changed.insert(self.add_free(target));
+            self.universe = Some(target);
+            return;
+        };
+        let strips = [
+            Rect {
+                x0: target.x0,
+                y0: target.y0,
+                x1: u.x0,
+                y1: target.y1,
+            },
+            Rect {
+                x0: u.x1,
+                y0: target.y0,
+                x1: target.x1,
+                y1: target.y1,
+            },
+            Rect {
+                x0: u.x0,
+                y0: target.y0,
+                x1: u.x1,
+                y1: u.y0,
+            },
+            Rect {
+                x0: u.x0,
+                y0: u.y1,
+                x1: u.x1,
+                y1: target.y1,
+            },
+        ];
+        for s in strips {
+            if s.x0 < s.x1 && s.y0 < s.y1 {
+                changed.insert(self.add_free(s));
+            }
+        }
+        self.universe = Some(target);
+    }
+
+    /// Shrinks the universe to `bounds`: partitions outside are dropped,
+    /// those across are clipped (keeping id, label and counter).
+    fn clip_universe(&mut self, bounds: Rect, changed: &mut BTreeSet<PartitionId>) {
+        let ids: Vec<PartitionId> = self
+            .parts
+            .values()
+            .filter(|p| !bounds.contains_rect(&p.rect))
+            .map(|p| p.id)
+            .collect();
+        for id in ids {
+            let Some(mut p) = self.remove_part(id) else {
+                continue;
+            };
+            match p.rect.intersection(&bounds) {
+                Some(r) => {
+                    p.rect = r;
+                    self.insert_part(p);
+                    self.remap_negative(id, &[id]);
+                    changed.insert(id);
+                }
+                None => {
+                    self.remap_negative(id, &[]);
+                }
+            }
+        }
+        self.universe = Some(bounds);
+    }
+
+    /// Inserts a modelled outline: the learner's and `cogmap ideal`'s one
+    /// code path (paper §III-C: split, label, update D, merge).
+    pub fn insert_obstacle(
+        &mut self,
+        outline: &RectilinearPolygon,
+        kind: BoundaryKind,
+    ) -> Result<InsertReport, MapError> {
+        let bbox = outline.bounds();
+        let mut changed = BTreeSet::new();
+        match kind {
+            BoundaryKind::Obstacle => {
+                let m = self.params.universe_margin;
+                let grown = Rect {
+                    x0: bbox.x0 - m,
+                    y0: bbox.y0 - m,
+                    x1: bbox.x1 + m,
+                    y1: bbox.y1 + m,
+                };
+                match self.universe {
+                    None => self.grow_universe(grown, &mut changed),
+                    Some(u) if !self.enclosed && !u.contains_rect(&bbox) => {
+                        self.grow_universe(u.union_bounds(&grown), &mut changed)
+                    }
+                    _ => {}
+                }
+            }
+            BoundaryKind::Enclosure => {
+                match self.universe {
+                    None => self.grow_universe(bbox, &mut changed),
+                    Some(u) if !u.contains_rect(&bbox) => {
+                        self.grow_universe(u.union_bounds(&bbox), &mut changed)
+                    }
+                    _ => {}
+                }
+                if self.universe != Some(bbox) {
+                    self.clip_universe(bbox, &mut changed);
+                }
+                self.enclosed = true;
+            }
+        }
+
+        let mut report = InsertReport::default();
+        let candidates: Vec<PartitionId> = self
+            .parts
+            .values()
+            .filter(|p| {
+                p.label == Label::Free
+                    && (kind == BoundaryKind::Enclosure || p.rect.overlaps(&bbox))
+            })
+            .map(|p| p.id)
+            .collect();
+        let mut obstacle_pieces = Vec::new();
+        for id in candidates {
+            let q = self.parts[&id];
+            let Some(pieces) = split_by_outline(&q.rect, outline, kind) else {
+                continue;
+            };
+            self.remove_part(id);
+            if pieces.len() == 1 {
+                // Wholly solid: relabel in place.
+                self.insert_part(Partition {
+                    label: Label::Occupied,
+                    ..q
+                });
+                self.remap_negative(id, &[id]);
+                obstacle_pieces.push(id);
+                changed.insert(id);
+                continue;
+            }
+            report.splits += 1;
+            let keeper = pieces.iter().enumerate().fold(0, |best, (k, p)| {
+                if p.0.area() > pieces[best].0.area() {
+                    k
+                } else {
+                    best
+                }
+            });
+            let mut new_ids = Vec::with_capacity(pieces.len());
+            for (k, (rect, solid)) in pieces.into_iter().enumerate() {
+                let pid = if k == keeper { id } else { self.fresh_id() };
+                let label = if solid { Label::Occupied } else { q.label };
+                self.insert_part(Partition {
+                    id: pid,
+                    rect,
+                    label,
+                    visits: q.visits,
+                });
+                if solid {
+                    obstacle_pieces.push(pid);
+                }
+                new_ids.push(pid);
+                changed.insert(pid);
+            }
+            self.remap_negative(id, &new_ids);
+        }
+        report.obstacle_pieces = obstacle_pieces.len();
+
+        // D: the transitions between the obstacle's partitions and their neighbours.
+        let pieces: BTreeSet<PartitionId> = obstacle_pieces.iter().copied().collect();
+        for &o in &obstacle_pieces {
+            for (n, seg) in self.neighbours(o) {
+                if !pieces.contains(&n) {
+                    self.negative.insert(o, n, seg);
+                }
+            }
+        }
+
+        report.merges = self.merge_redundant(changed);
+        if self.params.strategy == PartitionStrategy::Minimal {
+            self.repartition_minimal();
+        }
+        Ok(report)
+    }
+
+    /// A merge partner of `id`: same label, a whole common edge, not
+    /// forbidden in D. Looks right, up, left, down, in that order.
+    fn merge_partner(&self, id: PartitionId) -> Option<PartitionId> {
+        let p = &self.parts[&id];
+        let r = p.rect;
+        for list in [
+            self.index.by_x0.get(&bits(r.x1)),
+            self.index.by_y0.get(&bits(r.y1)),
+            self.index.by_x1.get(&bits(r.x0)),
+            self.index.by_y1.get(&bits(r.y0)),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            let found = list.iter().copied().filter(|&q| {
+                let o = &self.parts[&q];
+                o.label == p.label && union_is_rect(&r, &o.rect) && !self.negative.contains(id, q)
+            });
+            if let Some(q) = found.min() {
+                return Some(q);
+            }
+        }
+        None
+    }
+
+    /// Merges redundant partitions, starting from `worklist`; returns the count.
+    fn merge_redundant(&mut self, mut worklist: BTreeSet<PartitionId>) -> usize {
+        let mut merges = 0;
+        while let Some(id) = worklist.pop_first() {
+            if !self.parts.contains_key(&id) {
+                continue;
+            }
+            let Some(other) = self.merge_partner(id) else {
+                continue;
+            };
+            let (Some(a), Some(b)) = (self.remove_part(id), self.remove_part(other)) else {
+                continue;
+            };
+            let (aa, ab) = (a.rect.area(), b.rect.area());
+            let keep = if aa > ab || (aa == ab && a.id < b.id) {
+                a.id
+            } else {
+                b.id
+            };
+            let visits = (a.visits * aa + b.visits * ab) / (aa + ab);
+            self.insert_part(Partition {
+                id: keep,
+                rect: a.rect.union_bounds(&b.rect),
+                label: a.label,
+                visits,
+            });
+            self.remap_negative(a.id, &[keep]);
+            self.remap_negative(b.id, &[keep]);
+            worklist.remove(&other);
+            worklist.insert(keep);
+            merges += 1;
+        }
+        merges
+    }
+
+    /// The `minimal` strategy: every label region re-partitioned into the
+    /// fewest rectangles (D's boundaries between same-label partitions kept
+    /// as walls), identities and counters carried over by overlap.
+    fn repartition_minimal(&mut self) {
+        if self.parts.is_empty() {
+            return;
+        }
+        let xs = sorted_unique(
+            self.parts
+                .values()
+                .flat_map(|p| [p.rect.x0, p.rect.x1])
+                .collect(),
+        );
+        let ys = sorted_unique(
+            self.parts
+                .values()
+                .flat_map(|p| [p.rect.y0, p.rect.y1])
+                .collect(),
+        );
+        let mut grid = CellGrid::new(xs, ys);
+        let mut owner = vec![PartitionId(u64::MAX); grid.nx * grid.ny];
+        let mut class = vec![u32::MAX; grid.nx * grid.ny];
+        for p in self.parts.values() {
+            let (Some(i0), Some(i1), Some(j0), Some(j1)) = (
+                coord_index(&grid.xs, p.rect.x0),
+                coord_index(&grid.xs, p.rect.x1),
+                coord_index(&grid.ys, p.rect.y0),
+                coord_index(&grid.ys, p.rect.y1),
+            ) else {
+                continue;
+            };
+            for j in j0..j1 {
+                for i in i0..i1 {
+                    let c = grid.cell(i, j);
+                    owner[c] = p.id;
+                    class[c] = match p.label {
+                        Label::Free => 0,
+                        Label::Occupied => 1,
+                    };
+                }
+            }
+        }
+        grid.wall_between_classes(&class);
+        for e in self.negative.iter() {
+            wall_segment(&mut grid, &e.boundary);
+        }
+        minimal::cut_optimally(&mut grid);
+        let rects = grid.face_rects();
+
+        // Overlaps between new rectangles and old partitions.
+        let mut overlaps: Vec<(f64, usize, PartitionId)> = Vec::new();
+        let mut new_parts = Vec::with_capacity(rects.len());
+        for (k, &(i0, j0, i1, j1)) in rects.iter().enumerate() {
+            let mut per_owner: BTreeMap<PartitionId, f64> = BTreeMap::new();
+            for j in j0..j1 {
+                for i in i0..i1 {
+                    *per_owner.entry(owner[grid.cell(i, j)]).or_default() += grid.cell_area(i, j);
+                }
+            }
+            let area: f64 = per_owner.values().sum();
+            let visits = per_owner
+                .iter()
+                .map(|(id, a)| self.parts.get(id).map_or(0.0, |p| p.visits) * a)
+                .sum::<f64>()
+                / area;
+            let label = if class[grid.cell(i0, j0)] == 0 {
+                Label::Free
+            } else {
+                Label::Occupied
+            };
+            let rect = Rect {
+                x0: grid.xs[i0],
+                y0: grid.ys[j0],
+                x1: grid.xs[i1],
+                y1: grid.ys[j1],
+            };
+            new_parts.push((rect, label, visits));
+            overlaps.extend(per_owner.into_iter().map(|(id, a)| (a, k, id)));
+        }
+        overlaps.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)).then(a.1.cmp(&b.1)));
+        let mut assigned: Vec<Option<PartitionId>> = vec![None; new_parts.len()];
+        let mut used = BTreeSet::new();
+        for (_, k, id) in overlaps {
+            if assigned[k].is_none() && !used.contains(&id) {
+                assigned[k] = Some(id);
+                used.insert(id);
+            }
+        }
+        let negative = self.negative.take_all();
+        self.parts.clear();
+        self.index = EdgeIndex::default();
+        for (k, (rect, label, visits)) in new_parts.into_iter().enumerate() {
+            let id = match assigned[k] {
+                Some(id) => id,
+                None => self.fresh_id(),
+            };
+            self.insert_part(Partition {
+                id,
+                rect,
+                label,
+                visits,
+            });
+        }
+        // D: every pair now on the two sides of a recorded boundary.
+        for e in negative {
+            let seg = e.boundary;
+            let (lo_side, hi_side): (Vec<&Partition>, Vec<&Partition>) = match seg.orientation {
+                Orientation::Vertical => (
+                    self.index
+                        .by_x1
+                        .get(&bits(seg.at))
+                        .into_iter()
+                        .flatten()
+                        .map(|id| &self.parts[id])
+                        .collect(),
+                    self.index
+                        .by_x0
+                        .get(&bits(seg.at))
+                        .into_iter()
+                        .flatten()
+                        .map(|id| &self.parts[id])
+                        .collect(),
+                ),
+                Orientation::Horizontal => (
+                    self.index
+                        .by_y1
+                        .get(&bits(seg.at))
+                        .into_iter()
+                        .flatten()
+                        .map(|id| &self.parts[id])
+                        .collect(),
+                    self.index
+                        .by_y0
+                        .get(&bits(seg.at))
+                        .into_iter()
+                        .flatten()
+                        .map(|id| &self.parts[id])
+                        .collect(),
+                ),
+            };
+            let mut add = Vec::new();
+            for a in &lo_side {
+                for b in &hi_side {
+                    if let Some(ov) =
+                        shared_boundary(&a.rect, &b.rect).and_then(|s| s.overlap(&seg))
+                    {
+                        add.push((a.id, b.id, ov));
+                    }
+                }
+            }
+            for (a, b, ov) in add {
+                self.negative.insert(a, b, ov);
+            }
+        }
+    }
+}
+
+/// Walls the grid edges along a segment whose ends are grid coordinates.
+fn wall_segment(grid: &mut CellGrid, seg: &AxisSegment) {
+    match seg.orientation {
+        Orientation::Vertical => {
+            let Some(i) = coord_index(&grid.xs, seg.at) else {
+                return;
+            };
+            for j in 0..grid.ny {
+                if grid.ys[j] >= seg.from && grid.ys[j + 1] <= seg.to {
+                    grid.set_vwall(i, j);
+                }
+            }
+        }
+        Orientation::Horizontal => {
+            let Some(j) = coord_index(&grid.ys, seg.at) else {
+                return;
+            };
+            for i in 0..grid.nx {
+                if grid.xs[i] >= seg.from && grid.xs[i + 1] <= seg.to {
+                    grid.set_hwall(i, j);
+                }
+            }
+        }
+    }
+}
+
+/// Splits rectangle `q` by an outline: `None` if no part of `q` becomes
+/// solid; otherwise the pieces (rectangle, solid?) in row-major order of
+/// their lower-left cell — a single solid piece when all of `q` is solid.
+/// Corners of the outline inside `q` are connected to the closest wall, in
+/// tracing order.
+pub(crate) fn split_by_outline(
+    q: &Rect,
+    outline: &RectilinearPolygon,
+    kind: BoundaryKind,
+) -> Option<Vec<(Rect, bool)>> {
+    let inner = |v: f64, lo: f64, hi: f64| v > lo && v < hi;
+    let mut xs = vec![q.x0, q.x1];
+    let mut ys = vec![q.y0, q.y1];
+    for &(x, y) in outline.vertices() {
+        if inner(x, q.x0, q.x1) {
+            xs.push(x);
+        }
+        if inner(y, q.y0, q.y1) {
+            ys.push(y);
+        }
+    }
+    let xs = sorted_unique(xs);
+    let ys = sorted_unique(ys);
+    let mut grid = CellGrid::new(xs, ys);
+    let mut solid = vec![0u32; grid.nx * grid.ny];
+    let mut count = 0;
+    for j in 0..grid.ny {
+        for i in 0..grid.nx {
+            let (cx, cy) = grid.centre(i, j);
+            let s = outline.contains(cx, cy) == (kind == BoundaryKind::Obstacle);
+            if s {
+                solid[grid.cell(i, j)] = 1;
+                count += 1;
+            }
+        }
+    }
+    if count == 0 {
+        return None;
+    }
+    if count == solid.len() {
+        return Some(vec![(*q, true)]);
+    }
+    grid.wall_between_classes(&solid);
+    let corners: Vec<(usize, usize)> = outline
+        .vertices()
+        .iter()
+        .filter(|&&(x, y)| inner(x, q.x0, q.x1) && inner(y, q.y0, q.y1))
+        .filter_map(|&(x, y)| Some((coord_index(&grid.xs, x)?, coord_index(&grid.ys, y)?)))
+        .collect();
+    grid.cut_all_reflex(&corners);
+    Some(
+        grid.face_rects()
+            .into_iter()
+            .map(|(i0, j0, i1, j1)| {
+                (
+                    Rect {
+                        x0: grid.xs[i0],
+                        y0: grid.ys[j0],
+                        x1: grid.xs[i1],
+                        y1: grid.ys[j1],
+                    },
+                    solid[grid.cell(i0, j0)] == 1,
+                )
+            })
+            .collect(),
+    )
+}

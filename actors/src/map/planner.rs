@@ -1,0 +1,361 @@
+//! The planner (paper §III-E): the shortest path on the topological graph
+//! from the robot's position to a target partition, then the low-level plan
+//! of axis-parallel waypoints (move parallel to the next shared boundary
+//! until in front of its middle, then cross it perpendicularly).
+//!
+//! Path costs run along boundary midpoints: start → middle of each crossed
+//! boundary → centre of the target, each leg measured in Manhattan distance
+//! because the robot only moves parallel to the axes. Dijkstra runs over
+//! (arc, side) states so that this cost is exact.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use super::geom::{manhattan, AxisSegment, Orientation, Point};
+use super::graph::TopologicalGraph;
+use super::partition::{Label, PartitionId, Partitioning};
+use super::MapError;
+
+/// A path on the graph.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// The partitions passed through, from the start's to the target.
+    pub partitions: Vec<PartitionId>,
+    /// The boundaries crossed, one fewer than `partitions`.
+    pub crossings: Vec<AxisSegment>,
+    /// Length along the boundary midpoints to the target's centre, metres (Manhattan).
+    pub cost: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Queued {
+    cost: f64,
+    state: usize,
+}
+
+impl Eq for Queued {}
+
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // Min-heap on cost; ties by state for determinism.
+        other
+            .cost
+            .total_cmp(&self.cost)
+            .then(other.state.cmp(&self.state))
+    }
+}
+
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// The free partition holding `start`.
+pub fn start_partition(p: &Partitioning, start: Point) -> Result<PartitionId, MapError> {
+    p.partition_at(start.0, start.1)
+        .filter(|q| q.label == Label::Free)
+        .map(|q| q.id)
+        .ok_or(MapError::NotInFreeSpace(start.0, start.1))
+}
+
+/// The shortest path from `start` to the centre of `target`.
+pub fn shortest_path(
+    p: &Partitioning,
+    graph: &TopologicalGraph,
+    start: Point,
+    target: PartitionId,
+) -> Result<Plan, MapError> {
+    let from = start_partition(p, start)?;
+    let goal_rect = p
+        .get(target)
+        .ok_or(MapError::UnknownPartition(target))?
+        .rect;
+    let goal = goal_rect.center();
+    let (Some(s), Some(t)) = (graph.index_of(from), graph.index_of(target)) else {
+        return Err(MapError::NoPath(target));
+    };
+    if s == t {
+        return Ok(Plan {
+            partitions: vec![from],
+            crossings: Vec::new(),
+            cost: manhattan(start, goal),
+        });
+    }
+    // State 2e + k: arc e crossed into its end k (0 → arc.a, 1 → arc.b).
+    let arcs = graph.arcs();
+    let node_of = |state: usize| {
+        let arc = &arcs[state / 2];
+        if state & 1 == 0 {
+            arc.a
+        } else {
+            arc.b
+        }
+    };
+    let n_states = 2 * arcs.len();
+    let mut dist = vec![f64::INFINITY; n_states];
+    let mut prev = vec![usize::MAX; n_states];
+    let mut heap = BinaryHeap::new();
+    let push_from = |node: usize,
+                     here: Point,
+                     base: f64,
+                     from_state: usize,
+                     came: Option<usize>,
+                     dist: &mut Vec<f64>,
+                     prev: &mut Vec<usize>,
+                     heap: &mut BinaryHeap<Queued>| {
+        for &e in graph.incident(node) {
+            if Some(e) == came {
+                continue;
+            }
+            let arc = &arcs[e];
+            let state = if arc.a == node { 2 * e + 1 } else { 2 * e };
+            let c = base + manhattan(here, arc.boundary.midpoint());
+            if c < dist[state] {
+                dist[state] = c;
+                prev[state] = from_state;
+                heap.push(Queued { cost: c, state });
+            }
+        }
+    };
+    push_from(
+        s,
+        start,
+        0.0,
+        usize::MAX,
+        None,
+        &mut dist,
+        &mut prev,
+        &mut heap,
+    );
+    let mut best: Option<(f64, usize)> = None;
+    while let Some(Queued { cost, state }) = heap.pop() {
+        if cost > dist[state] {
+            continue;
+        }
+        if best.is_some_and(|(b, _)| cost >= b) {
+            break;
+        }
+        let node = node_of(state);
+        let here = arcs[state / 2].boundary.midpoint();
+        if node == t {
+            let total = cost + manhattan(here, goal);
+            if best.is_none_or(|(b, _)| total < b) {
+                best = Some((total, state));
+            }
+            continue;
+        }
+        push_from(
+            node,
+            here,
+            cost,
+            state,
+            Some(state / 2),
+            &mut dist,
+            &mut prev,
+            &mut heap,
+        );
+    }
+    let (cost, mut state) = best.ok_or(MapError::NoPath(target))?;
+    let mut crossings = Vec::new();
+    let mut nodes = Vec::new();
+    while state != usize::MAX {
+        crossings.push(arcs[state / 2].boundary);
+        nodes.push(graph.nodes()[node_of(state)]);
+        state = prev[state];
+    }
+    nodes.push(from);
+    nodes.reverse();
+    crossings.reverse();
+    Ok(Plan {
+        partitions: nodes,
+        crossings,
+        cost,
+    })
+}
+
+/// The low-level plan: axis-parallel waypoints from `start` through the
+/// plan's boundaries to the target's centre. Each crossing is two moves:
+/// parallel to the boundary until in front of its middle, then perpendicular
+/// across it, `clearance` deep into the next partition (at most half its depth).
+pub fn waypoints(
+    p: &Partitioning,
+    start: Point,
+    plan: &Plan,
+    clearance: f64,
+) -> Result<Vec<Point>, MapError> {
+    let mut out: Vec<Point> = Vec::new();
+    let mut pos = start;
+    let push = |pt: Point, out: &mut Vec<Point>, pos: &mut Point| {
+        if pt != *pos {
+            out.push(pt);
+            *pos = pt;
+        }
+    };
+    for (k, seg) in plan.crossings.iter().enumerate() {
+        let next = p
+            .get(plan.partitions[k + 1])
+            .ok_or(MapError::UnknownPartition(plan.partitions[k + 1]))?
+            .rect;
+        let (mx, my) = seg.midpoint();
+        match seg.orientation {
+            Orientation::Vertical => {
+                push((pos.0, my), &mut out, &mut pos);
+                let into_right = next.x0 == seg.at;
+                let depth = clearance.min(0.5 * next.width());
+                let x = if into_right {
+                    seg.at + depth
+                } else {
+                    seg.at - depth
+                };
+                push((x, my), &mut out, &mut pos);
+            }
+            Orientation::Horizontal => {
+                push((mx, pos.1), &mut out, &mut pos);
+                let into_top = next.y0 == seg.at;
+                let depth = clearance.min(0.5 * next.height());
+                let y = if into_top {
+                    seg.at + depth
+                } else {
+                    seg.at - depth
+                };
+                push((mx, y), &mut out, &mut pos);
+            }
+        }
+    }
+    let target = plan
+        .partitions
+        .last()
+        .copied()
+        .ok_or(MapError::State("empty plan".into()))?;
+    let (cx, cy) = p
+        .get(target)
+        .ok_or(MapError::UnknownPartition(target))?
+        .rect
+        .center();
+    // Finish deeper along the last crossing's direction, then sideways.
+    match plan.crossings.last().map(|s| s.orientation) {
+        Some(Orientation::Horizontal) => {
+            push((pos.0, cy), &mut out, &mut pos);
+        }
+        _ => {
+            push((cx, pos.1), &mut out, &mut pos);
+        }
+    }
+    push((cx, cy), &mut out, &mut pos);
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::geom::RectilinearPolygon;
+    use crate::map::partition::{BoundaryKind, PartitionParams};
+    use cogmap_config::Rect;
+
+    fn two_rooms() -> Partitioning {
+        // 4×2 room, wall x ∈ [2, 2.2] from y = 0 to 1.2: pass above it.
+        let mut p = Partitioning::new(PartitionParams::default());
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 4.0, 2.0])),
+            BoundaryKind::Enclosure,
+        )
+        .unwrap();
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([2.0, 0.0, 2.2, 1.2])),
+            BoundaryKind::Obstacle,
+        )
+        .unwrap();
+        p
+    }
+
+    #[test]
+    fn path_goes_around_the_wall_and_waypoints_are_axis_parallel() {
+        let p = two_rooms();
+        let g = TopologicalGraph::build(&p, 0.1);
+        let start = (0.5, 0.5);
+        let target = p.partition_at(3.5, 0.5).unwrap().id;
+        let plan = shortest_path(&p, &g, start, target).unwrap();
+        assert!(plan.partitions.len() >= 2);
+        assert_eq!(plan.crossings.len(), plan.partitions.len() - 1);
+        let wps = waypoints(&p, start, &plan, 0.05).unwrap();
+        let mut prev = start;
+        for &w in &wps {
+            assert!(
+                w.0 == prev.0 || w.1 == prev.1,
+                "{prev:?} → {w:?} is not axis-parallel"
+            );
+            assert!(
+                p.partition_at(w.0, w.1)
+                    .is_some_and(|q| q.label == Label::Free),
+                "{w:?} not free"
+            );
+            prev = w;
+        }
+        assert_eq!(*wps.last().unwrap(), p.get(target).unwrap().rect.center());
+        // Every boundary is crossed at its middle, perpendicular to it.
+        for seg in &plan.crossings {
+            let m = seg.midpoint();
+            let crossed_at_middle = wps.windows(2).any(|w| match seg.orientation {
+                Orientation::Vertical => {
+                    w[0].1 == m.1 && w[1].1 == m.1 && (w[0].0 - seg.at) * (w[1].0 - seg.at) <= 0.0
+                }
+                Orientation::Horizontal => {
+                    w[0].0 == m.0 && w[1].0 == m.0 && (w[0].1 - seg.at) * (w[1].1 - seg.at) <= 0.0
+                }
+            });
+            assert!(
+                crossed_at_middle || wps.first().is_some_and(|w| *w == m),
+                "{seg:?} not crossed at its middle"
+            );
+        }
+    }
+
+    #[test]
+    fn low_level_plan_of_one_crossing() {
+        // Two free partitions side by side: [0,1]×[0,2] and [1,3]×[0,0.8]
+        // (the corner (1, 0.8) is connected downwards: 0.8 < 1).
+        let mut p = Partitioning::new(PartitionParams::default());
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 3.0, 2.0])),
+            BoundaryKind::Enclosure,
+        )
+        .unwrap();
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([1.0, 0.8, 3.0, 2.0])),
+            BoundaryKind::Obstacle,
+        )
+        .unwrap();
+        let a = p.partition_at(0.5, 1.5).unwrap().id;
+        let b = p.partition_at(2.0, 0.4).unwrap().id;
+        assert_ne!(a, b);
+        let g = TopologicalGraph::build(&p, 0.1);
+        let plan = shortest_path(&p, &g, (0.5, 1.8), b).unwrap();
+        assert_eq!(plan.partitions, vec![a, b]);
+        let seg = plan.crossings[0];
+        assert_eq!(
+            (seg.orientation, seg.at, seg.from, seg.to),
+            (Orientation::Vertical, 1.0, 0.0, 0.8)
+        );
+        let wps = waypoints(&p, (0.5, 1.8), &plan, 0.1).unwrap();
+        // Down to the middle of the boundary (y = 0.4), across to x = 1.1,
+        // then to the centre (2, 0.4) of the target.
+        assert_eq!(wps, vec![(0.5, 0.4), (1.1, 0.4), (2.0, 0.4)]);
+        assert!((plan.cost - (0.5 + 1.4 + 1.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unreachable_target_is_an_error() {
+        let p = two_rooms();
+        let g = TopologicalGraph::build(&p, 5.0);
+        let target = p.partition_at(3.5, 0.5).unwrap().id;
+        assert_eq!(
+            shortest_path(&p, &g, (0.5, 0.5), target),
+            Err(MapError::NoPath(target))
+        );
+        assert!(matches!(
+            shortest_path(&p, &g, (2.1, 0.5), target),
+            Err(MapError::NotInFreeSpace(..))
+        ));
+    }
+}

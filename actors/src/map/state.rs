@@ -1,0 +1,149 @@
+//! The persisted map ([`MapState`]): partitions with ids, labels and visit
+//! counters, the boundary lines (for alignment), the database D and the
+//! next id — everything the map-update actor needs to resume after a
+//! restart, and what `cogmap render` draws. Serde JSON, versioned: a state
+//! of another version is refused rather than misread.
+
+use cogmap_config::sections::map::PartitionStrategy;
+use cogmap_config::Rect;
+use serde::{Deserialize, Serialize};
+
+use super::lines::AxisLine;
+use super::negative::{NegativeExperience, NegativeExperiences};
+use super::partition::{Partition, PartitionParams, Partitioning};
+use super::MapError;
+
+/// The format version this code writes and reads.
+pub const MAP_STATE_VERSION: u32 = 1;
+
+/// A snapshot of the map, as persisted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapState {
+    /// [`MAP_STATE_VERSION`].
+    pub version: u32,
+    pub strategy: PartitionStrategy,
+    pub universe_margin: f64,
+    pub universe: Option<Rect>,
+    pub enclosed: bool,
+    pub partitions: Vec<Partition>,
+    pub lines: Vec<AxisLine>,
+    pub negative: Vec<NegativeExperience>,
+    pub next_id: u64,
+}
+
+impl MapState {
+    /// Captures a partitioning and its lines.
+    pub fn capture(map: &Partitioning, lines: &[AxisLine]) -> Self {
+        let params = map.params();
+        MapState {
+            version: MAP_STATE_VERSION,
+            strategy: params.strategy,
+            universe_margin: params.universe_margin,
+            universe: map.universe(),
+            enclosed: map.is_enclosed(),
+            partitions: map.partitions().copied().collect(),
+            lines: lines.to_vec(),
+            negative: map.negative().iter().collect(),
+            next_id: map.next_id(),
+        }
+    }
+
+    /// Rebuilds the partitioning and the lines, checking the state.
+    pub fn restore(&self) -> Result<(Partitioning, Vec<AxisLine>), MapError> {
+        if self.version != MAP_STATE_VERSION {
+            return Err(MapError::State(format!(
+                "version {} (this build reads version {MAP_STATE_VERSION})",
+                self.version
+            )));
+        }
+        let params = PartitionParams {
+            strategy: self.strategy,
+            universe_margin: self.universe_margin,
+        };
+        let negative: NegativeExperiences = self.negative.iter().copied().collect();
+        let map = Partitioning::from_parts(
+            params,
+            self.universe,
+            self.enclosed,
+            self.partitions.clone(),
+            self.next_id,
+            negative,
+        )?;
+        if let Some(e) = self
+            .negative
+            .iter()
+            .find(|e| map.get(e.a).is_none() || map.get(e.b).is_none())
+        {
+            return Err(MapError::State(format!(
+                "negative experience ({}, {}) names a missing partition",
+                e.a, e.b
+            )));
+        }
+        Ok((map, self.lines.clone()))
+    }
+
+    /// JSON text.
+    pub fn to_json(&self) -> String {
+        // Serializing plain data with finite floats cannot fail; NaN would
+        // become null, which `from_json` then refuses.
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+
+    /// Parses JSON text (`origin` names it in errors).
+    pub fn from_json(text: &str, origin: &str) -> Result<Self, MapError> {
+        serde_json::from_str(text)
+            .map_err(|e| MapError::State(format!("{origin}:{}:{}: {e}", e.line(), e.column())))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::geom::{Orientation, RectilinearPolygon};
+    use crate::map::partition::BoundaryKind;
+
+    #[test]
+    fn round_trip_keeps_everything() {
+        let mut p = Partitioning::new(PartitionParams::default());
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 3.0, 3.0])),
+            BoundaryKind::Enclosure,
+        )
+        .unwrap();
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([1.0, 1.0, 2.0, 2.0])),
+            BoundaryKind::Obstacle,
+        )
+        .unwrap();
+        let first = p.free_partitions().next().unwrap().id;
+        p.record_visit(first).unwrap();
+        let lines = [AxisLine {
+            orientation: Orientation::Vertical,
+            offset: 1.0,
+            from: 1.0,
+            to: 2.0,
+        }];
+        let s = MapState::capture(&p, &lines);
+        let back = MapState::from_json(&s.to_json(), "t").unwrap();
+        assert_eq!(back, s);
+        let (q, l) = back.restore().unwrap();
+        assert_eq!(l, lines);
+        assert_eq!(
+            q.partitions().copied().collect::<Vec<_>>(),
+            p.partitions().copied().collect::<Vec<_>>()
+        );
+        assert_eq!(q.negative(), p.negative());
+        assert_eq!(q.next_id(), p.next_id());
+        assert_eq!(q.neighbours(first), p.neighbours(first));
+    }
+
+    #[test]
+    fn bad_states_are_refused() {
+        let mut s = MapState::capture(&Partitioning::new(PartitionParams::default()), &[]);
+        s.version = 99;
+        assert!(matches!(s.restore(), Err(MapError::State(m)) if m.contains("version 99")));
+        let err = MapState::from_json("{\"version\": 1,", "snap.json").unwrap_err();
+        assert!(matches!(err, MapError::State(m) if m.starts_with("snap.json:1:")));
+    }
+}
