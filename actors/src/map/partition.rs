@@ -11,7 +11,7 @@
 //! the outline, or an earlier cut), which always leaves rectangles; the
 //! pieces are labelled, D records the obstacle's transitions to its
 //! neighbours, and redundant partitions (same label, union a rectangle,
-//! transition not forbidden in D) are merged over all of P.
+//! and for free ones a transition not forbidden in D) are merged over all of P.
 //!
 //! **Identities and visit counters** (the documented rule):
 //! - split: the largest piece keeps the id (ties: the first piece in
@@ -608,8 +608,10 @@ impl Partitioning {
         Ok(report)
     }
 
-    /// A merge partner of `id`: same label, a whole common edge, not
-    /// forbidden in D. Looks right, up, left, down, in that order.
+    /// A merge partner of `id`: same label, a whole common edge and, for
+    /// free partitions, a transition not forbidden in D (a failed crossing
+    /// means something unmodelled lies between them; between two occupied
+    /// partitions D's entries are moot). Looks right, up, left, down.
     fn merge_partner(&self, id: PartitionId) -> Option<PartitionId> {
         let p = &self.parts[&id];
         let r = p.rect;
@@ -624,7 +626,9 @@ impl Partitioning {
         {
             let found = list.iter().copied().filter(|&q| {
                 let o = &self.parts[&q];
-                o.label == p.label && union_is_rect(&r, &o.rect) && !self.negative.contains(id, q)
+                o.label == p.label
+                    && union_is_rect(&r, &o.rect)
+                    && !(p.label == Label::Free && self.negative.contains(id, q))
             });
             if let Some(q) = found.min() {
                 return Some(q);
@@ -712,7 +716,10 @@ impl Partitioning {
         }
         grid.wall_between_classes(&class);
         for e in self.negative.iter() {
-            wall_segment(&mut grid, &e.boundary);
+            let free = |id| self.parts.get(&id).is_some_and(|p| p.label == Label::Free);
+            if free(e.a) && free(e.b) {
+                wall_segment(&mut grid, &e.boundary);
+            }
         }
         minimal::cut_optimally(&mut grid);
         let rects = grid.face_rects();

@@ -1,14 +1,180 @@
-//! `cogmap ideal`.
+//! `cogmap ideal`: the map perfect perception would build. The true free
+//! space's outlines (the perimeter around the start and each obstacle
+//! cluster) go through the learner's own insertion code
+//! ([`Partitioning::insert_obstacle`](cogmap_actors::map::Partitioning::insert_obstacle)),
+//! in the given or a seeded random order; the command prints a summary
+//! and optionally writes a JSON report and an SVG picture.
+
+use std::path::PathBuf;
+
+use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
+use cogmap_actors::map::picture::{render_svg, Picture};
+use cogmap_actors::map::{evaluate, PartitionParams, TopologicalGraph};
+use cogmap_config::schema::MapSection;
+use cogmap_config::sections::map::PartitionStrategy;
+use cogmap_config::{RobotModel, World};
+use serde::Serialize;
 
 use crate::error::CommandError;
 
+/// Insertion order of the outlines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OrderArg {
+    /// The perimeter first, then the obstacle clusters in world-file order.
+    Given,
+    /// Shuffled with `--seed`.
+    Random,
+}
+
+/// Partitioning strategy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum StrategyArg {
+    /// The paper's rule (corners to the closest perpendicular edge, then merges).
+    Paper,
+    /// Every label region re-partitioned into the fewest rectangles.
+    Minimal,
+}
+
 /// Arguments of `cogmap ideal`.
 #[derive(Debug, clap::Args)]
-pub struct IdealArgs {}
+pub struct IdealArgs {
+    /// A built-in world (`lab`, `office`, `corridor`) or a world file.
+    #[arg(long)]
+    pub world: String,
+    /// Insertion order of the outlines.
+    #[arg(long, value_enum, default_value = "given")]
+    pub order: OrderArg,
+    /// Seed of the random order.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Partitioning strategy.
+    #[arg(long, value_enum, default_value = "paper")]
+    pub strategy: StrategyArg,
+    /// The robot whose diameter decides which passages become graph arcs.
+    #[arg(long, default_value = "khepera")]
+    pub robot: String,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Write an SVG picture here.
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
+}
+
+/// The JSON report of `cogmap ideal`.
+#[derive(Debug, Serialize)]
+struct IdealReport<'a> {
+    world: &'a str,
+    robot: &'a str,
+    strategy: &'a str,
+    order: &'a str,
+    seed: u64,
+    partitions: usize,
+    free_partitions: usize,
+    p_min: usize,
+    p_over_p_min: f64,
+    error: f64,
+    coverage: f64,
+    false_free_area: f64,
+    false_occupied_area: f64,
+    uncovered_area: f64,
+    unreachable_free_area: f64,
+    graph_nodes: usize,
+    graph_arcs: usize,
+    negative_experiences: usize,
+    outlines: usize,
+}
 
 /// Runs `cogmap ideal`.
-pub fn execute(_args: &IdealArgs) -> Result<(), CommandError> {
-    Err(CommandError::Runtime(
-        "`cogmap ideal` is not built yet".into(),
-    ))
+pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
+    let world = World::resolve(&args.world)?;
+    let robot = RobotModel::resolve(&args.robot)?;
+    let section = MapSection {
+        strategy: match args.strategy {
+            StrategyArg::Paper => PartitionStrategy::Paper,
+            StrategyArg::Minimal => PartitionStrategy::Minimal,
+        },
+        ..MapSection::default()
+    };
+    let order = match args.order {
+        OrderArg::Given => InsertionOrder::Given,
+        OrderArg::Random => InsertionOrder::Random,
+    };
+    let (map, outlines) = ideal_map(
+        &world,
+        PartitionParams::from_config(&section),
+        order,
+        args.seed,
+    )
+    .map_err(|e| CommandError::Input(format!("{}: {e}", args.world)))?;
+    let graph = TopologicalGraph::build(&map, 2.0 * robot.body_radius + section.door_margin);
+    let eval = evaluate(&map, &world);
+    let strategy = match args.strategy {
+        StrategyArg::Paper => "paper",
+        StrategyArg::Minimal => "minimal",
+    };
+    let order_name = match args.order {
+        OrderArg::Given => "given",
+        OrderArg::Random => "random",
+    };
+    let report = IdealReport {
+        world: &world.name,
+        robot: &args.robot,
+        strategy,
+        order: order_name,
+        seed: args.seed,
+        partitions: eval.partitions,
+        free_partitions: eval.free_partitions,
+        p_min: eval.p_min,
+        p_over_p_min: eval.p_over_p_min,
+        error: eval.error,
+        coverage: eval.coverage,
+        false_free_area: eval.false_free_area,
+        false_occupied_area: eval.false_occupied_area,
+        uncovered_area: eval.uncovered_area,
+        unreachable_free_area: outlines.unreachable_free_area,
+        graph_nodes: graph.nodes().len(),
+        graph_arcs: graph.arcs().len(),
+        negative_experiences: map.negative().len(),
+        outlines: 1 + outlines.obstacles.len(),
+    };
+    println!(
+        "world {}  strategy {strategy}  order {order_name}  seed {}\n\
+         P = {}  free = {}  p_min = {}  P/p_min = {:.3}\n\
+         error = {:.4}  coverage = {:.4}  graph: {} nodes, {} arcs",
+        world.name,
+        args.seed,
+        report.partitions,
+        report.free_partitions,
+        report.p_min,
+        report.p_over_p_min,
+        report.error,
+        report.coverage,
+        report.graph_nodes,
+        report.graph_arcs
+    );
+    if let Some(path) = &args.report {
+        let text = serde_json::to_string_pretty(&report)
+            .map_err(|e| CommandError::Runtime(format!("report: {e}")))?;
+        std::fs::write(path, text + "\n")
+            .map_err(|e| CommandError::Runtime(format!("{}: {e}", path.display())))?;
+    }
+    if let Some(path) = &args.svg {
+        let title = format!(
+            "ideal {} ({strategy}, {order_name}): P = {}, p_min = {}, e = {:.4}",
+            world.name, report.partitions, report.p_min, report.error
+        );
+        let text = render_svg(
+            &map,
+            &Picture {
+                world: Some(&world),
+                graph: Some(&graph),
+                title: Some(&title),
+                ..Picture::default()
+            },
+        );
+        std::fs::write(path, text)
+            .map_err(|e| CommandError::Runtime(format!("{}: {e}", path.display())))?;
+    }
+    Ok(())
 }
