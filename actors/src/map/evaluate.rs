@@ -48,33 +48,37 @@ impl WorldGrid {
         WorldGrid { grid, solid }
     }
 
-    /// Solid area inside a rectangle (clipped to the bounds).
-    fn solid_area_in(&self, r: &Rect) -> f64 {
+    /// Solid and free areas inside a rectangle (clipped to the bounds),
+    /// each summed from cell overlaps so that neither picks up round-off
+    /// from a subtraction.
+    fn areas_in(&self, r: &Rect) -> (f64, f64) {
         let g = &self.grid;
         let (x0, x1) = (r.x0.max(g.xs[0]), r.x1.min(g.xs[g.nx]));
         let (y0, y1) = (r.y0.max(g.ys[0]), r.y1.min(g.ys[g.ny]));
         if x0 >= x1 || y0 >= y1 {
-            return 0.0;
+            return (0.0, 0.0);
         }
         let (i0, i1) = (interval_of(&g.xs, x0), interval_of(&g.xs, x1));
         let (j0, j1) = (interval_of(&g.ys, y0), interval_of(&g.ys, y1));
-        let mut area = 0.0;
+        let (mut solid, mut free) = (0.0, 0.0);
         for j in j0..=j1 {
             let h = g.ys[j + 1].min(y1) - g.ys[j].max(y0);
             if h <= 0.0 {
                 continue;
             }
             for i in i0..=i1 {
-                if !self.solid[j * g.nx + i] {
+                let w = g.xs[i + 1].min(x1) - g.xs[i].max(x0);
+                if w <= 0.0 {
                     continue;
                 }
-                let w = g.xs[i + 1].min(x1) - g.xs[i].max(x0);
-                if w > 0.0 {
-                    area += w * h;
+                if self.solid[j * g.nx + i] {
+                    solid += w * h;
+                } else {
+                    free += w * h;
                 }
             }
         }
-        area
+        (solid, free)
     }
 }
 
@@ -111,15 +115,20 @@ pub fn evaluate(map: &Partitioning, world: &World) -> Evaluation {
         let Some(r) = p.rect.intersection(&b) else {
             continue;
         };
-        let area = r.area();
-        let solid = wg.solid_area_in(&r);
-        covered += area;
+        covered += r.area();
+        let (solid, free) = wg.areas_in(&r);
         match p.label {
             Label::Free => false_free += solid,
-            Label::Occupied => false_occ += area - solid,
+            Label::Occupied => false_occ += free,
         }
     }
-    let uncovered = (total - covered).max(0.0);
+    // Partitions tile without overlap, so covered ≤ total up to round-off.
+    let covered = covered.min(total);
+    let uncovered = if covered >= total {
+        0.0
+    } else {
+        total - covered
+    };
     let pm = p_min_of(&wg);
     Evaluation {
         error: if total > 0.0 {

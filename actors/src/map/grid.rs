@@ -227,8 +227,10 @@ impl CellGrid {
     }
 
     /// Walks from `(i, j)` along `d` over open edges until the first grid
-    /// point that already touches a wall; returns the length and the steps.
-    fn trace_cut(&self, i: usize, j: usize, d: Dir) -> Option<(f64, usize)> {
+    /// point that already touches a wall; returns the length, the steps and
+    /// whether the cut ends on another reflex corner that it resolves too
+    /// (a chord).
+    fn trace_cut(&self, i: usize, j: usize, d: Dir) -> Option<(f64, usize, bool)> {
         let (mut ci, mut cj) = (i, j);
         let mut steps = 0;
         while let Some(false) = self.edge(ci, cj, d) {
@@ -249,7 +251,8 @@ impl CellGrid {
             Dir::Left | Dir::Right => (self.xs[ci] - self.xs[i]).abs(),
             Dir::Up | Dir::Down => (self.ys[cj] - self.ys[j]).abs(),
         };
-        Some((len, steps))
+        let chord = self.is_reflex(ci, cj) && self.edge(ci, cj, d) == Some(true);
+        Some((len, steps, chord))
     }
 
     fn commit_cut(&mut self, i: usize, j: usize, d: Dir, steps: usize) {
@@ -262,18 +265,22 @@ impl CellGrid {
 
     /// Cuts from `(i, j)` to the closest wall if it is a reflex corner (the
     /// paper's "connect the corner to the closest perpendicular edge").
-    /// Returns whether a cut was made.
+    /// One refinement: a cut that ends on another reflex corner (a chord)
+    /// goes first, as it settles two corners with one cut; among equals the
+    /// shorter wins, then the horizontal one. Returns whether a cut was made.
     pub(crate) fn cut_reflex_at(&mut self, i: usize, j: usize) -> bool {
-        let mut best: Option<(f64, usize, Dir)> = None;
+        let mut best: Option<(bool, f64, usize, Dir)> = None;
         for d in self.cut_candidates(i, j) {
-            if let Some((len, steps)) = self.trace_cut(i, j, d) {
-                if best.is_none_or(|(bl, _, _)| len < bl) {
-                    best = Some((len, steps, d));
+            if let Some((len, steps, chord)) = self.trace_cut(i, j, d) {
+                let better =
+                    best.is_none_or(|(bc, bl, _, _)| (chord && !bc) || (chord == bc && len < bl));
+                if better {
+                    best = Some((chord, len, steps, d));
                 }
             }
         }
         match best {
-            Some((_, steps, d)) => {
+            Some((_, _, steps, d)) => {
                 self.commit_cut(i, j, d, steps);
                 true
             }

@@ -91,7 +91,7 @@ pub fn world_outlines(world: &World) -> Result<WorldOutlines, MapError> {
         .flat_map(|j| (0..g.nx).map(move |i| (i, j)))
         .filter(|&(i, j)| !wg.solid[g.cell(i, j)] && !reach[g.cell(i, j)])
         .map(|(i, j)| g.cell_area(i, j))
-        .sum();
+        .fold(0.0, |a, b| a + b);
     let loops = g.boundary_loops(&|i, j| reach[g.cell(i, j)]);
     let mut enclosure = None;
     let mut holes = Vec::new();
