@@ -23,6 +23,7 @@ pub struct Explorer {
 /// A target choice.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Selection {
+    /// The partition to explore next.
     pub target: PartitionId,
     /// U_e of the target at selection.
     pub utility: f64,

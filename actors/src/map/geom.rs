@@ -38,9 +38,13 @@ impl Orientation {
 /// horizontal segment, x of a vertical one), `[from, to]` the extent along it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AxisSegment {
+    /// Which axis the segment runs along.
     pub orientation: Orientation,
+    /// The constant coordinate (y of a horizontal segment, x of a vertical one).
     pub at: f64,
+    /// Lower end along the segment.
     pub from: f64,
+    /// Upper end along the segment (`from < to`).
     pub to: f64,
 }
 

@@ -13,6 +13,7 @@ use super::partition::{Label, PartitionId, Partitioning};
 pub struct GraphArc {
     /// Node indices (into [`TopologicalGraph::nodes`]), `a < b`.
     pub a: usize,
+    /// The other end (`a < b`).
     pub b: usize,
     /// The shared boundary segment.
     pub boundary: AxisSegment,

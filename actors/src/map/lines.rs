@@ -193,9 +193,11 @@ fn gamma_continued_fraction(a: f64, x: f64) -> Result<f64, MapError> {
 pub struct BoundaryFit {
     /// `Horizontal`: `fit` is y = a + b·x; `Vertical`: x = a + b·y.
     pub orientation: Orientation,
+    /// The χ² fit in that orientation.
     pub fit: LineFit,
-    /// Extent of the points along the line (x for horizontal, y for vertical).
+    /// Extent of the points along the line (x for horizontal, y for vertical): low end.
     pub from: f64,
+    /// High end of the points along the line.
     pub to: f64,
     /// The mean of the points' coordinate along the line, where the snapped
     /// line takes its offset.
@@ -242,11 +244,13 @@ pub fn fit_boundary(points: &[Point], sigma: f64) -> Result<BoundaryFit, MapErro
 /// A boundary line snapped to an axis: the map's model of one obstacle edge.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AxisLine {
+    /// Horizontal (constant y) or vertical (constant x): the world is orthogonal.
     pub orientation: Orientation,
     /// The constant coordinate: y of a horizontal line, x of a vertical one.
     pub offset: f64,
-    /// Where the evidence for it lies along the line.
+    /// Where the evidence for it starts along the line.
     pub from: f64,
+    /// Where the evidence for it ends along the line.
     pub to: f64,
 }
 

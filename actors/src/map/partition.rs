@@ -54,15 +54,20 @@ impl fmt::Display for PartitionId {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Label {
+    /// The robot can move there: a node of the graph.
     Free,
+    /// An obstacle (or the outside of the room).
     Occupied,
 }
 
 /// One rectangle of P.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Partition {
+    /// Stable identity (see the module's rule), what D and the explorer refer to.
     pub id: PartitionId,
+    /// The area it models.
     pub rect: Rect,
+    /// Free or occupied.
     pub label: Label,
     /// The explorer's visit counter c(p) (decayed, so fractional).
     pub visits: f64,
@@ -92,6 +97,7 @@ impl BoundaryKind {
 /// Parameters of the partitioning.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PartitionParams {
+    /// The paper's rule or the `minimal` re-partitioning.
     pub strategy: PartitionStrategy,
     /// Margin around an obstacle when the universe grows to take it in, metres.
     pub universe_margin: f64,
@@ -235,9 +241,15 @@ impl Partitioning {
             }
             p.insert_part(part);
         }
-        let all: Vec<&Partition> = p.parts.values().collect();
-        for (i, a) in all.iter().enumerate() {
-            if let Some(b) = all[i + 1..].iter().find(|b| a.rect.overlaps(&b.rect)) {
+        // Overlaps: sweep in x so that only partitions whose x-ranges meet are compared.
+        let mut by_x0: Vec<&Partition> = p.parts.values().collect();
+        by_x0.sort_by(|a, b| a.rect.x0.total_cmp(&b.rect.x0));
+        for (i, a) in by_x0.iter().enumerate() {
+            let overlapping = by_x0[i + 1..]
+                .iter()
+                .take_while(|b| b.rect.x0 < a.rect.x1)
+                .find(|b| a.rect.overlaps(&b.rect));
+            if let Some(b) = overlapping {
                 return Err(MapError::State(format!(
                     "partitions {} and {} overlap",
                     a.id, b.id

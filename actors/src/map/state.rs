@@ -20,15 +20,23 @@ pub const MAP_STATE_VERSION: u32 = 1;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MapState {
-    /// [`MAP_STATE_VERSION`].
+    /// [`MAP_STATE_VERSION`]: another version is refused, not misread.
     pub version: u32,
+    /// The strategy the map was built with (it keeps using it).
     pub strategy: PartitionStrategy,
+    /// How far the universe grows around a new obstacle, metres.
     pub universe_margin: f64,
+    /// The tiled universe (null while P = ∅).
     pub universe: Option<Rect>,
+    /// Whether an enclosure fixed the universe.
     pub enclosed: bool,
+    /// Every partition with its id, label and visit counter.
     pub partitions: Vec<Partition>,
+    /// The boundary lines, for aligning new lines (d_ε).
     pub lines: Vec<AxisLine>,
+    /// The database D.
     pub negative: Vec<NegativeExperience>,
+    /// The next id to give out, so ids stay unique after a restart.
     pub next_id: u64,
 }
 
@@ -101,7 +109,7 @@ impl MapState {
 mod tests {
     use super::*;
     use crate::map::geom::{Orientation, RectilinearPolygon};
-    use crate::map::partition::BoundaryKind;
+    use crate::map::partition::{BoundaryKind, Label, PartitionId};
 
     #[test]
     fn round_trip_keeps_everything() {
@@ -143,6 +151,21 @@ mod tests {
         let mut s = MapState::capture(&Partitioning::new(PartitionParams::default()), &[]);
         s.version = 99;
         assert!(matches!(s.restore(), Err(MapError::State(m)) if m.contains("version 99")));
+        let mut overlapping =
+            MapState::capture(&Partitioning::new(PartitionParams::default()), &[]);
+        let part = |id, r: [f64; 4]| Partition {
+            id: PartitionId(id),
+            rect: Rect::from(r),
+            label: Label::Free,
+            visits: 0.0,
+        };
+        overlapping.partitions = vec![part(0, [0.0, 0.0, 2.0, 1.0]), part(1, [1.5, 0.5, 3.0, 2.0])];
+        overlapping.next_id = 2;
+        assert!(matches!(overlapping.restore(), Err(MapError::State(m)) if m.contains("overlap")));
+        overlapping.partitions[1].rect = Rect::from([2.0, 0.0, 3.0, 2.0]);
+        assert!(overlapping.restore().is_ok());
+        overlapping.next_id = 1;
+        assert!(matches!(overlapping.restore(), Err(MapError::State(m)) if m.contains("next_id")));
         let err = MapState::from_json("{\"version\": 1,", "snap.json").unwrap_err();
         assert!(matches!(err, MapError::State(m) if m.starts_with("snap.json:1:")));
     }
