@@ -39,7 +39,9 @@ impl RayHit {
 /// A vertex of the solid region's outline: where sonar pings retro-reflect.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Corner {
+    /// Position in the world frame, metres.
     pub x: f64,
+    /// Position in the world frame, metres.
     pub y: f64,
     /// Convex (an obstacle's outer vertex, one solid quadrant around it) or
     /// concave (a room corner, three solid quadrants). Both retro-reflect.
@@ -49,18 +51,23 @@ pub struct Corner {
 /// Largest number of grid cells along one axis: bounds the index's memory.
 const MAX_CELLS_PER_AXIS: usize = 512;
 
-/// A uniform grid over the bounds; each cell lists the items overlapping it
-/// in compressed-row form (`starts[c]..starts[c + 1]` into `items`).
+/// A uniform grid of square cells over the bounds, cell `(cx, cy)` at index
+/// `cy * nx + cx`; [`Buckets`] say what each cell holds.
 #[derive(Debug, Clone)]
 struct Grid {
+    /// The bounds' lower-left corner: cell (0, 0) starts there.
     x0: f64,
     y0: f64,
+    /// Side of a cell, metres: about one obstacle per cell.
     cell: f64,
+    /// Cells along x and y (together they cover the bounds).
     nx: usize,
     ny: usize,
 }
 
-/// Items per cell, compressed (one `Vec` for all cells keeps them contiguous).
+/// Item indices per grid cell in compressed-row form: cell `c` holds
+/// `items[starts[c]..starts[c + 1]]`. One `Vec` for all cells keeps a walk
+/// along a ray cache-friendly.
 #[derive(Debug, Clone, Default)]
 struct Buckets {
     starts: Vec<u32>,
@@ -138,19 +145,25 @@ impl Grid {
 /// The indexed world.
 #[derive(Debug, Clone)]
 pub struct Scene {
+    /// Outside is solid: the enclosing walls, handled analytically.
     bounds: Rect,
+    /// The obstacles that reach into the bounds.
     obstacles: Vec<Rect>,
+    /// Vertices of the solid outline, for sonar retro-reflection.
     corners: Vec<Corner>,
     grid: Grid,
+    /// Which obstacles overlap each cell (an obstacle is in every cell it covers).
     obstacle_buckets: Buckets,
+    /// Which corners lie in each cell (each corner in exactly one).
     corner_buckets: Buckets,
 }
 
 /// Offset used to probe the four quadrants around a candidate corner.
 const QUADRANT_PROBE: f64 = 1e-7;
 
-/// The slab test: where a ray meets a closed rectangle, with the normal of
-/// the face it enters by. `inv` are the reciprocal direction components.
+/// The slab test: where a ray from `(ox, oy)` along the unit direction
+/// `(dx, dy)` meets a closed rectangle, with the normal of the face it
+/// enters by; distance 0 when the origin is inside.
 fn slab(r: &Rect, ox: f64, oy: f64, dx: f64, dy: f64) -> Option<(f64, (f64, f64))> {
     let (tx0, tx1) = if dx == 0.0 {
         if ox < r.x0 || ox > r.x1 {
@@ -358,8 +371,12 @@ impl Scene {
     /// The first solid surface a ray meets within `max_range`, if any.
     ///
     /// `origin` in the world frame, `angle` in radians from +x. An origin
-    /// outside the bounds or inside an obstacle hits at distance 0.
+    /// outside the bounds or inside an obstacle hits at distance 0; a
+    /// non-finite angle or a NaN range hits nothing.
     pub fn cast(&self, origin: (f64, f64), angle: f64, max_range: f64) -> Option<RayHit> {
+        if !angle.is_finite() || max_range.is_nan() {
+            return None;
+        }
         let (ox, oy) = origin;
         let (dy, dx) = angle.sin_cos();
         if !self.bounds.contains(ox, oy) {
@@ -517,6 +534,28 @@ impl Scene {
         points
     }
 
+    /// The corners within `radius` of `(x, y)`, nearest first (line of
+    /// sight not checked).
+    pub fn corners_within(&self, x: f64, y: f64, radius: f64) -> Vec<Corner> {
+        let mut found: Vec<(f64, Corner)> = Vec::new();
+        let (ax, ay, bx, by) = self
+            .grid
+            .range(x - radius, y - radius, x + radius, y + radius);
+        for cy in ay..=by {
+            for cx in ax..=bx {
+                for &i in self.corner_buckets.cell(cy * self.grid.nx + cx) {
+                    let c = self.corners[i as usize];
+                    let d = (c.x - x).hypot(c.y - y);
+                    if d <= radius {
+                        found.push((d, c));
+                    }
+                }
+            }
+        }
+        found.sort_by(|p, q| p.0.total_cmp(&q.0));
+        found.into_iter().map(|(_, c)| c).collect()
+    }
+
     /// The distance to the nearest corner that lies inside the cone
     /// `heading ± half_angle` from `origin`, within `max_distance`, and in
     /// line of sight (no solid in between): the retro-reflected sonar echo.
@@ -551,20 +590,24 @@ impl Scene {
             extend(k * quarter);
             k += 1.0;
         }
+        let (axis_y, axis_x) = heading.sin_cos();
+        let cos_half = half_angle.min(std::f64::consts::PI).cos();
         let mut candidates: Vec<(f64, f64, f64)> = Vec::new();
         let (ax, ay, bx, by) = self.grid.range(x0, y0, x1, y1);
         for cy in ay..=by {
             for cx in ax..=bx {
                 for &i in self.corner_buckets.cell(cy * self.grid.nx + cx) {
                     let c = self.corners[i as usize];
-                    let d = (c.x - ox).hypot(c.y - oy);
-                    if d > max_distance || d == 0.0 {
+                    let (vx, vy) = (c.x - ox, c.y - oy);
+                    let along = vx * axis_x + vy * axis_y;
+                    if along <= 0.0 && cos_half >= 0.0 {
                         continue;
                     }
-                    let a = (c.y - oy).atan2(c.x - ox);
-                    if cogmap_config::geom::normalize_angle(a - heading).abs() <= half_angle {
-                        candidates.push((d, c.x, c.y));
+                    let d = vx.hypot(vy);
+                    if d > max_distance || d == 0.0 || along < d * cos_half {
+                        continue;
                     }
+                    candidates.push((d, c.x, c.y));
                 }
             }
         }
