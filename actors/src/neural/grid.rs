@@ -1,0 +1,442 @@
+//! The local occupancy grid 𝒢 (paper §III-A2): one network activation per
+//! cell, integrated over time with Bayes' rule, registered by odometry.
+//!
+//! - [`GridInterpreter`] evaluates the network on every cell of the n×n grid
+//!   for one set of readings. It is batched and precomputed: θ and d of a cell
+//!   never change, so their contribution to the first hidden layer (plus its
+//!   bias) is computed once per cell; a frame then costs three multiply-adds
+//!   per first-layer unit per cell, plus the upper layers.
+//! - [`OccupancyGrid`] integrates successive interpretations in log-odds,
+//!   l ← clamp(l + ln(p/(1−p)), ±l_max) (DESIGN §9), which for an unclamped
+//!   cell is exactly the paper's product formula.
+//!
+//! **Registration choice: a world-fixed patch.** The integrated log-odds live
+//! in a `2n × 2n` patch of cells of the grid's size, axis-aligned in the
+//! odometry frame. Each update moves the patch by whole cells to stay centred
+//! on the robot (an exact shift, no resampling blur), then updates every patch
+//! cell whose centre lies inside the robot's current n×n footprint with the
+//! probability of the local cell it falls in — each patch cell once per frame.
+//! The robot-frame view that moves and rotates with the robot (what boundary
+//! following reads) is sampled from the patch on demand. Resampling an
+//! integrated robot-frame grid at every step instead would smear it and, for
+//! motions under half a cell, drag static walls along with the robot.
+
+use cogmap_config::Pose;
+
+use super::encoding::{GridLayout, LayoutError};
+use super::file::TrainedNetwork;
+use super::network::{sigmoid, Network};
+
+/// The network, precomputed for one grid layout.
+#[derive(Debug, Clone)]
+pub struct GridInterpreter {
+    layout: GridLayout,
+    /// First hidden layer size.
+    first_units: usize,
+    /// Per cell and first-layer unit: bias + w_θ·θ + w_d·d. `cells × first_units`.
+    cell_offsets: Vec<f64>,
+    /// Per first-layer unit: the weights of s1, s2, s3.
+    sensor_weights: Vec<[f64; 3]>,
+    /// Upper layers (after the first hidden one), as flat row-major weights and biases.
+    upper: Vec<(usize, usize, Vec<f64>, Vec<f64>)>,
+    /// The widest layer, for scratch buffers.
+    widest: usize,
+}
+
+impl GridInterpreter {
+    /// Prepares `trained` for the grid of `layout` (same robot, checked when the file was loaded).
+    pub fn new(trained: &TrainedNetwork, layout: &GridLayout) -> GridInterpreter {
+        let mut layout = layout.clone();
+        // Feed the network exactly as it was trained.
+        layout.normalization = trained.normalization;
+        for e in &mut layout.cells {
+            e.theta_input = layout.normalization.theta(e.theta);
+            e.distance_input = layout.normalization.distance(e.distance);
+        }
+        Self::from_network(&trained.network, layout)
+    }
+
+    /// Prepares a bare network for a layout whose normalization it was trained with.
+    pub fn from_network(network: &Network, layout: GridLayout) -> GridInterpreter {
+        let first = &network.layers[0];
+        let first_units = first.units();
+        let mut cell_offsets = Vec::with_capacity(layout.cells.len() * first_units);
+        for e in &layout.cells {
+            for u in 0..first_units {
+                cell_offsets.push(
+                    first.bias[u]
+                        + first.weights[(u, 3)] * e.theta_input
+                        + first.weights[(u, 4)] * e.distance_input,
+                );
+            }
+        }
+        let sensor_weights = (0..first_units)
+            .map(|u| {
+                [
+                    first.weights[(u, 0)],
+                    first.weights[(u, 1)],
+                    first.weights[(u, 2)],
+                ]
+            })
+            .collect();
+        let upper: Vec<_> = network.layers[1..]
+            .iter()
+            .map(|l| {
+                let w = (0..l.units())
+                    .flat_map(|r| (0..l.inputs()).map(move |c| (r, c)))
+                    .map(|(r, c)| l.weights[(r, c)])
+                    .collect();
+                (l.units(), l.inputs(), w, l.bias.iter().copied().collect())
+            })
+            .collect();
+        let widest = network.layers.iter().map(|l| l.units()).max().unwrap_or(1);
+        GridInterpreter {
+            layout,
+            first_units,
+            cell_offsets,
+            sensor_weights,
+            upper,
+            widest,
+        }
+    }
+
+    /// The grid layout (with the network's normalization).
+    pub fn layout(&self) -> &GridLayout {
+        &self.layout
+    }
+
+    /// Prob(occ | s) of every cell (index `j·n + i`) into `out`, for the range
+    /// readings of one frame (in read-out order, bumps left out).
+    pub fn interpret_into(&self, readings: &[f64], out: &mut [f64]) -> Result<(), LayoutError> {
+        self.layout.check_readings(readings)?;
+        if out.len() != self.layout.cells.len() {
+            return Err(LayoutError::ReadingCount {
+                expected: self.layout.cells.len(),
+                found: out.len(),
+            });
+        }
+        let normalized: Vec<f64> = readings
+            .iter()
+            .map(|&r| self.layout.normalization.sensor(r))
+            .collect();
+        let mut a = vec![0.0; self.widest];
+        let mut b = vec![0.0; self.widest];
+        let h = self.first_units;
+        for (cell, (e, p)) in self.layout.cells.iter().zip(out.iter_mut()).enumerate() {
+            let s = [
+                normalized[e.sensors[0]],
+                normalized[e.sensors[1]],
+                normalized[e.sensors[2]],
+            ];
+            let offsets = &self.cell_offsets[cell * h..(cell + 1) * h];
+            for ((act, off), w) in a.iter_mut().zip(offsets).zip(&self.sensor_weights) {
+                *act = sigmoid(off + w[0] * s[0] + w[1] * s[1] + w[2] * s[2]);
+            }
+            for (units, inputs, w, bias) in &self.upper {
+                for u in 0..*units {
+                    let row = &w[u * inputs..(u + 1) * inputs];
+                    let sum: f64 = row.iter().zip(&a[..*inputs]).map(|(w, x)| w * x).sum();
+                    b[u] = sigmoid(bias[u] + sum);
+                }
+                std::mem::swap(&mut a, &mut b);
+            }
+            *p = a[0];
+        }
+        Ok(())
+    }
+
+    /// Prob(occ | s) of every cell, allocated.
+    pub fn interpret(&self, readings: &[f64]) -> Result<Vec<f64>, LayoutError> {
+        let mut out = vec![0.0; self.layout.cells.len()];
+        self.interpret_into(readings, &mut out)?;
+        Ok(out)
+    }
+}
+
+/// ln(p / (1 − p)), with p kept inside (0, 1).
+pub fn log_odds(p: f64) -> f64 {
+    let p = p.clamp(1e-9, 1.0 - 1e-9);
+    (p / (1.0 - p)).ln()
+}
+
+/// P = 1 − 1/(1 + e^l).
+pub fn probability(l: f64) -> f64 {
+    1.0 - 1.0 / (1.0 + l.exp())
+}
+
+/// The time-integrated local grid, registered by odometry (see the module doc).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OccupancyGrid {
+    /// Cells per side of the local grid (the patch is `2n`).
+    n: usize,
+    /// Side of a cell, metres.
+    cell_size: f64,
+    /// Log-odds clamp.
+    l_max: f64,
+    /// Cells per side of the patch.
+    side: usize,
+    /// Odometry-frame cell coordinates of the patch's cell (0, 0).
+    origin: (i64, i64),
+    /// Log-odds, `side × side`, index `row·side + col`; 0 = unknown (P = ½).
+    log_odds: Vec<f64>,
+    /// The pose of the last update, for the robot-frame view.
+    pose: Option<Pose>,
+}
+
+impl OccupancyGrid {
+    /// An empty grid (every cell P = ½) for `n × n` cells of `cell_size` metres.
+    pub fn new(n: usize, cell_size: f64, l_max: f64) -> OccupancyGrid {
+        let side = 2 * n.max(1);
+        OccupancyGrid {
+            n,
+            cell_size,
+            l_max,
+            side,
+            origin: (0, 0),
+            log_odds: vec![0.0; side * side],
+            pose: None,
+        }
+    }
+
+    /// Cells per side of the local grid.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Side of a cell, metres.
+    pub fn cell_size(&self) -> f64 {
+        self.cell_size
+    }
+
+    /// The odometry pose of the last update.
+    pub fn pose(&self) -> Option<Pose> {
+        self.pose
+    }
+
+    /// Forgets everything (e.g. when a new obstacle is modelled).
+    pub fn clear(&mut self) {
+        self.log_odds.iter_mut().for_each(|l| *l = 0.0);
+        self.pose = None;
+    }
+
+    fn world_cell(&self, x: f64, y: f64) -> (i64, i64) {
+        (
+            (x / self.cell_size).floor() as i64,
+            (y / self.cell_size).floor() as i64,
+        )
+    }
+
+    fn patch_index(&self, (cx, cy): (i64, i64)) -> Option<usize> {
+        let col = cx - self.origin.0;
+        let row = cy - self.origin.1;
+        let side = self.side as i64;
+        (0..side)
+            .contains(&col)
+            .then_some(())
+            .filter(|_| (0..side).contains(&row))
+            .map(|_| (row * side + col) as usize)
+    }
+
+    /// Moves the patch by whole cells so that it is centred on `pose`.
+    fn recentre(&mut self, pose: Pose) {
+        let (rx, ry) = self.world_cell(pose.x, pose.y);
+        let half = (self.side / 2) as i64;
+        let new_origin = (rx - half, ry - half);
+        if new_origin == self.origin {
+            return;
+        }
+        let side = self.side as i64;
+        let mut shifted = vec![0.0; self.log_odds.len()];
+        for row in 0..side {
+            for col in 0..side {
+                let world = (new_origin.0 + col, new_origin.1 + row);
+                if let Some(old) = self.patch_index(world) {
+                    shifted[(row * side + col) as usize] = self.log_odds[old];
+                }
+            }
+        }
+        self.log_odds = shifted;
+        self.origin = new_origin;
+    }
+
+    /// Integrates one interpretation: `probabilities` (index `j·n + i`, robot
+    /// frame) seen at odometry pose `pose`.
+    pub fn update(&mut self, pose: Pose, probabilities: &[f64]) -> Result<(), LayoutError> {
+        if probabilities.len() != self.n * self.n {
+            return Err(LayoutError::ReadingCount {
+                expected: self.n * self.n,
+                found: probabilities.len(),
+            });
+        }
+        if self.pose.is_none() {
+            self.origin = {
+                let (rx, ry) = self.world_cell(pose.x, pose.y);
+                let half = (self.side / 2) as i64;
+                (rx - half, ry - half)
+            };
+        }
+        self.recentre(pose);
+        let half_extent = self.n as f64 * self.cell_size / 2.0;
+        let side = self.side;
+        for row in 0..side {
+            for col in 0..side {
+                let wx =
+                    (self.origin.0 + col as i64) as f64 * self.cell_size + self.cell_size / 2.0;
+                let wy =
+                    (self.origin.1 + row as i64) as f64 * self.cell_size + self.cell_size / 2.0;
+                let (bx, by) = pose.inverse_transform_point(wx, wy);
+                if bx.abs() >= half_extent || by.abs() >= half_extent {
+                    continue;
+                }
+                let i = (((bx + half_extent) / self.cell_size) as usize).min(self.n - 1);
+                let j = (((by + half_extent) / self.cell_size) as usize).min(self.n - 1);
+                let l = &mut self.log_odds[row * side + col];
+                *l = (*l + log_odds(probabilities[j * self.n + i])).clamp(-self.l_max, self.l_max);
+            }
+        }
+        self.pose = Some(pose);
+        Ok(())
+    }
+
+    /// The integrated P(occ) of the odometry-frame point `(x, y)`; ½ where nothing is known.
+    pub fn probability_at(&self, x: f64, y: f64) -> f64 {
+        self.patch_index(self.world_cell(x, y))
+            .map_or(0.5, |k| probability(self.log_odds[k]))
+    }
+
+    /// The integrated grid in the robot frame of the last update (index
+    /// `j·n + i`, as the interpretation): the view that moves and rotates with
+    /// the robot. All ½ before the first update.
+    pub fn robot_frame(&self) -> Vec<f64> {
+        let Some(pose) = self.pose else {
+            return vec![0.5; self.n * self.n];
+        };
+        let half = self.n as f64 / 2.0;
+        let mut out = Vec::with_capacity(self.n * self.n);
+        for j in 0..self.n {
+            for i in 0..self.n {
+                let bx = (i as f64 + 0.5 - half) * self.cell_size;
+                let by = (j as f64 + 0.5 - half) * self.cell_size;
+                let (wx, wy) = pose.transform_point(bx, by);
+                out.push(self.probability_at(wx, wy));
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cogmap_config::geom::Rect;
+    use cogmap_config::RobotModel;
+    use rand::SeedableRng;
+    use rand_pcg::Pcg64;
+
+    #[test]
+    fn batched_grid_matches_the_plain_forward_pass() {
+        let model = RobotModel::resolve("nomad200").expect("preset");
+        let layout = GridLayout::new(&model).expect("layout");
+        let network = Network::random(&[3, 2], 1.0, &mut Pcg64::seed_from_u64(5));
+        let interpreter = GridInterpreter::from_network(&network, layout.clone());
+        let readings: Vec<f64> = (0..16).map(|k| 0.2 + 0.37 * k as f64).collect();
+        let grid = interpreter.interpret(&readings).expect("16 readings");
+        assert_eq!(grid.len(), 28 * 28);
+        for (cell, p) in grid.iter().enumerate() {
+            let expected = network.predict(&layout.input(cell, &readings));
+            assert!(
+                (p - expected).abs() < 1e-12,
+                "cell {cell}: {p} vs {expected}"
+            );
+        }
+        assert!(interpreter.interpret(&readings[..15]).is_err());
+    }
+
+    #[test]
+    fn bayes_integration_agrees_with_the_product_formula() {
+        let ps = [0.7, 0.6, 0.8, 0.35, 0.9];
+        let mut grid = OccupancyGrid::new(2, 1.0, 100.0);
+        let pose = Pose::new(0.3, 0.3, 0.0);
+        for p in ps {
+            grid.update(pose, &[p; 4]).expect("4 cells");
+        }
+        let product: f64 = ps.iter().map(|p| p / (1.0 - p)).product();
+        let paper = 1.0 - 1.0 / (1.0 + product);
+        for p in grid.robot_frame() {
+            assert!((p - paper).abs() < 1e-12, "{p} vs {paper}");
+        }
+    }
+
+    #[test]
+    fn clamping_keeps_the_grid_changeable() {
+        let mut grid = OccupancyGrid::new(2, 1.0, 2.0);
+        let pose = Pose::new(0.0, 0.0, 0.0);
+        for _ in 0..50 {
+            grid.update(pose, &[0.99; 4]).expect("4 cells");
+        }
+        assert!((grid.robot_frame()[0] - probability(2.0)).abs() < 1e-12);
+        // Two free readings bring it back below ½ at once.
+        grid.update(pose, &[0.1; 4]).expect("4 cells");
+        assert!(grid.robot_frame()[0] < 0.5);
+    }
+
+    /// Exact perception of a wall: P = 0.9 for local cells whose centre lies in
+    /// the wall, 0.2 elsewhere.
+    fn perceive(wall: &Rect, truth: Pose, n: usize, cell: f64) -> Vec<f64> {
+        let half = n as f64 / 2.0;
+        let mut out = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let (wx, wy) = truth.transform_point(
+                    (i as f64 + 0.5 - half) * cell,
+                    (j as f64 + 0.5 - half) * cell,
+                );
+                out.push(if wall.contains(wx, wy) { 0.9 } else { 0.2 });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn registration_keeps_a_static_wall_in_the_same_world_cells() {
+        let (n, cell) = (14, 0.01);
+        let wall = Rect::from([0.0, 0.05, 0.30, 0.07]);
+        let mut grid = OccupancyGrid::new(n, cell, 4.6);
+        // The robot drives along the wall in small steps (a third of a cell),
+        // wobbling in heading.
+        for step in 0..60 {
+            let t = step as f64;
+            let pose = Pose::new(0.05 + t * 0.0033, 0.0, 0.15 * (t * 0.3).sin());
+            grid.update(pose, &perceive(&wall, pose, n, cell))
+                .expect("n² cells");
+        }
+        let pose = grid.pose().expect("updated");
+        // In the world: cells well inside the wall and in its reach are
+        // occupied, cells well away from it are free.
+        for k in 0..10 {
+            let x = pose.x - 0.04 + 0.008 * k as f64;
+            assert!(grid.probability_at(x, 0.06) > 0.9, "wall at x = {x}");
+            assert!(grid.probability_at(x, 0.02) < 0.1, "free at x = {x}");
+        }
+        // In the robot frame view: every cell over 0.5 lies on the wall (±1 cell).
+        let view = grid.robot_frame();
+        let half = n as f64 / 2.0;
+        let mut occupied = 0;
+        for j in 0..n {
+            for i in 0..n {
+                if view[j * n + i] > 0.5 {
+                    occupied += 1;
+                    let (wx, wy) = pose.transform_point(
+                        (i as f64 + 0.5 - half) * cell,
+                        (j as f64 + 0.5 - half) * cell,
+                    );
+                    assert!(wall.distance_to(wx, wy) <= cell * 1.5, "({wx}, {wy})");
+                }
+            }
+        }
+        assert!(
+            occupied >= n,
+            "the wall shows in the view ({occupied} cells)"
+        );
+    }
+}
