@@ -25,22 +25,70 @@ use cogmap_config::Pose;
 
 use super::encoding::{GridLayout, LayoutError};
 use super::file::TrainedNetwork;
-use super::network::{sigmoid, Network};
+#[cfg(doc)]
+use super::network::sigmoid;
+use super::network::Network;
 
 /// The network, precomputed for one grid layout.
+///
+/// Evaluation runs unit by unit over all cells at once (structure of arrays),
+/// so the inner loops are plain element-wise loops the compiler vectorizes,
+/// and uses [`fast_sigmoid`] (within 1e-9 of the exact logistic function).
 #[derive(Debug, Clone)]
 pub struct GridInterpreter {
     layout: GridLayout,
     /// First hidden layer size.
     first_units: usize,
-    /// Per cell and first-layer unit: bias + w_θ·θ + w_d·d. `cells × first_units`.
+    /// Unit-major: `cell_offsets[u·cells + c]` = bias_u + w_uθ·θ_c + w_ud·d_c,
+    /// the part of unit u's input that never changes for cell c.
     cell_offsets: Vec<f64>,
     /// Per first-layer unit: the weights of s1, s2, s3.
     sensor_weights: Vec<[f64; 3]>,
-    /// Upper layers (after the first hidden one), as flat row-major weights and biases.
-    upper: Vec<(usize, usize, Vec<f64>, Vec<f64>)>,
-    /// The widest layer, for scratch buffers.
-    widest: usize,
+    /// Upper layers (after the first hidden one): units, inputs, row-major weights, biases.
+    upper: Vec<UpperLayer>,
+}
+
+/// A layer above the first hidden one, flattened for the grid loop.
+#[derive(Debug, Clone)]
+struct UpperLayer {
+    units: usize,
+    inputs: usize,
+    /// Row-major `units × inputs`.
+    weights: Vec<f64>,
+    bias: Vec<f64>,
+}
+
+/// e^x for |x| ≤ 700 by range reduction to 2^k·e^r, |r| ≤ ln2/2, and a
+/// degree-9 Taylor polynomial (relative error about 1e-12); branch-free so
+/// that loops over cells vectorize.
+#[inline]
+fn fast_exp(x: f64) -> f64 {
+    // 1.5·2^52: adding it rounds to an integer and leaves that integer in the
+    // low mantissa bits, without a call to `round` (which is not inlined on
+    // baseline x86-64) or a float-to-int conversion (which does not vectorize).
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let x = x.clamp(-700.0, 700.0);
+    let shifted = x * std::f64::consts::LOG2_E + SHIFTER;
+    let k = shifted - SHIFTER;
+    let r = x - k * std::f64::consts::LN_2;
+    let mut p = 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // 2^k: (2^51 + k + 1023) shifted into the exponent field keeps k + 1023.
+    p * f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52)
+}
+
+/// The logistic function through [`fast_exp`]; agrees with [`sigmoid`] to 1e-9.
+#[inline]
+pub fn fast_sigmoid(a: f64) -> f64 {
+    1.0 / (1.0 + fast_exp(-a))
 }
 
 impl GridInterpreter {
@@ -61,8 +109,8 @@ impl GridInterpreter {
         let first = &network.layers[0];
         let first_units = first.units();
         let mut cell_offsets = Vec::with_capacity(layout.cells.len() * first_units);
-        for e in &layout.cells {
-            for u in 0..first_units {
+        for u in 0..first_units {
+            for e in &layout.cells {
                 cell_offsets.push(
                     first.bias[u]
                         + first.weights[(u, 3)] * e.theta_input
@@ -79,24 +127,24 @@ impl GridInterpreter {
                 ]
             })
             .collect();
-        let upper: Vec<_> = network.layers[1..]
+        let upper = network.layers[1..]
             .iter()
-            .map(|l| {
-                let w = (0..l.units())
+            .map(|l| UpperLayer {
+                units: l.units(),
+                inputs: l.inputs(),
+                weights: (0..l.units())
                     .flat_map(|r| (0..l.inputs()).map(move |c| (r, c)))
                     .map(|(r, c)| l.weights[(r, c)])
-                    .collect();
-                (l.units(), l.inputs(), w, l.bias.iter().copied().collect())
+                    .collect(),
+                bias: l.bias.iter().copied().collect(),
             })
             .collect();
-        let widest = network.layers.iter().map(|l| l.units()).max().unwrap_or(1);
         GridInterpreter {
             layout,
             first_units,
             cell_offsets,
             sensor_weights,
             upper,
-            widest,
         }
     }
 
@@ -109,39 +157,52 @@ impl GridInterpreter {
     /// readings of one frame (in read-out order, bumps left out).
     pub fn interpret_into(&self, readings: &[f64], out: &mut [f64]) -> Result<(), LayoutError> {
         self.layout.check_readings(readings)?;
-        if out.len() != self.layout.cells.len() {
+        let cells = self.layout.cells.len();
+        if out.len() != cells {
             return Err(LayoutError::ReadingCount {
-                expected: self.layout.cells.len(),
+                expected: cells,
                 found: out.len(),
             });
         }
-        let normalized: Vec<f64> = readings
-            .iter()
-            .map(|&r| self.layout.normalization.sensor(r))
-            .collect();
-        let mut a = vec![0.0; self.widest];
-        let mut b = vec![0.0; self.widest];
-        let h = self.first_units;
-        for (cell, (e, p)) in self.layout.cells.iter().zip(out.iter_mut()).enumerate() {
-            let s = [
-                normalized[e.sensors[0]],
-                normalized[e.sensors[1]],
-                normalized[e.sensors[2]],
-            ];
-            let offsets = &self.cell_offsets[cell * h..(cell + 1) * h];
-            for ((act, off), w) in a.iter_mut().zip(offsets).zip(&self.sensor_weights) {
-                *act = sigmoid(off + w[0] * s[0] + w[1] * s[1] + w[2] * s[2]);
+        let norm = &self.layout.normalization;
+        // s1, s2, s3 of every cell, gathered once.
+        let mut s = vec![0.0; 3 * cells];
+        {
+            let (s1, rest) = s.split_at_mut(cells);
+            let (s2, s3) = rest.split_at_mut(cells);
+            for (c, e) in self.layout.cells.iter().enumerate() {
+                s1[c] = norm.sensor(readings[e.sensors[0]]);
+                s2[c] = norm.sensor(readings[e.sensors[1]]);
+                s3[c] = norm.sensor(readings[e.sensors[2]]);
             }
-            for (units, inputs, w, bias) in &self.upper {
-                for u in 0..*units {
-                    let row = &w[u * inputs..(u + 1) * inputs];
-                    let sum: f64 = row.iter().zip(&a[..*inputs]).map(|(w, x)| w * x).sum();
-                    b[u] = sigmoid(bias[u] + sum);
-                }
-                std::mem::swap(&mut a, &mut b);
-            }
-            *p = a[0];
         }
+        let (s1, rest) = s.split_at(cells);
+        let (s2, s3) = rest.split_at(cells);
+        let mut below = vec![0.0; self.first_units * cells];
+        for (u, w) in self.sensor_weights.iter().enumerate() {
+            let offsets = &self.cell_offsets[u * cells..(u + 1) * cells];
+            let act = &mut below[u * cells..(u + 1) * cells];
+            for c in 0..cells {
+                act[c] = fast_sigmoid(offsets[c] + w[0] * s1[c] + w[1] * s2[c] + w[2] * s3[c]);
+            }
+        }
+        for layer in &self.upper {
+            let mut above = vec![0.0; layer.units * cells];
+            for u in 0..layer.units {
+                let acc = &mut above[u * cells..(u + 1) * cells];
+                acc.iter_mut().for_each(|a| *a = layer.bias[u]);
+                for k in 0..layer.inputs {
+                    let w = layer.weights[u * layer.inputs + k];
+                    let input = &below[k * cells..(k + 1) * cells];
+                    for (a, x) in acc.iter_mut().zip(input) {
+                        *a += w * x;
+                    }
+                }
+                acc.iter_mut().for_each(|a| *a = fast_sigmoid(*a));
+            }
+            below = above;
+        }
+        out.copy_from_slice(&below[..cells]);
         Ok(())
     }
 
@@ -350,6 +411,16 @@ mod tests {
             );
         }
         assert!(interpreter.interpret(&readings[..15]).is_err());
+    }
+
+    #[test]
+    fn fast_sigmoid_is_the_logistic_function() {
+        for k in -4000..=4000 {
+            let a = k as f64 * 0.01;
+            let exact = crate::neural::network::sigmoid(a);
+            assert!((fast_sigmoid(a) - exact).abs() < 1e-10, "a = {a}");
+        }
+        assert!(fast_sigmoid(-1e6) >= 0.0 && fast_sigmoid(1e6) <= 1.0);
     }
 
     #[test]

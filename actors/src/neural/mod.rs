@@ -11,5 +11,7 @@
 pub mod encoding;
 pub mod file;
 pub mod grid;
+pub mod inverse_model;
 pub mod network;
+pub mod picture;
 pub mod train;
