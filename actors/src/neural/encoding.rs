@@ -28,16 +28,9 @@ use super::network::INPUTS;
 /// Why a robot model cannot be encoded for the network.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LayoutError {
-    /// The network needs three range sensors per cell.
-    #[error(
-        "robot `{robot}` has {found} range sensors (ir or sonar); the network needs at least 3"
-    )]
+    /// The network needs three range sensors of one kind per cell.
+    #[error("robot `{robot}` has {found} range sensors of one kind (ir or sonar); the network needs at least 3")]
     TooFewSensors { robot: String, found: usize },
-    /// One normalization range serves every sensor input.
-    #[error(
-        "robot `{robot}` mixes ir and sonar sensors; the network's input encoding needs one kind"
-    )]
-    MixedSensorKinds { robot: String },
     /// The grid must have cells of positive size.
     #[error("robot `{robot}`: local_grid needs cells >= 1 and cell_size > 0 (got {cells} cells of {cell_size} m)")]
     BadGrid {
@@ -112,7 +105,7 @@ pub struct SensorGeometry {
 pub struct CellEncoding {
     /// Cell centre in the robot frame, metres.
     pub center: (f64, f64),
-    /// Indices (into the range readings) of s1, s2, s3.
+    /// Indices (into a frame's range readings and [`GridLayout::sensors`]) of s1, s2, s3.
     pub sensors: [usize; 3],
     /// Which of the three points most nearly at the cell (for the inverse model).
     pub nearest_slot: usize,
@@ -133,10 +126,15 @@ pub struct GridLayout {
     pub n: usize,
     /// Side of a cell, metres.
     pub cell_size: f64,
-    /// What kind the range sensors are.
+    /// The kind of range sensor the network reads
+    /// ([`RobotModel::interpretation_kind`]: the sonars when there are any, as
+    /// on the paper's Nomad 200; the IR sensors otherwise).
     pub sensor_kind: SensorKind,
-    /// The range sensors in read-out order (bumps left out).
+    /// Every range sensor (IR and sonar) in read-out order, so that the index
+    /// of a sensor here is the index of its reading in a frame.
     pub sensors: Vec<SensorGeometry>,
+    /// Whether each of `sensors` is of `sensor_kind` (the others are not fed to the network).
+    pub used: Vec<bool>,
     /// The normalization of every input.
     pub normalization: InputNormalization,
     /// One per cell, index `j·n + i`.
@@ -151,18 +149,18 @@ impl GridLayout {
             .iter()
             .filter(|s| s.kind != SensorKind::Bump)
             .collect();
-        if range_sensors.len() < 3 {
+        let count = |kind| range_sensors.iter().filter(|s| s.kind == kind).count();
+        let sensor_kind = model.interpretation_kind();
+        if count(sensor_kind) < 3 {
             return Err(LayoutError::TooFewSensors {
                 robot: model.name.clone(),
-                found: range_sensors.len(),
+                found: count(sensor_kind),
             });
         }
-        let sensor_kind = range_sensors[0].kind;
-        if range_sensors.iter().any(|s| s.kind != sensor_kind) {
-            return Err(LayoutError::MixedSensorKinds {
-                robot: model.name.clone(),
-            });
-        }
+        let used: Vec<bool> = range_sensors
+            .iter()
+            .map(|s| s.kind == sensor_kind)
+            .collect();
         let n = model.local_grid.cells as usize;
         let cell_size = model.local_grid.cell_size;
         if n == 0 || !(cell_size.is_finite() && cell_size > 0.0) {
@@ -195,7 +193,7 @@ impl GridLayout {
         for j in 0..n {
             for i in 0..n {
                 let center = cell_center(n, cell_size, i, j);
-                cells.push(encode_cell(&sensors, &normalization, center));
+                cells.push(encode_cell(&sensors, &used, &normalization, center));
             }
         }
         Ok(GridLayout {
@@ -204,6 +202,7 @@ impl GridLayout {
             cell_size,
             sensor_kind,
             sensors,
+            used,
             normalization,
             cells,
         })
@@ -269,12 +268,14 @@ fn cell_center(n: usize, cell_size: f64, i: usize, j: usize) -> (f64, f64) {
 /// The three sensors nearest in direction to `center`, θ and d.
 fn encode_cell(
     sensors: &[SensorGeometry],
+    used: &[bool],
     normalization: &InputNormalization,
     center: (f64, f64),
 ) -> CellEncoding {
     let mut by_angle: Vec<(f64, usize)> = sensors
         .iter()
         .enumerate()
+        .filter(|(k, _)| used[*k])
         .map(|(k, s)| {
             let toward = (center.1 - s.y).atan2(center.0 - s.x);
             (normalize_angle(toward - s.heading).abs(), k)
@@ -353,6 +354,25 @@ mod tests {
         let x = layout.input_from_triple(0, [511.5, 1023.0, 0.0]);
         assert!((x[0] - 0.5).abs() < 1e-12 && x[1] == 1.0 && x[2] == 0.0);
         assert!(layout.check_readings(&readings[..5]).is_err());
+    }
+
+    #[test]
+    fn the_nomad_reads_its_sonars_not_its_ir_ring() {
+        let model = RobotModel::resolve("nomad200").expect("shipped preset");
+        let layout = GridLayout::new(&model).expect("layout");
+        assert_eq!(layout.sensor_kind, SensorKind::Sonar);
+        let range_sensors: Vec<_> = model
+            .sensors
+            .iter()
+            .filter(|s| s.kind != SensorKind::Bump)
+            .collect();
+        assert_eq!(layout.sensors.len(), range_sensors.len());
+        for e in &layout.cells {
+            for &k in &e.sensors {
+                assert_eq!(range_sensors[k].kind, SensorKind::Sonar);
+            }
+        }
+        assert_eq!(layout.normalization.sensor, [0.0, model.sonar.range_max]);
     }
 
     #[test]

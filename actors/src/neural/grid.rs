@@ -400,8 +400,12 @@ mod tests {
         let layout = GridLayout::new(&model).expect("layout");
         let network = Network::random(&[3, 2], 1.0, &mut Pcg64::seed_from_u64(5));
         let interpreter = GridInterpreter::from_network(&network, layout.clone());
-        let readings: Vec<f64> = (0..16).map(|k| 0.2 + 0.37 * k as f64).collect();
-        let grid = interpreter.interpret(&readings).expect("16 readings");
+        let readings: Vec<f64> = (0..layout.sensors.len())
+            .map(|k| 0.2 + 0.37 * (k % 16) as f64)
+            .collect();
+        let grid = interpreter
+            .interpret(&readings)
+            .expect("one reading per range sensor");
         assert_eq!(grid.len(), 28 * 28);
         for (cell, p) in grid.iter().enumerate() {
             let expected = network.predict(&layout.input(cell, &readings));
@@ -411,6 +415,17 @@ mod tests {
             );
         }
         assert!(interpreter.interpret(&readings[..15]).is_err());
+        // The IR ring's readings (after the sonars) do not move the network's grid.
+        let mut ir_changed = readings.clone();
+        for (k, used) in layout.used.iter().enumerate() {
+            if !used {
+                ir_changed[k] = 0.0;
+            }
+        }
+        assert_eq!(
+            interpreter.interpret(&ir_changed).expect("same count"),
+            grid
+        );
     }
 
     #[test]

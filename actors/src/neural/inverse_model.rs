@@ -208,11 +208,15 @@ mod tests {
         let model = RobotModel::resolve("khepera").expect("preset");
         let layout = GridLayout::new(&model).expect("layout");
         let inverse = InverseSensorModel::new(&model, &layout, InverseModelParams::default());
-        let d = inverse.range(2, 450.0).expect("in range");
+        // Sensor 3 is the reference (gain 1, offset 0).
+        let d = inverse.range(3, 450.0).expect("in range");
         assert!((d - 0.020).abs() < 1e-12);
-        let d = inverse.range(2, 362.5).expect("in range");
+        let d = inverse.range(3, 362.5).expect("in range");
         assert!((d - 0.025).abs() < 1e-12);
-        assert_eq!(inverse.range(2, 1023.0), Some(0.008));
-        assert_eq!(inverse.range(2, 82.0), None);
+        assert_eq!(inverse.range(3, 1023.0), Some(0.008));
+        assert_eq!(inverse.range(3, 82.0), None);
+        // Sensor 0 reads 0.92·v + 18: its gain and offset are undone.
+        let d = inverse.range(0, 0.92 * 450.0 + 18.0).expect("in range");
+        assert!((d - 0.020).abs() < 1e-12);
     }
 }
