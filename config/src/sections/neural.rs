@@ -7,7 +7,7 @@
 //! network = ""          # empty = the network shipped for the robot model
 //! l_max = 4.6           # log-odds clamp of the integrated local grid
 //! [neural.training]
-//! samples = 40000
+//! samples = 100000
 //! eta_max = 0.1
 //! ```
 
@@ -68,7 +68,7 @@ pub struct TrainingParams {
     pub min_improvement: f64,
     /// Error (mean cross-entropy) below which no further cycle is run.
     pub target_error: f64,
-    /// Growth stops at this many hidden units.
+    /// Growth stops at this many hidden units (it bounds the time of one grid too).
     pub max_hidden_units: usize,
     /// Growth never makes more hidden layers than this.
     pub max_hidden_layers: usize,
@@ -79,7 +79,7 @@ pub struct TrainingParams {
 impl Default for TrainingParams {
     fn default() -> Self {
         TrainingParams {
-            samples: 40_000,
+            samples: 100_000,
             test_patterns: 5_000,
             cells_per_pose: 16,
             validation_fraction: 0.2,
@@ -90,7 +90,7 @@ impl Default for TrainingParams {
             max_cycles: 6,
             min_improvement: 0.005,
             target_error: 0.0,
-            max_hidden_units: 12,
+            max_hidden_units: 10,
             max_hidden_layers: 2,
             init_scale: 0.5,
         }

@@ -62,7 +62,8 @@ pub struct EvalReport {
     pub hidden_layers: usize,
     /// Hidden layer sizes.
     pub hidden: Vec<usize>,
-    /// Measured time to interpret one whole local grid, microseconds (mean of many).
+    /// Measured time to interpret one whole local grid, microseconds (the
+    /// median over 21 batches of the mean of 100 grids).
     pub grid_us: f64,
     /// Cells per side of the grid timed.
     pub grid_cells: usize,
@@ -73,8 +74,10 @@ pub struct EvalReport {
 /// Seed of the test set: fixed, and unlike any `cogmap train --seed`
 /// default, so the test patterns are fresh.
 const TEST_SEED: u64 = 0x7E57_5EED;
-/// Grids interpreted to time one.
-const TIMING_RUNS: usize = 300;
+/// Batches of grids timed, and grids per batch: the report gives the median
+/// batch's mean, which a busy machine disturbs less than one long run.
+const TIMING_BATCHES: usize = 21;
+const TIMING_RUNS: usize = 100;
 
 /// Runs `cogmap eval-network`.
 pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
@@ -119,14 +122,19 @@ pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
         .map_err(|e| CommandError::Input(e.to_string()))?;
     let (readings, _) = SensorSuite::new(&model).read(&scene, pose, &mut rng);
     let mut grid = vec![0.0; layout.cells.len()];
-    let started = Instant::now();
-    for _ in 0..TIMING_RUNS {
-        interpreter
-            .interpret_into(std::hint::black_box(&readings), &mut grid)
-            .map_err(|e| CommandError::Runtime(e.to_string()))?;
-        std::hint::black_box(&grid);
+    let mut batches = Vec::with_capacity(TIMING_BATCHES);
+    for _ in 0..TIMING_BATCHES {
+        let started = Instant::now();
+        for _ in 0..TIMING_RUNS {
+            interpreter
+                .interpret_into(std::hint::black_box(&readings), &mut grid)
+                .map_err(|e| CommandError::Runtime(e.to_string()))?;
+            std::hint::black_box(&grid);
+        }
+        batches.push(started.elapsed().as_secs_f64() * 1e6 / TIMING_RUNS as f64);
     }
-    let grid_us = started.elapsed().as_secs_f64() * 1e6 / TIMING_RUNS as f64;
+    batches.sort_by(f64::total_cmp);
+    let grid_us = batches[TIMING_BATCHES / 2];
 
     let report = EvalReport {
         robot: model.name.clone(),
