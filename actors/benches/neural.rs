@@ -1,21 +1,15 @@
-//! Criterion benchmark of the neural interpretation: one whole local grid
-//! (every cell through the network) for the Nomad 200's 28×28 grid (goal:
-//! ≤ 50 µs) and the Khepera's 14×14 grid.
+//! Criterion benchmark of the neural interpretation with the shipped
+//! networks: one whole local grid (every cell through the network) for the
+//! Nomad 200's 28×28 grid (goal: ≤ 50 µs) and the Khepera's 14×14 grid, and
+//! one Bayes integration + registration step of each.
 //!
 //! `cargo bench -p cogmap-actors --bench neural`
 
 use cogmap_actors::neural::encoding::GridLayout;
+use cogmap_actors::neural::file::TrainedNetwork;
 use cogmap_actors::neural::grid::{GridInterpreter, OccupancyGrid};
-use cogmap_actors::neural::network::Network;
 use cogmap_config::{Pose, RobotModel};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use rand::SeedableRng;
-use rand_pcg::Pcg64;
-
-/// A network of the size training ends with (a few hidden units in two layers).
-fn network() -> Network {
-    Network::random(&[6, 2], 1.0, &mut Pcg64::seed_from_u64(1))
-}
 
 fn whole_grid(c: &mut Criterion) {
     for (robot, readings) in [
@@ -28,9 +22,13 @@ fn whole_grid(c: &mut Criterion) {
         let model = RobotModel::resolve(robot).expect("shipped preset");
         let layout = GridLayout::new(&model).expect("layout");
         let n = layout.n;
-        let interpreter = GridInterpreter::from_network(&network(), layout);
+        // The network the daemon uses: the shipped one.
+        let text = cogmap_config::networks::shipped(robot).expect("a network ships for the preset");
+        let trained = TrainedNetwork::from_json(text, robot).expect("the shipped network loads");
+        let interpreter = GridInterpreter::new(&trained, &layout);
         let mut out = vec![0.0; n * n];
-        c.bench_function(&format!("grid_{robot}_{n}x{n}"), |b| {
+        let hidden = trained.network.hidden();
+        c.bench_function(&format!("grid_{robot}_{n}x{n}_hidden_{hidden:?}"), |b| {
             b.iter(|| {
                 interpreter
                     .interpret_into(black_box(&readings), &mut out)

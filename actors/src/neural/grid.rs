@@ -19,7 +19,9 @@
 //! The robot-frame view that moves and rotates with the robot (what boundary
 //! following reads) is sampled from the patch on demand. Resampling an
 //! integrated robot-frame grid at every step instead would smear it and, for
-//! motions under half a cell, drag static walls along with the robot.
+//! motions under half a cell, drag static walls along with the robot. The
+//! price of the fixed patch is quantization: a local cell maps to the patch
+//! cell holding its centre, so a boundary can appear up to half a cell off.
 
 use cogmap_config::Pose;
 
@@ -386,6 +388,58 @@ impl OccupancyGrid {
     }
 }
 
+/// The pure core of the interpretation actor: the network run over the
+/// whole grid for each frame, integrated into the registered grid.
+#[derive(Debug, Clone)]
+pub struct LocalGridBuilder {
+    interpreter: GridInterpreter,
+    grid: OccupancyGrid,
+    /// The latest single-frame interpretation (reused buffer).
+    latest: Vec<f64>,
+}
+
+impl LocalGridBuilder {
+    /// A builder for `trained` on `layout`, clamping log-odds at ±`l_max`.
+    pub fn new(trained: &TrainedNetwork, layout: &GridLayout, l_max: f64) -> LocalGridBuilder {
+        let interpreter = GridInterpreter::new(trained, layout);
+        let n = layout.n;
+        LocalGridBuilder {
+            interpreter,
+            grid: OccupancyGrid::new(n, layout.cell_size, l_max),
+            latest: vec![0.5; n * n],
+        }
+    }
+
+    /// Interprets one frame's range readings (read-out order, bumps left
+    /// out) taken at odometry pose `pose`, and integrates them.
+    pub fn observe(&mut self, pose: Pose, readings: &[f64]) -> Result<(), LayoutError> {
+        self.interpreter
+            .interpret_into(readings, &mut self.latest)?;
+        self.grid.update(pose, &self.latest)
+    }
+
+    /// The integrated grid in the robot frame of the last frame (index `j·n + i`).
+    pub fn robot_frame(&self) -> Vec<f64> {
+        self.grid.robot_frame()
+    }
+
+    /// The latest frame's interpretation alone (no integration).
+    pub fn latest(&self) -> &[f64] {
+        &self.latest
+    }
+
+    /// The integrated, registered grid.
+    pub fn grid(&self) -> &OccupancyGrid {
+        &self.grid
+    }
+
+    /// Starts afresh (a new obstacle to model).
+    pub fn clear(&mut self) {
+        self.grid.clear();
+        self.latest.iter_mut().for_each(|p| *p = 0.5);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -524,5 +578,53 @@ mod tests {
             occupied >= n,
             "the wall shows in the view ({occupied} cells)"
         );
+    }
+
+    #[test]
+    fn the_shipped_khepera_network_sees_a_wall_ahead() {
+        use cogmap_config::world::World;
+        use cogmap_drivers::sim::scene::Scene;
+        use cogmap_drivers::sim::sensors::SensorSuite;
+        let model = RobotModel::resolve("khepera").expect("preset");
+        let layout = GridLayout::new(&model).expect("layout");
+        let text = cogmap_config::networks::shipped("khepera").expect("shipped");
+        let trained = TrainedNetwork::from_json(text, "khepera").expect("loads");
+        let mut builder = LocalGridBuilder::new(&trained, &layout, 4.6);
+        let world = World {
+            name: "wall".into(),
+            bounds: Rect::from([0.0, 0.0, 1.0, 0.6]),
+            start: Pose::new(0.5, 0.3, 0.0),
+            obstacles: vec![],
+        };
+        let scene = Scene::new(&world);
+        let suite = SensorSuite::new(&model);
+        let mut rng = Pcg64::seed_from_u64(3);
+        // Facing the wall x = 1.0 from 4.75 cm (centre), sliding along it: the
+        // wall face runs through column i = 11, 2.5 mm from its far edge
+        // (the world-fixed patch quantizes by up to half a cell; this pose
+        // keeps local and patch cells a quarter cell apart).
+        for step in 0..10 {
+            let pose = Pose::new(0.9525, 0.25 + 0.002 * step as f64, 0.0);
+            let (readings, _) = suite.read(&scene, pose, &mut rng);
+            builder.observe(pose, &readings).expect("8 readings");
+        }
+        let view = builder.robot_frame();
+        let at = |i: usize, j: usize| view[layout.index(i, j)];
+
+        // Columns 12 and 13 lie beyond the wall face: occupied.
+        for j in 3..11 {
+            assert!(at(12, j) > 0.7, "cell (12, {j}): {}", at(12, j));
+            assert!(at(13, j) > 0.7, "cell (13, {j}): {}", at(13, j));
+        }
+        // Column 9 (2 to 3 cm ahead), between the front sensors and the wall:
+        // free. (Column 10, within a centimetre of the face, is where a
+        // single frame hesitates.)
+        for j in 4..10 {
+            assert!(at(9, j) < 0.3, "cell (9, {j}): {}", at(9, j));
+        }
+        // Behind the robot nothing is there: free.
+        assert!(at(0, 7) < 0.3);
+        builder.clear();
+        assert!(builder.robot_frame().iter().all(|&p| p == 0.5));
     }
 }
