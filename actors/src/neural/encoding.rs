@@ -25,9 +25,9 @@ use serde::{Deserialize, Serialize};
 
 use super::network::INPUTS;
 
-/// Why a robot model cannot be encoded for the network.
+/// Why a robot model cannot be encoded for the network, or a frame not interpreted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum LayoutError {
+pub enum GridError {
     /// The network needs three range sensors of one kind per cell.
     #[error("robot `{robot}` has {found} range sensors of one kind (ir or sonar); the network needs at least 3")]
     TooFewSensors { robot: String, found: usize },
@@ -41,6 +41,12 @@ pub enum LayoutError {
     /// The readings given do not match the model's range sensors.
     #[error("expected {expected} range readings, got {found}")]
     ReadingCount { expected: usize, found: usize },
+    /// An odometry pose is NaN or infinite.
+    #[error("the odometry pose is not finite")]
+    NonFinitePose,
+    /// A reading (or a probability) is NaN or infinite (it would poison the integrated grid).
+    #[error("range reading {index} is not a finite number")]
+    NonFiniteReading { index: usize },
 }
 
 /// `[lo, hi]` per input kind: x ↦ clamp((x − lo)/(hi − lo), 0, 1).
@@ -143,7 +149,7 @@ pub struct GridLayout {
 
 impl GridLayout {
     /// The layout for a robot model.
-    pub fn new(model: &RobotModel) -> Result<GridLayout, LayoutError> {
+    pub fn new(model: &RobotModel) -> Result<GridLayout, GridError> {
         let range_sensors: Vec<_> = model
             .sensors
             .iter()
@@ -152,7 +158,7 @@ impl GridLayout {
         let count = |kind| range_sensors.iter().filter(|s| s.kind == kind).count();
         let sensor_kind = model.interpretation_kind();
         if count(sensor_kind) < 3 {
-            return Err(LayoutError::TooFewSensors {
+            return Err(GridError::TooFewSensors {
                 robot: model.name.clone(),
                 found: count(sensor_kind),
             });
@@ -164,7 +170,7 @@ impl GridLayout {
         let n = model.local_grid.cells as usize;
         let cell_size = model.local_grid.cell_size;
         if n == 0 || !(cell_size.is_finite() && cell_size > 0.0) {
-            return Err(LayoutError::BadGrid {
+            return Err(GridError::BadGrid {
                 robot: model.name.clone(),
                 cells: model.local_grid.cells,
                 cell_size,
@@ -244,15 +250,17 @@ impl GridLayout {
         ]
     }
 
-    /// Checks that `readings` has one value per range sensor.
-    pub fn check_readings(&self, readings: &[f64]) -> Result<(), LayoutError> {
-        if readings.len() == self.sensors.len() {
-            Ok(())
-        } else {
-            Err(LayoutError::ReadingCount {
+    /// Checks that `readings` has one finite value per range sensor.
+    pub fn check_readings(&self, readings: &[f64]) -> Result<(), GridError> {
+        if readings.len() != self.sensors.len() {
+            return Err(GridError::ReadingCount {
                 expected: self.sensors.len(),
                 found: readings.len(),
-            })
+            });
+        }
+        match readings.iter().position(|r| !r.is_finite()) {
+            Some(index) => Err(GridError::NonFiniteReading { index }),
+            None => Ok(()),
         }
     }
 }
@@ -354,6 +362,12 @@ mod tests {
         let x = layout.input_from_triple(0, [511.5, 1023.0, 0.0]);
         assert!((x[0] - 0.5).abs() < 1e-12 && x[1] == 1.0 && x[2] == 0.0);
         assert!(layout.check_readings(&readings[..5]).is_err());
+        let mut broken = readings;
+        broken[6] = f64::NAN;
+        assert_eq!(
+            layout.check_readings(&broken),
+            Err(GridError::NonFiniteReading { index: 6 })
+        );
     }
 
     #[test]
@@ -381,7 +395,7 @@ mod tests {
         model.sensors.truncate(2);
         assert!(matches!(
             GridLayout::new(&model),
-            Err(LayoutError::TooFewSensors { found: 2, .. })
+            Err(GridError::TooFewSensors { found: 2, .. })
         ));
     }
 }

@@ -25,7 +25,7 @@
 
 use cogmap_config::Pose;
 
-use super::encoding::{GridLayout, LayoutError};
+use super::encoding::{GridError, GridLayout};
 use super::file::TrainedNetwork;
 #[cfg(doc)]
 use super::network::sigmoid;
@@ -157,11 +157,11 @@ impl GridInterpreter {
 
     /// Prob(occ | s) of every cell (index `j·n + i`) into `out`, for the range
     /// readings of one frame (in read-out order, bumps left out).
-    pub fn interpret_into(&self, readings: &[f64], out: &mut [f64]) -> Result<(), LayoutError> {
+    pub fn interpret_into(&self, readings: &[f64], out: &mut [f64]) -> Result<(), GridError> {
         self.layout.check_readings(readings)?;
         let cells = self.layout.cells.len();
         if out.len() != cells {
-            return Err(LayoutError::ReadingCount {
+            return Err(GridError::ReadingCount {
                 expected: cells,
                 found: out.len(),
             });
@@ -209,7 +209,7 @@ impl GridInterpreter {
     }
 
     /// Prob(occ | s) of every cell, allocated.
-    pub fn interpret(&self, readings: &[f64]) -> Result<Vec<f64>, LayoutError> {
+    pub fn interpret(&self, readings: &[f64]) -> Result<Vec<f64>, GridError> {
         let mut out = vec![0.0; self.layout.cells.len()];
         self.interpret_into(readings, &mut out)?;
         Ok(out)
@@ -324,12 +324,18 @@ impl OccupancyGrid {
 
     /// Integrates one interpretation: `probabilities` (index `j·n + i`, robot
     /// frame) seen at odometry pose `pose`.
-    pub fn update(&mut self, pose: Pose, probabilities: &[f64]) -> Result<(), LayoutError> {
+    pub fn update(&mut self, pose: Pose, probabilities: &[f64]) -> Result<(), GridError> {
         if probabilities.len() != self.n * self.n {
-            return Err(LayoutError::ReadingCount {
+            return Err(GridError::ReadingCount {
                 expected: self.n * self.n,
                 found: probabilities.len(),
             });
+        }
+        if let Some(index) = probabilities.iter().position(|p| !p.is_finite()) {
+            return Err(GridError::NonFiniteReading { index });
+        }
+        if !(pose.x.is_finite() && pose.y.is_finite() && pose.theta.is_finite()) {
+            return Err(GridError::NonFinitePose);
         }
         if self.pose.is_none() {
             self.origin = {
@@ -412,7 +418,7 @@ impl LocalGridBuilder {
 
     /// Interprets one frame's range readings (read-out order, bumps left
     /// out) taken at odometry pose `pose`, and integrates them.
-    pub fn observe(&mut self, pose: Pose, readings: &[f64]) -> Result<(), LayoutError> {
+    pub fn observe(&mut self, pose: Pose, readings: &[f64]) -> Result<(), GridError> {
         self.interpreter
             .interpret_into(readings, &mut self.latest)?;
         self.grid.update(pose, &self.latest)
