@@ -5,16 +5,19 @@
 //!
 //! The learning loop (interpret, boundary-follow, map-update, explore)
 //! comes in a later issue; today the robot wanders, so the report carries
-//! the map fields of an empty map (no partitions, error 1, coverage 0)
-//! beside the honest run figures: simulated and wall time, the true
-//! distance and collisions from the ground-truth probe, restarts,
+//! the map crate's evaluation of an empty map (no partitions, error 1,
+//! coverage 0) beside the honest run figures: simulated and wall time, the
+//! true distance and collisions from the ground-truth probe, restarts,
 //! escalation. The same seed gives the same report, `wall_time_s` apart.
+//! `cogmap sim` always drives the simulator, whatever `driver.kind` says.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use cogmap_config::Config;
+use cogmap_actors::map::picture::{render_svg, Picture};
+use cogmap_actors::map::{evaluate, PartitionParams, Partitioning};
+use cogmap_config::{Config, World};
 use cogmap_drivers::sim::GroundTruth;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
@@ -125,7 +128,9 @@ pub struct BatchRun {
     /// The truth at the end (trajectory included), for pictures and tests.
     pub truth: GroundTruth,
     /// The true world.
-    pub world: cogmap_config::World,
+    pub world: World,
+    /// The learned map (empty until the learning loop lands).
+    pub map: Partitioning,
 }
 
 fn progress_bar(options: &BatchOptions) -> ProgressBar {
@@ -179,15 +184,17 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
     .await?;
     bar.finish_and_clear();
     let truth = probe.snapshot();
+    let map = learned_map(config);
+    let figures = evaluate(&map, &world);
     let report = SimReport {
         world: world.name.clone(),
         robot: model.name.clone(),
         seed: config.sim.seed,
         explorer: options.explorer,
-        partitions: 0,
-        free_partitions: 0,
-        error: 1.0,
-        coverage: 0.0,
+        partitions: figures.partitions as u32,
+        free_partitions: figures.free_partitions as u32,
+        error: figures.error,
+        coverage: figures.coverage,
         sim_time_s: summary.run_time.as_secs_f64(),
         wall_time_s: wall.elapsed().as_secs_f64(),
         distance_m: truth.distance,
@@ -202,71 +209,29 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
         summary,
         truth,
         world,
+        map,
     })
 }
 
-/// The SVG picture: the true world (bounds, obstacles) and the true trajectory.
-pub fn picture(world: &cogmap_config::World, truth: &GroundTruth) -> svg::Document {
-    use svg::node::element::{Circle, Polyline, Rectangle, Title};
-    let b = world.bounds;
-    let scale = 1000.0 / b.width().max(b.height()).max(1e-9);
-    let px = |x: f64| (x - b.x0) * scale;
-    let py = |y: f64| (b.y1 - y) * scale; // y up in the world, down in SVG
-    let (w, h) = (b.width() * scale, b.height() * scale);
-    let mut doc = svg::Document::new()
-        .set("viewBox", (0.0, 0.0, w, h))
-        .set("width", w)
-        .set("height", h)
-        .add(Title::new(format!(
-            "{}: true world and trajectory",
-            world.name
-        )))
-        .add(
-            Rectangle::new()
-                .set("x", 0.0)
-                .set("y", 0.0)
-                .set("width", w)
-                .set("height", h)
-                .set("fill", "white")
-                .set("stroke", "black")
-                .set("stroke-width", 2.0),
-        );
-    for r in world.obstacle_rects() {
-        doc = doc.add(
-            Rectangle::new()
-                .set("x", px(r.x0))
-                .set("y", py(r.y1))
-                .set("width", r.width() * scale)
-                .set("height", r.height() * scale)
-                .set("fill", "#555"),
-        );
-    }
-    let points: Vec<String> = truth
-        .trajectory
-        .iter()
-        .map(|(_, p)| format!("{:.2},{:.2}", px(p.x), py(p.y)))
-        .collect();
-    doc = doc.add(
-        Polyline::new()
-            .set("points", points.join(" "))
-            .set("fill", "none")
-            .set("stroke", "#1f77b4")
-            .set("stroke-width", 1.0),
-    );
-    let start = world.start;
-    doc.add(
-        Circle::new()
-            .set("cx", px(start.x))
-            .set("cy", py(start.y))
-            .set("r", 4.0)
-            .set("fill", "green"),
-    )
-    .add(
-        Circle::new()
-            .set("cx", px(truth.pose.x))
-            .set("cy", py(truth.pose.y))
-            .set("r", 4.0)
-            .set("fill", "red"),
+/// The map the run learned. The learning loop (interpret, boundary-follow,
+/// map-update) comes in a later issue, so today it is the empty
+/// partitioning; the report and the picture already go through the map
+/// crate's evaluation and rendering, so they fill in once the map does.
+fn learned_map(config: &Config) -> Partitioning {
+    Partitioning::new(PartitionParams::from_config(&config.map))
+}
+
+/// The SVG picture: the learned map over the true world, with the true trajectory.
+pub fn picture(map: &Partitioning, world: &World, truth: &GroundTruth, title: &str) -> String {
+    let trajectory: Vec<(f64, f64)> = truth.trajectory.iter().map(|(_, p)| (p.x, p.y)).collect();
+    render_svg(
+        map,
+        &Picture {
+            world: Some(world),
+            trajectory: &trajectory,
+            title: Some(title),
+            ..Picture::default()
+        },
     )
 }
 
@@ -337,7 +302,11 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
         write_file(path, &(json + "\n"))?;
     }
     if let Some(path) = &args.svg {
-        write_file(path, &picture(&run.world, &run.truth).to_string())?;
+        let title = format!(
+            "{} / {} / seed {}: {:.0} sim s, {:.2} m",
+            r.world, r.robot, r.seed, r.sim_time_s, r.distance_m
+        );
+        write_file(path, &picture(&run.map, &run.world, &run.truth, &title))?;
     }
     // Escalation → exit 70 (after the report is written); a failed final
     // stop or persist → exit 1.
