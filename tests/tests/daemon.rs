@@ -2,9 +2,11 @@
 //! collisions for 10 simulated minutes, a meaningful distance, same seed →
 //! same run), the in-process entry point `daemon::run`, and the real
 //! `cogmap run` binary shutting down on SIGTERM and SIGINT within 2 s with
-//! a final stop command in its logs.
+//! a final stop command in its logs, telling a service manager READY=1
+//! and STOPPING=1.
 
 use std::io::{BufRead, BufReader};
+use std::os::unix::net::UnixDatagram;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
@@ -167,13 +169,22 @@ fn cogmap() -> &'static PathBuf {
     })
 }
 
-/// Starts `cogmap run` in real time, waits until motion runs, sends
-/// `signal`, and returns (exit code, time from signal to exit, stderr lines).
-fn run_and_signal(
-    tag: &str,
-    signal: Signal,
-    log_format: &str,
-) -> (Option<i32>, Duration, Vec<String>) {
+/// What a signalled `cogmap run` did.
+struct Signalled {
+    /// Its exit code.
+    code: Option<i32>,
+    /// From the signal to the exit.
+    took: Duration,
+    /// Its stderr.
+    lines: Vec<String>,
+    /// What it told the service manager, in order.
+    notifications: Vec<String>,
+}
+
+/// Starts `cogmap run` in real time under a fake service manager (a
+/// `NOTIFY_SOCKET`), waits until it is ready and motion runs, sends
+/// `signal`, and reports what happened.
+fn run_and_signal(tag: &str, signal: Signal, log_format: &str) -> Signalled {
     let dir = temp_dir(tag);
     let config = dir.join("cogmap.toml");
     std::fs::write(
@@ -184,10 +195,16 @@ fn run_and_signal(
         ),
     )
     .expect("config written");
+    let notify_path = dir.join("notify.sock");
+    let notify = UnixDatagram::bind(&notify_path).expect("notify socket");
+    notify
+        .set_read_timeout(Some(Duration::from_secs(60)))
+        .expect("timeout");
     let mut child = Command::new(cogmap())
         .args(["run", "--config"])
         .arg(&config)
         .env_remove("RUST_LOG")
+        .env("NOTIFY_SOCKET", &notify_path)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -212,6 +229,12 @@ fn run_and_signal(
             }
         }
     }
+    let mut buf = [0u8; 64];
+    let mut receive = |notify: &UnixDatagram| {
+        let n = notify.recv(&mut buf).expect("a notification");
+        String::from_utf8_lossy(&buf[..n]).to_string()
+    };
+    let mut notifications = vec![receive(&notify)];
     // Let it drive for a moment in real time.
     std::thread::sleep(Duration::from_millis(500));
     let pid = Pid::from_raw(i32::try_from(child.id()).expect("pid fits"));
@@ -228,6 +251,7 @@ fn run_and_signal(
         std::thread::sleep(Duration::from_millis(10));
     };
     let took = sent.elapsed();
+    notifications.push(receive(&notify));
     while let Ok(line) = rx.recv_timeout(Duration::from_secs(2)) {
         lines.push(line);
     }
@@ -236,7 +260,12 @@ fn run_and_signal(
         "state was not persisted"
     );
     let _ = std::fs::remove_dir_all(&dir);
-    (status.code(), took, lines)
+    Signalled {
+        code: status.code(),
+        took,
+        lines,
+        notifications,
+    }
 }
 
 fn after<'a>(lines: &'a [String], needle: &str) -> &'a [String] {
@@ -249,9 +278,15 @@ fn after<'a>(lines: &'a [String], needle: &str) -> &'a [String] {
 
 #[test]
 fn sigterm_stops_the_robot_and_exits_0_within_2_s() {
-    let (code, took, lines) = run_and_signal("sigterm", Signal::SIGTERM, "pretty");
+    let Signalled {
+        code,
+        took,
+        lines,
+        notifications,
+    } = run_and_signal("sigterm", Signal::SIGTERM, "pretty");
     assert_eq!(code, Some(0), "{lines:#?}");
     assert!(took < Duration::from_secs(2), "took {took:?}");
+    assert_eq!(notifications, ["READY=1", "STOPPING=1"]);
     let tail = after(&lines, "SIGTERM");
     let last_stop = tail
         .iter()
@@ -264,7 +299,9 @@ fn sigterm_stops_the_robot_and_exits_0_within_2_s() {
 
 #[test]
 fn sigint_stops_the_robot_and_exits_0_within_2_s_with_json_logs() {
-    let (code, took, lines) = run_and_signal("sigint", Signal::SIGINT, "json");
+    let Signalled {
+        code, took, lines, ..
+    } = run_and_signal("sigint", Signal::SIGINT, "json");
     assert_eq!(code, Some(0), "{lines:#?}");
     assert!(took < Duration::from_secs(2), "took {took:?}");
     let events: Vec<serde_json::Value> = lines

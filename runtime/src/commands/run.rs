@@ -3,6 +3,8 @@
 //! sets up logging, builds a current-thread runtime (real clock, or paused
 //! time when `sim.real_time = false`) and runs [`crate::daemon::run`] until
 //! SIGINT or SIGTERM; then the robot is stopped, state persisted, exit 0.
+//! Under a systemd-style service manager it reports `READY=1` and
+//! `STOPPING=1` on `NOTIFY_SOCKET`.
 
 use std::path::{Path, PathBuf};
 
@@ -73,6 +75,33 @@ impl Termination {
     }
 }
 
+/// Tells a systemd-style service manager about the daemon's state
+/// (`READY=1`, `STOPPING=1`) on the datagram socket named by
+/// `NOTIFY_SOCKET` (a path, or `@name` for an abstract socket). Without the
+/// variable it does nothing; a failure is logged, never fatal.
+pub fn notify_service_manager(state: &str) {
+    let Some(target) = std::env::var_os("NOTIFY_SOCKET") else {
+        return;
+    };
+    let result = (|| -> std::io::Result<()> {
+        use std::os::unix::net::{SocketAddr, UnixDatagram};
+        let socket = UnixDatagram::unbound()?;
+        let target = target.to_string_lossy();
+        let addr = match target.strip_prefix('@') {
+            Some(name) => {
+                use std::os::linux::net::SocketAddrExt;
+                SocketAddr::from_abstract_name(name.as_bytes())?
+            }
+            None => SocketAddr::from_pathname(target.as_ref())?,
+        };
+        socket.send_to_addr(state.as_bytes(), &addr)?;
+        Ok(())
+    })();
+    if let Err(e) = result {
+        tracing::warn!(error = %e, state, "could not notify the service manager");
+    }
+}
+
 /// Runs `cogmap run`.
 pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
     let config = load_config(args.config.as_deref())?;
@@ -80,7 +109,13 @@ pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
     let runtime = build_runtime(config.sim.real_time)?;
     runtime.block_on(async {
         let termination = Termination::install()?;
-        let summary = daemon::run(config, termination.wait()).await?;
+        // Ready as soon as a stop request can be honoured.
+        notify_service_manager("READY=1");
+        let summary = daemon::run(config, async {
+            termination.wait().await;
+            notify_service_manager("STOPPING=1");
+        })
+        .await?;
         tracing::info!(
             run_time_s = summary.run_time.as_secs_f64(),
             actor_restarts = summary.actor_restarts(),
