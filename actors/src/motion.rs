@@ -483,10 +483,13 @@ pub async fn run(
     cancel: CancellationToken,
 ) -> Result<(), MotionError> {
     let MotionEndpoints {
-        mut frames,
+        frames,
         goals,
         driver,
     } = endpoints;
+    // Start from the next frame: whatever queued up while this generation
+    // waited out its backoff is history, not input.
+    let mut frames = frames.resubscribe();
     let mut goals = goals.lock_owned().await;
     let start = tokio::time::Instant::now();
     // Decide half a period out of phase with a sensor-poll started at the
