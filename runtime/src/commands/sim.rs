@@ -54,7 +54,8 @@ pub struct SimArgs {
     /// Simulated seconds to run.
     #[arg(long, value_name = "SIM_SECONDS", default_value_t = 1800.0)]
     pub duration: f64,
-    /// The exploration strategy.
+    /// The exploration strategy (recorded in the report; the robot wanders
+    /// until the explore actor lands).
     #[arg(long, value_enum, default_value_t = Explorer::Active)]
     pub explorer: Explorer,
     /// Where to write the JSON report.
@@ -63,7 +64,8 @@ pub struct SimArgs {
     /// Where to write the SVG picture.
     #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
-    /// Make an actor panic at a simulated time (fault injection); repeatable.
+    /// Make an actor (sensor-poll, motion) panic at a simulated time
+    /// (fault injection); repeatable.
     #[arg(long = "inject-panic", value_name = "ACTOR@SIM_SECONDS")]
     pub inject_panic: Vec<Injection>,
 }
