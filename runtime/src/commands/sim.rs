@@ -159,10 +159,10 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
     let bar = progress_bar(options);
     let wall = std::time::Instant::now();
     let duration = options.duration;
+    let start = tokio::time::Instant::now();
     let end = async {
         // One-second progress steps; the bar is hidden off a terminal but
         // the timer runs all the same, so a run is identical either way.
-        let start = tokio::time::Instant::now();
         let mut ticks = tokio::time::interval(Duration::from_secs(1));
         loop {
             let remaining = duration.saturating_sub(start.elapsed());
