@@ -864,6 +864,87 @@ mod tests {
         }
     }
 
+    /// What the shell asked of a stand-in driver actor, with paused-clock times.
+    #[derive(Debug, PartialEq)]
+    enum Call {
+        Command(VelocityCmd),
+        Stop(StopReason),
+    }
+
+    async fn recording_driver(
+        mut requests: mpsc::Receiver<crate::msg::DriverRequest>,
+        calls: std::sync::Arc<std::sync::Mutex<Vec<(Duration, Call)>>>,
+    ) {
+        let start = tokio::time::Instant::now();
+        while let Some(request) = requests.recv().await {
+            let call = match request {
+                crate::msg::DriverRequest::Command(cmd, reply) => {
+                    let _ = reply.send(Ok(()));
+                    Call::Command(cmd)
+                }
+                crate::msg::DriverRequest::Stop(reason, reply) => {
+                    let _ = reply.send(Ok(()));
+                    Call::Stop(reason)
+                }
+                crate::msg::DriverRequest::ReadFrame(_) => continue,
+            };
+            calls.lock().expect("lock").push((start.elapsed(), call));
+        }
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn the_shell_commands_each_period_and_its_deadman_stops_once_when_frames_stop() {
+        let (driver_tx, driver_rx) = mpsc::channel(8);
+        let calls = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        tokio::spawn(recording_driver(driver_rx, calls.clone()));
+        let (frames_tx, frames_rx) = broadcast::channel(4);
+        let (_goals_tx, goals_rx) = mpsc::channel(4);
+        let cancel = CancellationToken::new();
+        let shell = tokio::spawn(run(
+            controller(),
+            PERIOD,
+            MotionEndpoints {
+                frames: frames_rx,
+                goals: Arc::new(Mutex::new(goals_rx)),
+                driver: DriverHandle::new(driver_tx),
+            },
+            cancel.clone(),
+        ));
+        // Frames every 100 ms for 1 s, then none.
+        tokio::task::yield_now().await;
+        for _ in 0..10 {
+            frames_tx.send(frame([FLOOR; 8])).expect("a subscriber");
+            tokio::time::sleep(PERIOD).await;
+        }
+        tokio::time::sleep(Duration::from_secs(2)).await;
+        cancel.cancel();
+        shell.await.expect("no panic").expect("a clean exit");
+        let calls = calls.lock().expect("lock");
+        let commands: Vec<Duration> = calls
+            .iter()
+            .filter(|(_, c)| matches!(c, Call::Command(cmd) if cmd.v > 0.0))
+            .map(|(t, _)| *t)
+            .collect();
+        // One per period, half a period after the frames, while the latest
+        // frame (0.9 s) is within the 300 ms deadline.
+        let expected: Vec<Duration> = (0..12)
+            .map(|k| Duration::from_millis(50 + 100 * k))
+            .collect();
+        assert_eq!(commands, expected, "{calls:?}");
+        let stops: Vec<&(Duration, Call)> = calls
+            .iter()
+            .filter(|(_, c)| matches!(c, Call::Stop(_)))
+            .collect();
+        assert_eq!(stops.len(), 1, "{calls:?}");
+        assert_eq!(stops[0].1, Call::Stop(StopReason::Deadman));
+        // Last frame at 0.9 s; stale after 1.2 s; the tick at 1.25 s stops.
+        assert_eq!(stops[0].0, Duration::from_millis(1_250));
+        assert_eq!(
+            calls.last().map(|(_, c)| c),
+            Some(&Call::Stop(StopReason::Deadman))
+        );
+    }
+
     #[test]
     fn stop_goal_holds_still_and_commands_stay_within_limits() {
         let mut c = controller();
