@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
 use cogmap_actors::map::picture::{render_svg, Picture};
-use cogmap_actors::map::{evaluate, PartitionParams, TopologicalGraph};
+use cogmap_actors::map::{evaluate, planner, PartitionParams, Partitioning, TopologicalGraph};
 use cogmap_config::schema::MapSection;
 use cogmap_config::sections::map::PartitionStrategy;
 use cogmap_config::{RobotModel, World};
@@ -83,6 +83,41 @@ struct IdealReport<'a> {
     graph_arcs: usize,
     negative_experiences: usize,
     outlines: usize,
+}
+
+/// The low-level plan from the start to the farthest reachable partition,
+/// drawn in the picture to show the planner on the ideal map (empty if the
+/// start is in no free partition).
+fn demo_route(
+    map: &Partitioning,
+    graph: &TopologicalGraph,
+    start: (f64, f64),
+    clearance: f64,
+) -> Vec<(f64, f64)> {
+    let Ok(from) = planner::start_partition(map, start) else {
+        return Vec::new();
+    };
+    let comps = graph.components();
+    let Some(from_node) = graph.index_of(from) else {
+        return Vec::new();
+    };
+    let far = graph
+        .nodes()
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| comps[*k] == comps[from_node])
+        .filter_map(|(_, &id)| map.get(id).map(|p| (id, p.rect.center())))
+        .max_by(|a, b| {
+            let d = |c: (f64, f64)| (c.0 - start.0).abs() + (c.1 - start.1).abs();
+            d(a.1).total_cmp(&d(b.1)).then(b.0.cmp(&a.0))
+        });
+    let Some((target, _)) = far else {
+        return Vec::new();
+    };
+    planner::shortest_path(map, graph, start, target)
+        .and_then(|plan| planner::waypoints(map, start, &plan, clearance))
+        .map(|w| std::iter::once(start).chain(w).collect())
+        .unwrap_or_default()
 }
 
 /// Runs `cogmap ideal`.
@@ -160,6 +195,12 @@ pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
             .map_err(|e| CommandError::Runtime(format!("{}: {e}", path.display())))?;
     }
     if let Some(path) = &args.svg {
+        let route = demo_route(
+            &map,
+            &graph,
+            (world.start.x, world.start.y),
+            robot.body_radius,
+        );
         let title = format!(
             "ideal {} ({strategy}, {order_name}): P = {}, p_min = {}, e = {:.4}",
             world.name, report.partitions, report.p_min, report.error
@@ -169,6 +210,7 @@ pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
             &Picture {
                 world: Some(&world),
                 graph: Some(&graph),
+                path: &route,
                 title: Some(&title),
                 ..Picture::default()
             },
