@@ -20,6 +20,7 @@ use cogmap_actors::map::{
 use cogmap_config::sections::map::PartitionStrategy;
 use cogmap_config::{Rect, RobotModel, World};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use rand::{Rng, SeedableRng};
 
 fn params(strategy: PartitionStrategy) -> PartitionParams {
     PartitionParams {
@@ -57,8 +58,10 @@ fn bench_ideal(c: &mut Criterion) {
     }
 }
 
-/// A 50 × 20 m hall with 1,000 boxes (0.3 m) on a 1.25 × 0.8 m lattice.
+/// A 50 × 20 m hall with 1,000 boxes (0.2–0.4 m) jittered on a
+/// 1.25 × 0.8 m lattice (seeded), so that few edges line up.
 fn thousand_obstacle_map() -> Partitioning {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     let mut map = Partitioning::new(params(PartitionStrategy::Paper));
     let hall = Rect::from([0.0, 0.0, 50.0, 20.0]);
     map.insert_obstacle(
@@ -68,8 +71,10 @@ fn thousand_obstacle_map() -> Partitioning {
     .expect("hall");
     for k in 0..1000 {
         let (i, j) = ((k % 40) as f64, (k / 40) as f64);
-        let (x, y) = (0.5 + 1.25 * i, 0.4 + 0.8 * j);
-        let r = Rect::from([x, y, x + 0.3, y + 0.3]);
+        let (w, h) = (rng.random_range(0.2..0.4), rng.random_range(0.2..0.4));
+        let x = 0.3 + 1.25 * i + rng.random_range(0.0..(0.8 - w));
+        let y = 0.2 + 0.8 * j + rng.random_range(0.0..(0.6 - h));
+        let r = Rect::from([x, y, x + w, y + h]);
         map.insert_obstacle(&RectilinearPolygon::from_rect(&r), BoundaryKind::Obstacle)
             .expect("box");
     }
@@ -79,8 +84,14 @@ fn thousand_obstacle_map() -> Partitioning {
 fn bench_insert(c: &mut Criterion) {
     let map = thousand_obstacle_map();
     println!("insert: base map of 1000 obstacles has P = {}", map.len());
-    // A new box between lattice boxes in the middle of the hall.
-    let new_box = RectilinearPolygon::from_rect(&Rect::from([25.9, 10.1, 26.2, 10.35]));
+    // A new box in the free band between lattice rows 12 and 13
+    // (row j's boxes lie within y ∈ [0.2 + 0.8·j, 0.8 + 0.8·j]).
+    let new_box = RectilinearPolygon::from_rect(&Rect::from([25.13, 10.43, 25.31, 10.57]));
+    let report = map
+        .clone()
+        .insert_obstacle(&new_box, BoundaryKind::Obstacle)
+        .expect("insert");
+    println!("insert: {report:?}");
     c.bench_function("insert/one_into_1000_obstacles", |b| {
         b.iter_batched(
             || map.clone(),
