@@ -172,6 +172,41 @@ fn bad_requests_are_errors() {
     assert!(matches!(bent, Err(MapError::BadPolygon(_))));
 }
 
+#[test]
+fn minimal_strategy_carries_identities_counters_and_d() {
+    let mut p = Partitioning::new(PartitionParams {
+        strategy: PartitionStrategy::Minimal,
+        universe_margin: 0.5,
+    });
+    p.insert_obstacle(&rect([0.0, 0.0, 4.0, 3.0]), BoundaryKind::Enclosure)
+        .unwrap();
+    let whole = p.partitions().next().unwrap().id;
+    p.record_visit(whole).unwrap();
+    p.record_visit(whole).unwrap();
+    // A block on the floor and one hanging from the ceiling in line with it:
+    // the paper's rule may leave extra pieces, the minimal one needs 3 free + 2.
+    p.insert_obstacle(&rect([1.0, 0.0, 2.0, 1.0]), BoundaryKind::Obstacle)
+        .unwrap();
+    p.insert_obstacle(&rect([1.0, 2.0, 2.0, 3.0]), BoundaryKind::Obstacle)
+        .unwrap();
+    assert_eq!(p.len(), 5);
+    assert_eq!(p.free_partitions().count(), 3);
+    // The room's id survives on the piece that overlaps it most; every free
+    // piece overlapped only the visited room, so it keeps its counter.
+    assert!(p.get(whole).is_some());
+    assert!(p.free_partitions().all(|q| q.visits == 2.0));
+    // D: each block against the free pieces it touches, nothing stale.
+    for e in p.negative().iter() {
+        let (a, b) = (p.get(e.a).unwrap(), p.get(e.b).unwrap());
+        assert_ne!(a.label, b.label, "{e:?}");
+        let shared = cogmap_actors::map::geom::shared_boundary(&a.rect, &b.rect).unwrap();
+        assert!(shared.overlap(&e.boundary).is_some(), "{e:?}");
+    }
+    let middle = p.partition_at(1.5, 1.5).unwrap().id;
+    let block = p.partition_at(1.5, 0.5).unwrap().id;
+    assert!(p.negative().contains(middle, block));
+}
+
 /// The goal of issue 4 on the built-in worlds: P ≤ 1.25·p_min with the
 /// paper's rule, P = p_min with `minimal`, error 0 with either.
 #[test]
