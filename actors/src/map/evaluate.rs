@@ -122,13 +122,17 @@ pub fn evaluate(map: &Partitioning, world: &World) -> Evaluation {
             Label::Occupied => false_occ += free,
         }
     }
-    // Partitions tile without overlap, so covered ≤ total up to round-off.
+    // Partitions do not overlap, so covered ≤ total up to the round-off of
+    // summing areas (~1e-15 relative); a shortfall below 1e-12 of the total
+    // is that round-off, not a gap (a real gap is at least a sliver between
+    // two distinct coordinates, many orders of magnitude larger).
     let covered = covered.min(total);
-    let uncovered = if covered >= total {
+    let uncovered = if total - covered <= 1e-12 * total {
         0.0
     } else {
         total - covered
     };
+    let covered = total - uncovered;
     let pm = p_min_of(&wg);
     Evaluation {
         error: if total > 0.0 {
