@@ -4,9 +4,10 @@
 //!   (P and p_min are printed once per world);
 //! - `insert/one_into_1000_obstacles`: inserting one obstacle into a map of
 //!   1,000 obstacles (goal ≤ 1 ms);
-//! - `path/partition_graph` vs `path/grid_astar_5cm`: a shortest-path query
-//!   on the office's partition graph against A* on a 5 cm uniform grid of
-//!   the same world (goal: the graph ≥ 100× faster). The grid A* lives only here.
+//! - `path/partition_graph` vs `path/grid_astar_5cm`: shortest-path queries
+//!   from the start to every reachable partition of the office, on the
+//!   partition graph against A* on a 5 cm uniform grid of the same world
+//!   (goal: the graph ≥ 100× faster). The grid A* lives only here.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -206,7 +207,7 @@ fn bench_path(c: &mut Criterion) {
     .expect("ideal");
     let graph = TopologicalGraph::build(&map, 2.0 * robot.body_radius + 0.05);
     let start = (world.start.x, world.start.y);
-    // The target: the reachable node whose centre is farthest from the start.
+    // Queries: from the start to the centre of every partition reachable from it.
     let comps = graph.components();
     let start_node = graph
         .index_of(
@@ -215,40 +216,60 @@ fn bench_path(c: &mut Criterion) {
                 .id,
         )
         .expect("start node");
-    let target = graph
+    let targets: Vec<_> = graph
         .nodes()
         .iter()
         .enumerate()
-        .filter(|(k, _)| comps[*k] == comps[start_node])
+        .filter(|(k, _)| comps[*k] == comps[start_node] && *k != start_node)
         .map(|(_, &id)| id)
-        .max_by(|a, b| {
-            let d = |id| {
-                let (x, y) = map.get(id).expect("node").rect.center();
-                (x - start.0).abs() + (y - start.1).abs()
-            };
-            d(*a).total_cmp(&d(*b))
-        })
-        .expect("a target");
-    let goal = map.get(target).expect("target").rect.center();
-    let plan = shortest_path(&map, &graph, start, target).expect("a path");
+        .collect();
     let grid = UniformGrid::new(&world, 0.05);
-    let (s, t) = (grid.index(start), grid.index(goal));
-    let cells = grid.astar(s, t).expect("grid path");
+    let s = grid.index(start);
+    let goals: Vec<usize> = targets
+        .iter()
+        .map(|&id| grid.index(map.get(id).expect("target").rect.center()))
+        .collect();
+    let graph_total: f64 = targets
+        .iter()
+        .map(|&t| {
+            shortest_path(&map, &graph, start, t)
+                .expect("graph path")
+                .cost
+        })
+        .sum();
+    let grid_total: f64 = goals
+        .iter()
+        .map(|&t| grid.astar(s, t).expect("grid path") as f64 * grid.cell)
+        .sum();
     println!(
-        "path: office graph {} nodes / {} arcs, {} partitions on the path, cost {:.2} m; grid {}×{} cells, path {:.2} m",
+        "path: office graph {} nodes / {} arcs, {} queries (start to every reachable partition), \
+         total length {:.2} m on the graph, {:.2} m on the {}×{} grid",
         graph.nodes().len(),
         graph.arcs().len(),
-        plan.partitions.len(),
-        plan.cost,
+        targets.len(),
+        graph_total,
+        grid_total,
         grid.nx,
-        grid.ny,
-        cells as f64 * grid.cell
+        grid.ny
     );
     c.bench_function("path/partition_graph", |b| {
-        b.iter(|| shortest_path(black_box(&map), black_box(&graph), start, target).map(|p| p.cost))
+        b.iter(|| {
+            targets
+                .iter()
+                .map(|&t| {
+                    shortest_path(black_box(&map), black_box(&graph), start, t)
+                        .map_or(0.0, |p| p.cost)
+                })
+                .sum::<f64>()
+        })
     });
     c.bench_function("path/grid_astar_5cm", |b| {
-        b.iter(|| grid.astar(black_box(s), black_box(t)))
+        b.iter(|| {
+            goals
+                .iter()
+                .map(|&t| grid.astar(black_box(s), t).unwrap_or(0))
+                .sum::<u32>()
+        })
     });
 }
 
