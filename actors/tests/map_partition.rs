@@ -170,6 +170,22 @@ fn bad_requests_are_errors() {
     );
     let bent = RectilinearPolygon::new(vec![(0.0, 0.0), (1.0, 0.0), (1.0, 1.0)]);
     assert!(matches!(bent, Err(MapError::BadPolygon(_))));
+    // A figure of eight whose two lobes cancel out.
+    let eight = RectilinearPolygon::new(vec![
+        (0.0, 0.0),
+        (1.0, 0.0),
+        (1.0, 2.0),
+        (2.0, 2.0),
+        (2.0, 1.0),
+        (0.0, 1.0),
+    ])
+    .unwrap();
+    let before = p.len();
+    assert!(matches!(
+        p.insert_obstacle(&eight, BoundaryKind::Obstacle),
+        Err(MapError::BadPolygon(_))
+    ));
+    assert_eq!(p.len(), before);
 }
 
 #[test]

@@ -511,12 +511,18 @@ impl Partitioning {
     }
 
     /// Inserts a modelled outline: the learner's and `cogmap ideal`'s one
-    /// code path (paper §III-C: split, label, update D, merge).
+    /// code path (paper §III-C: split, label, update D, merge). Errors with
+    /// [`MapError::BadPolygon`] if the outline encloses no area; P is then
+    /// unchanged.
     pub fn insert_obstacle(
         &mut self,
         outline: &RectilinearPolygon,
         kind: BoundaryKind,
     ) -> Result<InsertReport, MapError> {
+        if outline.signed_area() == 0.0 {
+            // A figure-of-eight whose lobes cancel: no inside to label.
+            return Err(MapError::BadPolygon("the outline encloses no area".into()));
+        }
         let bbox = outline.bounds();
         let mut changed = BTreeSet::new();
         match kind {
