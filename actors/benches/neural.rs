@@ -15,7 +15,9 @@ fn whole_grid(c: &mut Criterion) {
     for (robot, readings) in [
         (
             "nomad200",
-            (0..16).map(|k| 0.3 + 0.4 * k as f64).collect::<Vec<_>>(),
+            (0..32)
+                .map(|k| 0.3 + 0.4 * (k % 16) as f64)
+                .collect::<Vec<_>>(),
         ),
         ("khepera", (0..8).map(|k| 80.0 + 110.0 * k as f64).collect()),
     ] {

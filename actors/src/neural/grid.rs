@@ -35,7 +35,9 @@ use super::network::Network;
 ///
 /// Evaluation runs unit by unit over all cells at once (structure of arrays),
 /// so the inner loops are plain element-wise loops the compiler vectorizes,
-/// and uses [`fast_sigmoid`] (within 1e-9 of the exact logistic function).
+/// in `f32` (twice the lanes of `f64`) with [`fast_sigmoid_f32`]; the
+/// probabilities agree with [`Network::predict`] to about 1e-6, far below
+/// what the network's own error makes meaningful.
 #[derive(Debug, Clone)]
 pub struct GridInterpreter {
     layout: GridLayout,
@@ -43,9 +45,9 @@ pub struct GridInterpreter {
     first_units: usize,
     /// Unit-major: `cell_offsets[u·cells + c]` = bias_u + w_uθ·θ_c + w_ud·d_c,
     /// the part of unit u's input that never changes for cell c.
-    cell_offsets: Vec<f64>,
+    cell_offsets: Vec<f32>,
     /// Per first-layer unit: the weights of s1, s2, s3.
-    sensor_weights: Vec<[f64; 3]>,
+    sensor_weights: Vec<[f32; 3]>,
     /// Upper layers (after the first hidden one): units, inputs, row-major weights, biases.
     upper: Vec<UpperLayer>,
 }
@@ -56,8 +58,8 @@ struct UpperLayer {
     units: usize,
     inputs: usize,
     /// Row-major `units × inputs`.
-    weights: Vec<f64>,
-    bias: Vec<f64>,
+    weights: Vec<f32>,
+    bias: Vec<f32>,
 }
 
 /// e^x for |x| ≤ 700 by range reduction to 2^k·e^r, |r| ≤ ln2/2, and a
@@ -93,6 +95,32 @@ pub fn fast_sigmoid(a: f64) -> f64 {
     1.0 / (1.0 + fast_exp(-a))
 }
 
+/// e^x in `f32` for |x| ≤ 87, as [`fast_exp`] with a degree-6 polynomial
+/// (relative error about 2e-7).
+#[inline]
+fn fast_exp_f32(x: f32) -> f32 {
+    // 1.5·2^23: see `fast_exp`.
+    const SHIFTER: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 87.0);
+    let shifted = x * std::f32::consts::LOG2_E + SHIFTER;
+    let k = shifted - SHIFTER;
+    let r = x - k * std::f32::consts::LN_2;
+    let mut p = 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    p * f32::from_bits(shifted.to_bits().wrapping_add(127) << 23)
+}
+
+/// The logistic function in `f32`; agrees with [`sigmoid`] to about 1e-7.
+#[inline]
+pub fn fast_sigmoid_f32(a: f32) -> f32 {
+    1.0 / (1.0 + fast_exp_f32(-a))
+}
+
 impl GridInterpreter {
     /// Prepares `trained` for the grid of `layout` (same robot, checked when the file was loaded).
     pub fn new(trained: &TrainedNetwork, layout: &GridLayout) -> GridInterpreter {
@@ -114,18 +142,18 @@ impl GridInterpreter {
         for u in 0..first_units {
             for e in &layout.cells {
                 cell_offsets.push(
-                    first.bias[u]
+                    (first.bias[u]
                         + first.weights[(u, 3)] * e.theta_input
-                        + first.weights[(u, 4)] * e.distance_input,
+                        + first.weights[(u, 4)] * e.distance_input) as f32,
                 );
             }
         }
         let sensor_weights = (0..first_units)
             .map(|u| {
                 [
-                    first.weights[(u, 0)],
-                    first.weights[(u, 1)],
-                    first.weights[(u, 2)],
+                    first.weights[(u, 0)] as f32,
+                    first.weights[(u, 1)] as f32,
+                    first.weights[(u, 2)] as f32,
                 ]
             })
             .collect();
@@ -136,9 +164,9 @@ impl GridInterpreter {
                 inputs: l.inputs(),
                 weights: (0..l.units())
                     .flat_map(|r| (0..l.inputs()).map(move |c| (r, c)))
-                    .map(|(r, c)| l.weights[(r, c)])
+                    .map(|(r, c)| l.weights[(r, c)] as f32)
                     .collect(),
-                bias: l.bias.iter().copied().collect(),
+                bias: l.bias.iter().map(|&b| b as f32).collect(),
             })
             .collect();
         GridInterpreter {
@@ -168,43 +196,54 @@ impl GridInterpreter {
         }
         let norm = &self.layout.normalization;
         // s1, s2, s3 of every cell, gathered once.
-        let mut s = vec![0.0; 3 * cells];
+        let mut s = vec![0.0f32; 3 * cells];
         {
             let (s1, rest) = s.split_at_mut(cells);
             let (s2, s3) = rest.split_at_mut(cells);
-            for (c, e) in self.layout.cells.iter().enumerate() {
-                s1[c] = norm.sensor(readings[e.sensors[0]]);
-                s2[c] = norm.sensor(readings[e.sensors[1]]);
-                s3[c] = norm.sensor(readings[e.sensors[2]]);
+            for (e, ((v1, v2), v3)) in self
+                .layout
+                .cells
+                .iter()
+                .zip(s1.iter_mut().zip(s2.iter_mut()).zip(s3.iter_mut()))
+            {
+                *v1 = norm.sensor(readings[e.sensors[0]]) as f32;
+                *v2 = norm.sensor(readings[e.sensors[1]]) as f32;
+                *v3 = norm.sensor(readings[e.sensors[2]]) as f32;
             }
         }
         let (s1, rest) = s.split_at(cells);
         let (s2, s3) = rest.split_at(cells);
-        let mut below = vec![0.0; self.first_units * cells];
-        for (u, w) in self.sensor_weights.iter().enumerate() {
-            let offsets = &self.cell_offsets[u * cells..(u + 1) * cells];
-            let act = &mut below[u * cells..(u + 1) * cells];
-            for c in 0..cells {
-                act[c] = fast_sigmoid(offsets[c] + w[0] * s1[c] + w[1] * s2[c] + w[2] * s3[c]);
+        let mut below = vec![0.0f32; self.first_units * cells];
+        for ((w, offsets), act) in self
+            .sensor_weights
+            .iter()
+            .zip(self.cell_offsets.chunks_exact(cells))
+            .zip(below.chunks_exact_mut(cells))
+        {
+            for ((((a, off), x1), x2), x3) in act.iter_mut().zip(offsets).zip(s1).zip(s2).zip(s3) {
+                *a = fast_sigmoid_f32(off + w[0] * x1 + w[1] * x2 + w[2] * x3);
             }
         }
         for layer in &self.upper {
-            let mut above = vec![0.0; layer.units * cells];
-            for u in 0..layer.units {
-                let acc = &mut above[u * cells..(u + 1) * cells];
-                acc.iter_mut().for_each(|a| *a = layer.bias[u]);
-                for k in 0..layer.inputs {
-                    let w = layer.weights[u * layer.inputs + k];
-                    let input = &below[k * cells..(k + 1) * cells];
+            let mut above = vec![0.0f32; layer.units * cells];
+            for ((acc, row), &bias) in above
+                .chunks_exact_mut(cells)
+                .zip(layer.weights.chunks_exact(layer.inputs))
+                .zip(&layer.bias)
+            {
+                acc.iter_mut().for_each(|a| *a = bias);
+                for (&w, input) in row.iter().zip(below.chunks_exact(cells)) {
                     for (a, x) in acc.iter_mut().zip(input) {
                         *a += w * x;
                     }
                 }
-                acc.iter_mut().for_each(|a| *a = fast_sigmoid(*a));
+                acc.iter_mut().for_each(|a| *a = fast_sigmoid_f32(*a));
             }
             below = above;
         }
-        out.copy_from_slice(&below[..cells]);
+        for (o, &p) in out.iter_mut().zip(&below[..cells]) {
+            *o = f64::from(p);
+        }
         Ok(())
     }
 
@@ -470,7 +509,7 @@ mod tests {
         for (cell, p) in grid.iter().enumerate() {
             let expected = network.predict(&layout.input(cell, &readings));
             assert!(
-                (p - expected).abs() < 1e-12,
+                (p - expected).abs() < 1e-5,
                 "cell {cell}: {p} vs {expected}"
             );
         }
@@ -496,6 +535,15 @@ mod tests {
             assert!((fast_sigmoid(a) - exact).abs() < 1e-10, "a = {a}");
         }
         assert!(fast_sigmoid(-1e6) >= 0.0 && fast_sigmoid(1e6) <= 1.0);
+        for k in -4000..=4000 {
+            let a = k as f64 * 0.01;
+            let exact = crate::neural::network::sigmoid(a);
+            assert!(
+                (f64::from(fast_sigmoid_f32(a as f32)) - exact).abs() < 1e-6,
+                "a = {a}"
+            );
+        }
+        assert!(fast_sigmoid_f32(-1e30) >= 0.0 && fast_sigmoid_f32(1e30) <= 1.0);
     }
 
     #[test]
