@@ -47,10 +47,16 @@ impl Dataset {
         self.targets.push(if occupied { 1.0 } else { 0.0 });
     }
 
-    /// Splits off the last `fraction` of the patterns (a validation set).
+    /// Splits off the last `fraction` of the patterns (a validation set);
+    /// with two patterns or more, each side keeps at least one.
     pub fn split(mut self, fraction: f64) -> (Dataset, Dataset) {
-        let keep = ((1.0 - fraction) * self.len() as f64).round() as usize;
-        let keep = keep.clamp(1.min(self.len()), self.len());
+        let len = self.len();
+        let keep = ((1.0 - fraction) * len as f64).round() as usize;
+        let keep = if len >= 2 {
+            keep.clamp(1, len - 1)
+        } else {
+            len
+        };
         let held = Dataset {
             inputs: self.inputs.split_off(keep),
             targets: self.targets.split_off(keep),
@@ -307,7 +313,7 @@ fn shuffle(order: &mut [usize], rng: &mut impl Rng) {
     }
 }
 
-/// A layer-wise copy helper for tests and tools: the number of weights (and biases).
+/// The number of weights and biases of a network (its size as a model).
 pub fn parameter_count(network: &Network) -> usize {
     network
         .layers
@@ -430,6 +436,8 @@ mod tests {
         assert_eq!((a.len(), b.len()), (80, 20));
         assert_eq!(a.inputs[0], data.inputs[0]);
         assert_eq!(b.inputs[19], data.inputs[99]);
+        let (a, b) = ring_problem(10, 8).split(0.01);
+        assert_eq!((a.len(), b.len()), (9, 1));
         assert!(parameter_count(&Network::random(&[2], 0.1, &mut Pcg64::seed_from_u64(1))) == 15);
     }
 }
