@@ -89,7 +89,7 @@ fn fast_exp(x: f64) -> f64 {
     p * f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52)
 }
 
-/// The logistic function through [`fast_exp`]; agrees with [`sigmoid`] to 1e-9.
+/// The logistic function through a branch-free polynomial e^x; agrees with [`sigmoid`] to 1e-9.
 #[inline]
 pub fn fast_sigmoid(a: f64) -> f64 {
     1.0 / (1.0 + fast_exp(-a))

@@ -8,7 +8,7 @@
 //! - [`train`]: back-propagation with momentum, η cycles, incremental growth.
 //! - [`encoding`]: the grid's geometry and each cell's input encoding
 //!   ([`encoding::GridLayout`], built from a robot model).
-//! - [`file`]: the network file ([`file::TrainedNetwork::from_json`] refuses
+//! - [`file`](mod@file): the network file ([`file::TrainedNetwork::from_json`] refuses
 //!   corrupt files, other versions and other robots).
 //! - [`grid`]: the whole-grid interpreter, the integrated grid, and
 //!   [`grid::LocalGridBuilder`], the interpretation actor's core:
