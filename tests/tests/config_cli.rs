@@ -209,7 +209,25 @@ fn a_missing_file_exits_2_naming_it() {
 #[test]
 fn a_toml_syntax_error_exits_2_naming_line_and_column() {
     let (path, stderr) = rejected("syntax", "c.toml", "[sim]\nseed = 1\nworld = lab\n");
-    assert!(stderr.contains(&format!("{path}:3:9: -: ")), "{stderr}");
+    // The spanned parse recovers from the error, so the key is named too.
+    assert!(
+        stderr.contains(&format!(
+            "{path}:3:9: sim.world: string values must be quoted"
+        )),
+        "{stderr}"
+    );
+    let (path, stderr) = rejected(
+        "syntax-header",
+        "c.toml",
+        "[sim]
+seed = 1
+[rates
+",
+    );
+    assert!(
+        stderr.contains(&format!("{path}:3:7: -: unclosed table")),
+        "{stderr}"
+    );
 }
 
 /// A config naming `world.toml` beside it, for world validation errors.
@@ -295,6 +313,6 @@ fn worlds_lists_the_built_in_worlds_with_sizes() {
     assert!(line("lab").contains("1.0 × 0.6 m"));
     assert!(line("office").contains("14.5 × 10.5 m"));
     assert!(line("corridor").contains("20.0 × 2.5 m"));
-    assert!(line("corridor").contains("15 obstacles"));
+    assert!(line("corridor").contains("12 obstacles"));
     assert!(line("khepera-rooms").contains("obstacles"));
 }
