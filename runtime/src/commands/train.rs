@@ -116,13 +116,16 @@ pub fn execute(args: &TrainArgs) -> Result<(), CommandError> {
                 }
                 bar.set_position(epochs);
                 bar.set_message(format!("{hidden:?} E={train_error:.4}"));
-                info!(?hidden, cycle, epoch, eta, train_error, "epoch");
+                // Suspended so that log lines on the terminal do not tear the bar.
+                bar.suspend(|| info!(?hidden, cycle, epoch, eta, train_error, "epoch"));
             }
             TrainEvent::Cycle {
                 hidden,
                 cycle,
                 validation_error,
-            } => info!(?hidden, cycle, validation_error, "learning-rate cycle done"),
+            } => {
+                bar.suspend(|| info!(?hidden, cycle, validation_error, "learning-rate cycle done"))
+            }
             TrainEvent::Candidate {
                 from,
                 to,
