@@ -2,6 +2,7 @@
 //! implementations: the simulator ([`sim`]) and, later, the Khepera serial
 //! driver and a log replay driver.
 
+pub mod khepera;
 pub mod robot;
 pub mod sim;
 

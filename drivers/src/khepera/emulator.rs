@@ -1,0 +1,462 @@
+//! [`KheperaEmulator`]: a Khepera on the other end of a byte stream (a
+//! pseudo-terminal master, an in-memory duplex), backed by the pure
+//! [`Simulator`] of a Khepera in a world.
+//!
+//! It answers every command of the protocol from the simulator's state:
+//! `N` from the IR readings (rounded, 0–1023), `H` from the encoder counts
+//! of the simulated wheels (32-bit, wrapping, offset by `G`), `D` sets the
+//! wheel speeds, `C` moves the wheels to counter targets with a 100 Hz
+//! position controller, `E`/`K` report speeds and controller status, `L`
+//! switches LEDs, `B` gives versions, `O` gives ambient light (the simulator
+//! has no light model: a constant dark-room level). A malformed command gets
+//! `z,Protocol error`.
+//!
+//! Wire time is modelled: after a request line arrives the emulator waits
+//! the time its characters took on the line (11 bits each at the baud rate,
+//! one terminator counted), answers from the simulator's state at that
+//! instant, then waits the reply's own wire time before writing it. So at
+//! 9600 baud an `N`+`H`+`D` cycle takes ≈ 90 ms of tokio time, and the
+//! link, not the CPU, sets the control rate as on the real robot.
+//!
+//! Simulated time follows the tokio clock from the moment the emulator is
+//! spawned (paused or real). For fault injection the [`EmulatorHandle`]
+//! can make the robot go silent (it reads but never answers) and can close
+//! the line. Ground truth stays here; the driver sees only the protocol.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
+
+use futures::{SinkExt, StreamExt};
+use tokio::io::{AsyncRead, AsyncWrite};
+use tokio::task::JoinHandle;
+use tokio::time::Instant;
+use tokio_util::codec::Framed;
+use tokio_util::sync::CancellationToken;
+
+use super::codec::KheperaCodec;
+use super::protocol::{
+    wire_time, Command, ControlMode, LedAction, Reply, WheelStatus, MAX_SENSOR_VALUE, MAX_SPEED,
+    SENSOR_COUNT,
+};
+use crate::robot::VelocityCmd;
+use crate::sim::kinematics::Drive;
+use crate::sim::Simulator;
+
+/// What the emulator answers to `B`.
+pub const EMULATOR_BIOS: &str = "5.02";
+/// The protocol version the emulator answers to `B`.
+pub const EMULATOR_PROTOCOL: &str = "5.02";
+/// Ambient-light value of every sensor (`O`): a dark room, as the
+/// simulator models no light.
+pub const AMBIENT_DARK: u16 = 500;
+/// The position controller's period: the wheel controllers of the robot run
+/// at 100 Hz, and a speed unit is one pulse per period.
+pub const CONTROL_PERIOD: Duration = Duration::from_millis(10);
+/// Largest wheel speed the position controller (`C`) uses, units.
+pub const POSITION_MODE_SPEED: i64 = 20;
+
+/// Why the emulator cannot run or stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum EmulatorError {
+    /// The simulated robot is not a Khepera (differential drive, eight IR sensors).
+    #[error("the emulated robot must be a Khepera: {0}")]
+    NotAKhepera(String),
+    /// Reading from or writing to the stream failed.
+    #[error("emulator link: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// What the emulator did, returned when it stops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EmulatorSummary {
+    /// Request lines received.
+    pub requests: u64,
+    /// Of those, answered with `z,Protocol error`.
+    pub protocol_errors: u64,
+}
+
+/// The robot's state that the simulator does not hold.
+#[derive(Debug, Clone)]
+struct RobotState {
+    /// Reported counter = simulator count + offset (then wrapped to 32 bits);
+    /// `G` sets it.
+    counter_offset: [i64; 2],
+    mode: ControlMode,
+    /// Position targets in simulator-count space (position mode).
+    target: [i64; 2],
+    /// The speeds last asked for with `D`, units (speed mode).
+    requested_units: [i32; 2],
+    leds: [bool; 2],
+}
+
+/// Flags the handle shares with the running emulator.
+#[derive(Debug, Default)]
+struct Control {
+    silent: AtomicBool,
+    requests: AtomicU64,
+}
+
+/// A Khepera emulated over a byte stream; see the module doc.
+#[derive(Debug)]
+pub struct KheperaEmulator {
+    sim: Arc<Mutex<Simulator>>,
+    baud: u32,
+    /// Simulated time zero.
+    start: Instant,
+    state: RobotState,
+    control: Arc<Control>,
+    summary: EmulatorSummary,
+}
+
+/// The running emulator: fault injection, ground truth and its end.
+#[derive(Debug)]
+pub struct EmulatorHandle {
+    task: JoinHandle<Result<EmulatorSummary, EmulatorError>>,
+    control: Arc<Control>,
+    cancel: CancellationToken,
+    sim: Arc<Mutex<Simulator>>,
+}
+
+fn lock(sim: &Mutex<Simulator>) -> MutexGuard<'_, Simulator> {
+    // A panic while holding the lock leaves a usable simulator behind.
+    sim.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl EmulatorHandle {
+    /// While `true`, the robot reads commands but answers none (a hung robot).
+    pub fn set_silent(&self, silent: bool) {
+        self.control.silent.store(silent, Ordering::SeqCst);
+    }
+
+    /// Request lines received so far.
+    pub fn requests(&self) -> u64 {
+        self.control.requests.load(Ordering::SeqCst)
+    }
+
+    /// Runs `f` on the simulator (ground truth: evaluation and tests only).
+    pub fn with_simulator<R>(&self, f: impl FnOnce(&Simulator) -> R) -> R {
+        f(&lock(&self.sim))
+    }
+
+    /// Hangs the line up: the emulator stops and drops its stream.
+    pub async fn close(self) -> Result<EmulatorSummary, EmulatorError> {
+        self.cancel.cancel();
+        self.join().await
+    }
+
+    /// Waits for the emulator to stop (the peer closed the stream, or an
+    /// I/O error). A panic of the task is reported as an I/O error.
+    pub async fn join(self) -> Result<EmulatorSummary, EmulatorError> {
+        match self.task.await {
+            Ok(result) => result,
+            Err(e) => Err(EmulatorError::Io(std::io::Error::other(format!(
+                "emulator task failed: {e}"
+            )))),
+        }
+    }
+}
+
+/// Wheel speeds in units as the body velocity the simulator takes; the
+/// simulator's own quantization gives the same units back.
+fn units_to_velocity(units: [i64; 2], speed_unit: f64, wheel_base: f64) -> VelocityCmd {
+    let [l, r] = units.map(|u| u as f64 * speed_unit);
+    VelocityCmd {
+        v: 0.5 * (l + r),
+        omega: (r - l) / wheel_base,
+    }
+}
+
+impl KheperaEmulator {
+    /// An emulator of the robot in `simulator` on a line at `baud` (0 = no
+    /// wire time). Fails unless the robot has a differential drive and
+    /// eight IR readings.
+    pub fn new(simulator: Simulator, baud: u32) -> Result<KheperaEmulator, EmulatorError> {
+        let model = simulator.model();
+        if !matches!(simulator.drive(), Drive::Differential(_)) {
+            return Err(EmulatorError::NotAKhepera(format!(
+                "robot {} has no differential drive",
+                model.name
+            )));
+        }
+        let readings = simulator.sensors().reading_count();
+        if readings != SENSOR_COUNT
+            || model
+                .sensors
+                .iter()
+                .any(|s| s.kind == cogmap_config::SensorKind::Sonar)
+        {
+            return Err(EmulatorError::NotAKhepera(format!(
+                "robot {} has {readings} ranging sensors, not {SENSOR_COUNT} IR",
+                model.name
+            )));
+        }
+        if !(model.drive.speed_unit > 0.0 && model.drive.wheel_base > 0.0) {
+            return Err(EmulatorError::NotAKhepera(format!(
+                "robot {}: drive.speed_unit and drive.wheel_base must be positive",
+                model.name
+            )));
+        }
+        Ok(KheperaEmulator {
+            sim: Arc::new(Mutex::new(simulator)),
+            baud,
+            start: Instant::now(),
+            state: RobotState {
+                counter_offset: [0; 2],
+                mode: ControlMode::Speed,
+                target: [0; 2],
+                requested_units: [0; 2],
+                leds: [false; 2],
+            },
+            control: Arc::new(Control::default()),
+            summary: EmulatorSummary::default(),
+        })
+    }
+
+    /// Starts an emulator of `simulator` at `baud` on `stream` as a tokio task.
+    pub fn spawn<S>(
+        stream: S,
+        simulator: Simulator,
+        baud: u32,
+    ) -> Result<EmulatorHandle, EmulatorError>
+    where
+        S: AsyncRead + AsyncWrite + Send + Unpin + 'static,
+    {
+        let mut emulator = KheperaEmulator::new(simulator, baud)?;
+        emulator.start = Instant::now();
+        let cancel = CancellationToken::new();
+        let control = emulator.control.clone();
+        let sim = emulator.sim.clone();
+        let token = cancel.clone();
+        let task = tokio::spawn(async move { emulator.serve(stream, token).await });
+        Ok(EmulatorHandle {
+            task,
+            control,
+            cancel,
+            sim,
+        })
+    }
+
+    /// Serves the protocol on `stream` until the peer closes it, an I/O
+    /// error, or `cancel`.
+    pub async fn serve<S>(
+        mut self,
+        stream: S,
+        cancel: CancellationToken,
+    ) -> Result<EmulatorSummary, EmulatorError>
+    where
+        S: AsyncRead + AsyncWrite + Send + Unpin,
+    {
+        let mut link = Framed::new(stream, KheperaCodec::default());
+        loop {
+            // Receiving a frame is cancel-safe: a partial line stays buffered.
+            let line = tokio::select! {
+                _ = cancel.cancelled() => return Ok(self.summary),
+                line = link.next() => line,
+            };
+            let line = match line {
+                None => return Ok(self.summary),
+                Some(Err(e)) => return Err(EmulatorError::Io(e)),
+                Some(Ok(line)) => line,
+            };
+            self.summary.requests += 1;
+            self.control.requests.fetch_add(1, Ordering::SeqCst);
+            let request_chars = match &line {
+                Ok(text) => text.len() + 1,
+                Err(_) => KheperaCodec::default().max_line() + 1,
+            };
+            // The request's characters on the wire; the line is dropped
+            // with the stream if the emulator is closed meanwhile.
+            tokio::select! {
+                _ = cancel.cancelled() => return Ok(self.summary),
+                _ = tokio::time::sleep(wire_time(request_chars, self.baud)) => {}
+            }
+            if self.control.silent.load(Ordering::SeqCst) {
+                continue;
+            }
+            let reply = match line.ok().map(|text| Command::parse(&text)) {
+                Some(Ok(cmd)) => self.answer(cmd),
+                _ => {
+                    self.summary.protocol_errors += 1;
+                    Reply::ProtocolError
+                }
+            };
+            tokio::select! {
+                _ = cancel.cancelled() => return Ok(self.summary),
+                _ = tokio::time::sleep(wire_time(reply.encode().len(), self.baud)) => {}
+            }
+            link.send(&reply).await?;
+        }
+    }
+
+    /// Integrates the simulator to the tokio clock's now, running the
+    /// position controller every [`CONTROL_PERIOD`] in position mode.
+    fn sync(&mut self, sim: &mut Simulator) -> Duration {
+        let now = Instant::now().saturating_duration_since(self.start);
+        if self.state.mode == ControlMode::Position {
+            while sim.time() + CONTROL_PERIOD <= now {
+                let counts = counts(sim);
+                let units = [0, 1].map(|i| {
+                    (self.state.target[i] - counts[i])
+                        .clamp(-POSITION_MODE_SPEED, POSITION_MODE_SPEED)
+                });
+                let model = sim.model();
+                let cmd = units_to_velocity(units, model.drive.speed_unit, model.drive.wheel_base);
+                sim.set_command(cmd);
+                let t = sim.time() + CONTROL_PERIOD;
+                sim.advance_to(t);
+            }
+        }
+        sim.advance_to(now);
+        now
+    }
+
+    /// The reply to one well-formed command, from the simulator's state now.
+    fn answer(&mut self, cmd: Command) -> Reply {
+        let sim = self.sim.clone();
+        let mut sim = lock(&sim);
+        let now = self.sync(&mut sim);
+        let state = &mut self.state;
+        match cmd {
+            Command::ReadVersion => Reply::Version {
+                bios: EMULATOR_BIOS.into(),
+                protocol: EMULATOR_PROTOCOL.into(),
+            },
+            Command::SetSpeed { left, right } => {
+                state.mode = ControlMode::Speed;
+                state.requested_units = [left, right];
+                let model = sim.model();
+                let cmd = units_to_velocity(
+                    [left.into(), right.into()],
+                    model.drive.speed_unit,
+                    model.drive.wheel_base,
+                );
+                sim.set_command(cmd);
+                Reply::SpeedSet
+            }
+            Command::ReadSpeed => {
+                let (left, right) = wheel_units(&sim);
+                Reply::Speed { left, right }
+            }
+            Command::SetPosition { left, right } => {
+                let counts = counts(&sim);
+                state.counter_offset = [i64::from(left) - counts[0], i64::from(right) - counts[1]];
+                // A target in position mode keeps its place on the wheels.
+                Reply::PositionSet
+            }
+            Command::ReadPosition => {
+                let [left, right] = reported(&sim, state);
+                Reply::Position { left, right }
+            }
+            Command::ReadMotionStatus => {
+                let counts = counts(&sim);
+                let actual = wheel_units(&sim);
+                let status = |i: usize, actual: i32| match state.mode {
+                    ControlMode::Position => {
+                        let error = state.target[i] - counts[i];
+                        WheelStatus {
+                            target_reached: error == 0,
+                            mode: ControlMode::Position,
+                            error: error.clamp(i32::MIN.into(), i32::MAX.into()) as i32,
+                        }
+                    }
+                    ControlMode::Speed => WheelStatus {
+                        target_reached: true,
+                        mode: ControlMode::Speed,
+                        error: state.requested_units[i] - actual,
+                    },
+                };
+                Reply::MotionStatus {
+                    left: status(0, actual.0),
+                    right: status(1, actual.1),
+                }
+            }
+            Command::SetLed { led, action } => {
+                let on = &mut state.leds[usize::from(led.min(1))];
+                *on = match action {
+                    LedAction::Off => false,
+                    LedAction::On => true,
+                    LedAction::Toggle => !*on,
+                };
+                Reply::LedSet
+            }
+            Command::ReadProximity => {
+                let frame = sim.sense(now);
+                let mut values = [0u16; SENSOR_COUNT];
+                for (value, reading) in values.iter_mut().zip(frame.readings) {
+                    let r = if reading.is_finite() {
+                        reading.round()
+                    } else {
+                        0.0
+                    };
+                    *value = r.clamp(0.0, f64::from(MAX_SENSOR_VALUE)) as u16;
+                }
+                Reply::Proximity(values)
+            }
+            Command::ReadAmbient => Reply::Ambient([AMBIENT_DARK; SENSOR_COUNT]),
+            Command::MoveTo { left, right } => {
+                let now_reported = reported(&sim, state);
+                let counts = counts(&sim);
+                // The short way round the 32-bit counter.
+                let delta = [
+                    i64::from(left.wrapping_sub(now_reported[0])),
+                    i64::from(right.wrapping_sub(now_reported[1])),
+                ];
+                state.target = [counts[0] + delta[0], counts[1] + delta[1]];
+                state.mode = ControlMode::Position;
+                Reply::MoveToSet
+            }
+        }
+    }
+}
+
+/// The simulator's encoder counts (left, right).
+fn counts(sim: &Simulator) -> [i64; 2] {
+    match sim.drive() {
+        Drive::Differential(d) => {
+            let (l, r) = d.encoder_counts();
+            [l, r]
+        }
+        // `new` admits differential drives only.
+        Drive::Synchro(_) => [0, 0],
+    }
+}
+
+/// The wheel speeds the simulator holds, units.
+fn wheel_units(sim: &Simulator) -> (i32, i32) {
+    match sim.drive() {
+        Drive::Differential(d) => {
+            let (l, r) = d.wheel_units();
+            (
+                l.clamp(-MAX_SPEED, MAX_SPEED),
+                r.clamp(-MAX_SPEED, MAX_SPEED),
+            )
+        }
+        Drive::Synchro(_) => (0, 0),
+    }
+}
+
+/// The counters as the robot reports them: offset, wrapped to 32 bits.
+fn reported(sim: &Simulator, state: &RobotState) -> [i32; 2] {
+    let counts = counts(sim);
+    // Truncation to 32 bits is the counter's two's-complement wrap.
+    [0, 1].map(|i| counts[i].wrapping_add(state.counter_offset[i]) as i32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn units_round_trip_through_the_simulators_quantization() {
+        let model = cogmap_config::RobotModel::resolve("khepera").expect("preset");
+        let (unit, base) = (model.drive.speed_unit, model.drive.wheel_base);
+        for units in [[3, 3], [-5, 7], [12, -12], [0, 1]] {
+            let cmd = units_to_velocity(units, unit, base);
+            let half = 0.5 * base;
+            let left = crate::sim::kinematics::quantize_speed(cmd.v - cmd.omega * half, unit);
+            let right = crate::sim::kinematics::quantize_speed(cmd.v + cmd.omega * half, unit);
+            assert_eq!([i64::from(left), i64::from(right)], units);
+        }
+    }
+}

@@ -1,0 +1,342 @@
+//! The Khepera driver against its emulator over an in-memory duplex stream,
+//! on a paused tokio clock: exact wire time, position mode, counter wrap,
+//! determinism, and the driver's handling of a misbehaving robot.
+
+use std::time::Duration;
+
+use cogmap_config::schema::{OdometryErrors, SimSection};
+use cogmap_config::{Pose, Rect, RobotModel, World};
+use cogmap_drivers::khepera::protocol::{wire_time, ControlMode};
+use cogmap_drivers::khepera::{Command, EmulatorError, KheperaDriver, KheperaEmulator, Reply};
+use cogmap_drivers::sim::Simulator;
+use cogmap_drivers::{DriverError, RobotDriver, VelocityCmd};
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::time::Instant;
+
+const TIMEOUT: Duration = Duration::from_millis(500);
+
+fn khepera() -> RobotModel {
+    RobotModel::resolve("khepera").expect("khepera preset")
+}
+
+/// A 1 m × 0.6 m arena with one block; the robot starts facing +x with
+/// 0.5 m free ahead of it.
+fn arena() -> World {
+    World {
+        name: "arena".into(),
+        bounds: Rect::from([0.0, 0.0, 1.0, 0.6]),
+        start: Pose::from([0.1, 0.3, 0.0]),
+        obstacles: vec![cogmap_config::world::Obstacle {
+            rect: Rect::from([0.7, 0.0, 0.8, 0.2]),
+        }],
+    }
+}
+
+fn simulator(seed: u64, errors: OdometryErrors) -> Simulator {
+    let sim = SimSection {
+        seed,
+        real_time: false,
+        step_ms: 10,
+        odometry: errors,
+        ..SimSection::default()
+    };
+    Simulator::new(khepera(), arena(), &sim).expect("simulator")
+}
+
+fn exact() -> OdometryErrors {
+    OdometryErrors {
+        wheel_diameter_ratio: 1.0,
+        wheel_base_ratio: 1.0,
+        slip: 0.0,
+    }
+}
+
+/// A driver talking to an emulator of `sim` at `baud` over a duplex.
+async fn connect(
+    sim: Simulator,
+    baud: u32,
+) -> (KheperaDriver, cogmap_drivers::khepera::EmulatorHandle) {
+    let (host, robot) = tokio::io::duplex(4096);
+    let emulator = KheperaEmulator::spawn(robot, sim, baud).expect("emulator");
+    let driver = KheperaDriver::from_stream(host, khepera(), TIMEOUT)
+        .await
+        .expect("driver opens");
+    (driver, emulator)
+}
+
+/// Wire time of one exchange: request line with its LF, reply with its CRLF.
+fn exchange_time(cmd: Command, reply: &Reply, baud: u32) -> Duration {
+    wire_time(cmd.encode().len(), baud) + wire_time(reply.encode().len(), baud)
+}
+
+/// One N+H+D cycle; returns its tokio-time duration and the wire time its
+/// exact replies imply.
+async fn cycle(driver: &mut KheperaDriver, baud: u32) -> (Duration, Duration) {
+    let begin = Instant::now();
+    let n = driver.request(Command::ReadProximity).await.expect("N");
+    let h = driver.request(Command::ReadPosition).await.expect("H");
+    let d_cmd = Command::SetSpeed { left: 2, right: 2 };
+    let d = driver.request(d_cmd).await.expect("D");
+    let took = begin.elapsed();
+    let expected = exchange_time(Command::ReadProximity, &n, baud)
+        + exchange_time(Command::ReadPosition, &h, baud)
+        + exchange_time(d_cmd, &d, baud);
+    (took, expected)
+}
+
+#[tokio::test(start_paused = true)]
+async fn cycle_time_is_the_wire_time_at_9600_and_115200_baud() {
+    for (baud, low_ms, high_ms) in [(9600, 60.0, 100.0), (115_200, 5.0, 9.0)] {
+        let (mut driver, _emulator) = connect(simulator(1, exact()), baud).await;
+        let (took, expected) = cycle(&mut driver, baud).await;
+        // Six sleeps (request and reply of three exchanges), each rounded up
+        // to the timer's 1 ms resolution.
+        assert!(
+            took >= expected && took <= expected + Duration::from_millis(6),
+            "{baud} baud: cycle {took:?}, wire time {expected:?}"
+        );
+        let ms = took.as_secs_f64() * 1e3;
+        assert!(
+            (low_ms..=high_ms).contains(&ms),
+            "{baud} baud: {ms} ms per N+H+D cycle"
+        );
+    }
+}
+
+#[tokio::test(start_paused = true)]
+async fn driving_forward_moves_odometry_as_commanded() {
+    let (mut driver, emulator) = connect(simulator(3, exact()), 9600).await;
+    let first = driver.read_frame().await.expect("frame");
+    assert_eq!(first.readings.len(), 8);
+    assert!(first.bumps.is_empty(), "the Khepera has no bump switches");
+    assert!(first.odometry.x.abs() < 1e-9 && first.odometry.y.abs() < 1e-9);
+    // 0.048 m/s = 6 units per wheel, for 3 s.
+    driver
+        .command(VelocityCmd {
+            v: 0.048,
+            omega: 0.0,
+        })
+        .await
+        .expect("D");
+    let moving_since = Instant::now();
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    let frame = driver.read_frame().await.expect("frame");
+    let elapsed = moving_since.elapsed().as_secs_f64();
+    driver.stop().await.expect("stop");
+    let expected = 0.048 * elapsed;
+    assert!(
+        (frame.odometry.x - expected).abs() < 0.004,
+        "odometry {:?}, expected x ≈ {expected}",
+        frame.odometry
+    );
+    assert!(frame.odometry.y.abs() < 1e-6 && frame.odometry.theta.abs() < 1e-6);
+    // With exact odometry the robot truly moved as much.
+    let true_dx = emulator.with_simulator(|s| s.true_pose().x) - 0.1;
+    assert!(
+        (true_dx - frame.odometry.x).abs() < 1e-3,
+        "true {true_dx}, odometry {}",
+        frame.odometry.x
+    );
+    // Stopped: the counters hold still.
+    let a = driver.request(Command::ReadPosition).await.expect("H");
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let b = driver.request(Command::ReadPosition).await.expect("H");
+    assert_eq!(a, b);
+}
+
+#[tokio::test(start_paused = true)]
+async fn odometry_is_continuous_across_the_32_bit_counter_wrap() {
+    let (mut driver, _emulator) = connect(simulator(4, exact()), 115_200).await;
+    let near_max = i32::MAX - 300;
+    assert_eq!(
+        driver
+            .request(Command::SetPosition {
+                left: near_max,
+                right: near_max
+            })
+            .await
+            .expect("G"),
+        Reply::PositionSet
+    );
+    // 5 units = 500 pulses/s for 2 s: 1000 pulses, past i32::MAX.
+    driver
+        .request(Command::SetSpeed { left: 5, right: 5 })
+        .await
+        .expect("D");
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    driver.stop().await.expect("stop");
+    let frame = driver.read_frame().await.expect("frame");
+    let Reply::Position { left, right } = driver.request(Command::ReadPosition).await.expect("H")
+    else {
+        panic!("H answered with another reply");
+    };
+    assert!(left < 0 && right < 0, "counters wrapped: {left}, {right}");
+    let pulses = f64::from(left.wrapping_sub(near_max));
+    assert!(pulses > 990.0, "{pulses} pulses");
+    assert!(
+        (frame.odometry.x - pulses * 0.00008).abs() < 1e-9,
+        "odometry {:?} for {pulses} pulses",
+        frame.odometry
+    );
+}
+
+#[tokio::test(start_paused = true)]
+async fn position_mode_reaches_its_counter_targets() {
+    let (mut driver, _emulator) = connect(simulator(5, exact()), 115_200).await;
+    assert_eq!(
+        driver
+            .request(Command::MoveTo {
+                left: 400,
+                right: -200
+            })
+            .await
+            .expect("C"),
+        Reply::MoveToSet
+    );
+    let Reply::MotionStatus { left, .. } =
+        driver.request(Command::ReadMotionStatus).await.expect("K")
+    else {
+        panic!("K answered with another reply");
+    };
+    assert_eq!(left.mode, ControlMode::Position);
+    assert!(!left.target_reached);
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    assert_eq!(
+        driver.request(Command::ReadPosition).await.expect("H"),
+        Reply::Position {
+            left: 400,
+            right: -200
+        }
+    );
+    let Reply::MotionStatus { left, right } =
+        driver.request(Command::ReadMotionStatus).await.expect("K")
+    else {
+        panic!("K answered with another reply");
+    };
+    assert!(left.target_reached && right.target_reached);
+    assert_eq!((left.error, right.error), (0, 0));
+}
+
+#[tokio::test(start_paused = true)]
+async fn every_other_command_gets_its_reply() {
+    let (mut driver, _emulator) = connect(simulator(6, exact()), 115_200).await;
+    assert_eq!(driver.version(), ("5.02", "5.02"));
+    driver
+        .request(Command::SetSpeed { left: 3, right: -4 })
+        .await
+        .expect("D");
+    assert_eq!(
+        driver.request(Command::ReadSpeed).await.expect("E"),
+        Reply::Speed { left: 3, right: -4 }
+    );
+    assert_eq!(
+        driver
+            .request(Command::SetLed {
+                led: 1,
+                action: cogmap_drivers::khepera::protocol::LedAction::Toggle
+            })
+            .await
+            .expect("L"),
+        Reply::LedSet
+    );
+    let Reply::Ambient(values) = driver.request(Command::ReadAmbient).await.expect("O") else {
+        panic!("O answered with another reply");
+    };
+    assert!(values.iter().all(|&v| v <= 1023));
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_seed_gives_the_same_frames_bit_for_bit() {
+    async fn run(seed: u64) -> Vec<(Vec<f64>, Pose)> {
+        let errors = OdometryErrors {
+            wheel_diameter_ratio: 1.01,
+            wheel_base_ratio: 0.98,
+            slip: 0.02,
+        };
+        let (mut driver, _emulator) = connect(simulator(seed, errors), 9600).await;
+        let mut frames = Vec::new();
+        driver
+            .command(VelocityCmd {
+                v: 0.05,
+                omega: 0.3,
+            })
+            .await
+            .expect("D");
+        for _ in 0..10 {
+            let f = driver.read_frame().await.expect("frame");
+            frames.push((f.readings, f.odometry));
+        }
+        frames
+    }
+    let a = run(7).await;
+    assert_eq!(a, run(7).await);
+    assert_ne!(a, run(8).await, "another seed gives other noise");
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_nomad_cannot_be_emulated() {
+    let nomad = RobotModel::resolve("nomad200").expect("preset");
+    let world = World {
+        name: "big".into(),
+        bounds: Rect::from([0.0, 0.0, 10.0, 10.0]),
+        start: Pose::from([5.0, 5.0, 0.0]),
+        obstacles: vec![],
+    };
+    let sim = Simulator::new(nomad, world, &SimSection::default()).expect("sim");
+    let (_host, robot) = tokio::io::duplex(64);
+    assert!(matches!(
+        KheperaEmulator::spawn(robot, sim, 9600),
+        Err(EmulatorError::NotAKhepera(_))
+    ));
+}
+
+/// A hand-written robot on the far end of a duplex: answers the opening
+/// `B` and `G`, then answers the next request with `reply`.
+async fn scripted_robot(reply: &'static str) -> Result<KheperaDriver, DriverError> {
+    let (host, robot) = tokio::io::duplex(4096);
+    tokio::spawn(async move {
+        let (read, mut write) = tokio::io::split(robot);
+        let mut lines = BufReader::new(read).lines();
+        let script = ["b,5.02,5.02\r\n", "g\r\n", reply];
+        for answer in script {
+            if lines.next_line().await.ok().flatten().is_none() {
+                return;
+            }
+            if write.write_all(answer.as_bytes()).await.is_err() {
+                return;
+            }
+        }
+        // Keep the line open, answering nothing more.
+        while let Ok(Some(_)) = lines.next_line().await {}
+    });
+    KheperaDriver::from_stream(host, khepera(), TIMEOUT).await
+}
+
+#[tokio::test(start_paused = true)]
+async fn wrong_letters_z_and_garbage_are_protocol_errors() {
+    for (reply, needle) in [
+        ("h,1,2\r\n", "expected a 'n' reply"),
+        ("z,Protocol error\r\n", "did not understand"),
+        ("n,1,2,3\r\n", "takes 8 field(s)"),
+        ("n,1,2,3,4,5,6,7,4000\n", "outside 0..=1023"),
+    ] {
+        let mut driver = scripted_robot(reply).await.expect("opens");
+        match driver.read_frame().await {
+            Err(DriverError::Protocol(msg)) => {
+                assert!(msg.contains(needle), "{reply:?}: {msg}")
+            }
+            other => panic!("{reply:?}: expected a protocol error, got {other:?}"),
+        }
+    }
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_robot_that_never_answers_times_out_on_open() {
+    let (host, _robot) = tokio::io::duplex(4096);
+    let begin = Instant::now();
+    match KheperaDriver::from_stream(host, khepera(), TIMEOUT).await {
+        Err(DriverError::Timeout(t)) => assert_eq!(t, TIMEOUT),
+        other => panic!("expected a timeout, got {other:?}"),
+    }
+    assert_eq!(begin.elapsed(), TIMEOUT);
+}
