@@ -72,10 +72,22 @@ fn exchange_time(cmd: Command, reply: &Reply, baud: u32) -> Duration {
 /// One N+H+D cycle; returns its tokio-time duration and the wire time its
 /// exact replies imply.
 async fn cycle(driver: &mut KheperaDriver, baud: u32) -> (Duration, Duration) {
+    // Counters as after some 10 m of travel, so the `h` reply has its
+    // usual length rather than `h,0,0`.
+    driver
+        .request(Command::SetPosition {
+            left: 123_456,
+            right: -123_456,
+        })
+        .await
+        .expect("G");
     let begin = Instant::now();
     let n = driver.request(Command::ReadProximity).await.expect("N");
     let h = driver.request(Command::ReadPosition).await.expect("H");
-    let d_cmd = Command::SetSpeed { left: 2, right: 2 };
+    let d_cmd = Command::SetSpeed {
+        left: 10,
+        right: -10,
+    };
     let d = driver.request(d_cmd).await.expect("D");
     let took = begin.elapsed();
     let expected = exchange_time(Command::ReadProximity, &n, baud)
@@ -89,10 +101,10 @@ async fn cycle_time_is_the_wire_time_at_9600_and_115200_baud() {
     for (baud, low_ms, high_ms) in [(9600, 60.0, 100.0), (115_200, 5.0, 9.0)] {
         let (mut driver, _emulator) = connect(simulator(1, exact()), baud).await;
         let (took, expected) = cycle(&mut driver, baud).await;
-        // Six sleeps (request and reply of three exchanges), each rounded up
-        // to the timer's 1 ms resolution.
+        // Each exchange's reply deadline is rounded up to the timer's 1 ms
+        // resolution.
         assert!(
-            took >= expected && took <= expected + Duration::from_millis(6),
+            took >= expected && took <= expected + Duration::from_millis(3),
             "{baud} baud: cycle {took:?}, wire time {expected:?}"
         );
         let ms = took.as_secs_f64() * 1e3;

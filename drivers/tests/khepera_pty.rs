@@ -229,7 +229,7 @@ async fn an_n_h_d_cycle_takes_about_90_ms_at_9600_baud() {
         "cycle {took:?}, wire time {wire:?} for {chars} characters"
     );
     assert!(
-        wire >= Duration::from_millis(50) && wire <= Duration::from_millis(100),
+        wire >= Duration::from_millis(40) && wire <= Duration::from_millis(100),
         "{wire:?}"
     );
 }

@@ -228,6 +228,12 @@ impl KheperaDriver {
             .request(Command::SetPosition { left: 0, right: 0 })
             .await?;
         driver.start = Instant::now();
+        tracing::info!(
+            robot = %driver.model.name,
+            bios = %driver.version.0,
+            protocol = %driver.version.1,
+            "khepera link open"
+        );
         Ok(driver)
     }
 
@@ -255,6 +261,7 @@ impl KheperaDriver {
             Ok(Err(e)) => Err(e),
             Err(_elapsed) => {
                 self.outstanding = self.outstanding.saturating_add(1);
+                tracing::warn!(command = %cmd, timeout = ?self.timeout, "khepera did not answer");
                 Err(DriverError::Timeout(self.timeout))
             }
         }
@@ -298,7 +305,10 @@ impl KheperaDriver {
             match reply {
                 Ok(reply) if cmd.is_answered_by(&reply) => return Ok(reply),
                 // A late answer to an exchange that timed out: skip it.
-                _ if self.outstanding > 0 => self.outstanding -= 1,
+                _ if self.outstanding > 0 => {
+                    self.outstanding -= 1;
+                    tracing::debug!(command = %cmd, "skipped a late reply");
+                }
                 Ok(Reply::ProtocolError) => {
                     return Err(DriverError::Protocol(format!(
                         "the robot did not understand {cmd} (z,Protocol error)"

@@ -265,11 +265,13 @@ impl KheperaEmulator {
                 Ok(text) => text.len() + 1,
                 Err(_) => KheperaCodec::default().max_line() + 1,
             };
-            // The request's characters on the wire; the line is dropped
-            // with the stream if the emulator is closed meanwhile.
+            // Deadlines from the moment the line arrived, so that timer
+            // rounding does not add up over the request and the reply.
+            let received = Instant::now();
+            let request_done = received + wire_time(request_chars, self.baud);
             tokio::select! {
                 _ = cancel.cancelled() => return Ok(self.summary),
-                _ = tokio::time::sleep(wire_time(request_chars, self.baud)) => {}
+                _ = tokio::time::sleep_until(request_done) => {}
             }
             if self.control.silent.load(Ordering::SeqCst) {
                 continue;
@@ -281,11 +283,15 @@ impl KheperaEmulator {
                     Reply::ProtocolError
                 }
             };
+            let reply_done = request_done + wire_time(reply.encode().len(), self.baud);
             tokio::select! {
                 _ = cancel.cancelled() => return Ok(self.summary),
-                _ = tokio::time::sleep(wire_time(reply.encode().len(), self.baud)) => {}
+                _ = tokio::time::sleep_until(reply_done) => {}
             }
-            link.send(&reply).await?;
+            tokio::select! {
+                _ = cancel.cancelled() => return Ok(self.summary),
+                sent = link.send(&reply) => sent?,
+            }
         }
     }
 
