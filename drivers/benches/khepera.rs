@@ -1,6 +1,7 @@
 //! The Khepera link in figures: one `N`+`H`+`D` control cycle of the
 //! driver against the emulator on a real pseudo-terminal (tokio-serial on
-//! the slave, real time, emulated wire time) at 9600 and 115200 baud, and
+//! the slave, real time, emulated wire time; the robot turns in place so
+//! the counters change) at 9600 and 115200 baud, and
 //! the host-side CPU cost of parsing the replies of one cycle.
 //!
 //! `cargo bench -p cogmap-drivers --bench khepera`
@@ -49,9 +50,17 @@ fn cycle(c: &mut Criterion) {
                 baud,
                 timeout_ms: 1000,
             };
-            let driver = KheperaDriver::open(&section, khepera())
+            let mut driver = KheperaDriver::open(&section, khepera())
                 .await
                 .expect("open");
+            // Counters as after some 10 m of travel: replies of usual length.
+            driver
+                .request(Command::SetPosition {
+                    left: 123_456,
+                    right: -123_456,
+                })
+                .await
+                .expect("G");
             (emulator, driver)
         });
         group.bench_function(format!("N+H+D at {baud} baud"), |b| {
@@ -62,7 +71,10 @@ fn cycle(c: &mut Criterion) {
                         driver.request(Command::ReadProximity).await.expect("N");
                         driver.request(Command::ReadPosition).await.expect("H");
                         driver
-                            .request(Command::SetSpeed { left: 0, right: 0 })
+                            .request(Command::SetSpeed {
+                                left: 10,
+                                right: -10,
+                            })
                             .await
                             .expect("D");
                     }
