@@ -18,8 +18,10 @@
 //! 9600 baud an `N`+`H`+`D` cycle takes ≈ 90 ms of tokio time, and the
 //! link, not the CPU, sets the control rate as on the real robot.
 //!
-//! Simulated time follows the tokio clock from the moment the emulator is
-//! spawned (paused or real). For fault injection the [`EmulatorHandle`]
+//! Simulated time follows the tokio clock (paused or real) from the moment
+//! the emulator is spawned, on from the simulator's own time. The `C`
+//! position controller reaches its targets exactly with the default 10 ms
+//! physics step (`sim.step_ms`); with a longer step it may overshoot. For fault injection the [`EmulatorHandle`]
 //! can make the robot go silent (it reads but never answers) and can close
 //! the line. Ground truth stays here; the driver sees only the protocol.
 
@@ -102,11 +104,16 @@ struct Control {
 pub struct KheperaEmulator {
     sim: Arc<Mutex<Simulator>>,
     baud: u32,
-    /// Simulated time zero.
+    /// The tokio instant the emulator started at...
     start: Instant,
+    /// ...and the simulator's time then (a simulator may come already run).
+    epoch: Duration,
     state: RobotState,
     control: Arc<Control>,
     summary: EmulatorSummary,
+    /// Simulated time the robot has been integrated to; the position
+    /// controller steps from here.
+    synced_to: Duration,
 }
 
 /// The running emulator: fault injection, ground truth and its end.
@@ -198,7 +205,6 @@ impl KheperaEmulator {
             )));
         }
         Ok(KheperaEmulator {
-            sim: Arc::new(Mutex::new(simulator)),
             baud,
             start: Instant::now(),
             state: RobotState {
@@ -210,6 +216,9 @@ impl KheperaEmulator {
             },
             control: Arc::new(Control::default()),
             summary: EmulatorSummary::default(),
+            synced_to: simulator.time(),
+            epoch: simulator.time(),
+            sim: Arc::new(Mutex::new(simulator)),
         })
     }
 
@@ -298,9 +307,12 @@ impl KheperaEmulator {
     /// Integrates the simulator to the tokio clock's now, running the
     /// position controller every [`CONTROL_PERIOD`] in position mode.
     fn sync(&mut self, sim: &mut Simulator) -> Duration {
-        let now = Instant::now().saturating_duration_since(self.start);
+        let now = self.epoch + Instant::now().saturating_duration_since(self.start);
         if self.state.mode == ControlMode::Position {
-            while sim.time() + CONTROL_PERIOD <= now {
+            // Counted on its own clock: the simulator's physics step may be
+            // longer than a control period.
+            while self.synced_to + CONTROL_PERIOD <= now {
+                self.synced_to += CONTROL_PERIOD;
                 let counts = counts(sim);
                 let units = [0, 1].map(|i| {
                     (self.state.target[i] - counts[i])
@@ -309,11 +321,11 @@ impl KheperaEmulator {
                 let model = sim.model();
                 let cmd = units_to_velocity(units, model.drive.speed_unit, model.drive.wheel_base);
                 sim.set_command(cmd);
-                let t = sim.time() + CONTROL_PERIOD;
-                sim.advance_to(t);
+                sim.advance_to(self.synced_to);
             }
         }
         sim.advance_to(now);
+        self.synced_to = now;
         now
     }
 

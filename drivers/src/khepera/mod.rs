@@ -10,6 +10,37 @@
 //!   [`crate::sim::Simulator`], with wire time at the baud rate;
 //! - [`pty`]: a raw pseudo-terminal pair so the driver can open a real
 //!   serial device with the emulator behind it.
+//!
+//! On hardware the runtime opens the port of `[driver]`
+//! (`KheperaDriver::open(&config.driver, model).await`); with no robot at
+//! hand, an emulated one goes on a pty and the same call opens its slave:
+//!
+//! ```
+//! use cogmap_config::schema::{DriverKind, DriverSection, SimSection};
+//! use cogmap_config::{RobotModel, World};
+//! use cogmap_drivers::khepera::{open_pty, KheperaDriver, KheperaEmulator};
+//! use cogmap_drivers::sim::Simulator;
+//! use cogmap_drivers::RobotDriver;
+//!
+//! # #[tokio::main(flavor = "current_thread")]
+//! # async fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let model = RobotModel::resolve("khepera")?;
+//! let sim = Simulator::new(model.clone(), World::resolve("lab")?, &SimSection::default())?;
+//! let (master, slave) = open_pty()?;
+//! let _robot = KheperaEmulator::spawn(master, sim, 115_200)?;
+//! let section = DriverSection {
+//!     kind: DriverKind::KheperaSerial,
+//!     port: slave.display().to_string(),
+//!     baud: 115_200,
+//!     timeout_ms: 500,
+//! };
+//! let mut driver = KheperaDriver::open(&section, model).await?;
+//! let frame = driver.read_frame().await?;
+//! assert_eq!(frame.readings.len(), 8);
+//! driver.stop().await?;
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod codec;
 pub mod driver;
