@@ -4,9 +4,10 @@
 //!   (P and p_min are printed once per world);
 //! - `insert/one_into_1000_obstacles`: inserting one obstacle into a map of
 //!   1,000 obstacles (goal ≤ 1 ms);
-//! - `path/partition_graph` vs `path/grid_astar_5cm`: a shortest-path query
-//!   on the office's partition graph against A* on a 5 cm uniform grid of
-//!   the same world (goal: the graph ≥ 100× faster). The grid A* lives only here.
+//! - `path/partition_graph` vs `path/grid_astar_5cm`: shortest-path queries
+//!   from the start to every reachable partition of the office, on the
+//!   partition graph against A* on a 5 cm uniform grid of the same world
+//!   (goal: the graph ≥ 100× faster). The grid A* lives only here.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -20,6 +21,7 @@ use cogmap_actors::map::{
 use cogmap_config::sections::map::PartitionStrategy;
 use cogmap_config::{Rect, RobotModel, World};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use rand::{Rng, SeedableRng};
 
 fn params(strategy: PartitionStrategy) -> PartitionParams {
     PartitionParams {
@@ -57,8 +59,10 @@ fn bench_ideal(c: &mut Criterion) {
     }
 }
 
-/// A 50 × 20 m hall with 1,000 boxes (0.3 m) on a 1.25 × 0.8 m lattice.
+/// A 50 × 20 m hall with 1,000 boxes (0.2–0.4 m) jittered on a
+/// 1.25 × 0.8 m lattice (seeded), so that few edges line up.
 fn thousand_obstacle_map() -> Partitioning {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     let mut map = Partitioning::new(params(PartitionStrategy::Paper));
     let hall = Rect::from([0.0, 0.0, 50.0, 20.0]);
     map.insert_obstacle(
@@ -68,8 +72,10 @@ fn thousand_obstacle_map() -> Partitioning {
     .expect("hall");
     for k in 0..1000 {
         let (i, j) = ((k % 40) as f64, (k / 40) as f64);
-        let (x, y) = (0.5 + 1.25 * i, 0.4 + 0.8 * j);
-        let r = Rect::from([x, y, x + 0.3, y + 0.3]);
+        let (w, h) = (rng.random_range(0.2..0.4), rng.random_range(0.2..0.4));
+        let x = 0.3 + 1.25 * i + rng.random_range(0.0..(0.8 - w));
+        let y = 0.2 + 0.8 * j + rng.random_range(0.0..(0.6 - h));
+        let r = Rect::from([x, y, x + w, y + h]);
         map.insert_obstacle(&RectilinearPolygon::from_rect(&r), BoundaryKind::Obstacle)
             .expect("box");
     }
@@ -79,8 +85,14 @@ fn thousand_obstacle_map() -> Partitioning {
 fn bench_insert(c: &mut Criterion) {
     let map = thousand_obstacle_map();
     println!("insert: base map of 1000 obstacles has P = {}", map.len());
-    // A new box between lattice boxes in the middle of the hall.
-    let new_box = RectilinearPolygon::from_rect(&Rect::from([25.9, 10.1, 26.2, 10.35]));
+    // A new box in the free band between lattice rows 12 and 13
+    // (row j's boxes lie within y ∈ [0.2 + 0.8·j, 0.8 + 0.8·j]).
+    let new_box = RectilinearPolygon::from_rect(&Rect::from([25.13, 10.43, 25.31, 10.57]));
+    let report = map
+        .clone()
+        .insert_obstacle(&new_box, BoundaryKind::Obstacle)
+        .expect("insert");
+    println!("insert: {report:?}");
     c.bench_function("insert/one_into_1000_obstacles", |b| {
         b.iter_batched(
             || map.clone(),
@@ -195,7 +207,7 @@ fn bench_path(c: &mut Criterion) {
     .expect("ideal");
     let graph = TopologicalGraph::build(&map, 2.0 * robot.body_radius + 0.05);
     let start = (world.start.x, world.start.y);
-    // The target: the reachable node whose centre is farthest from the start.
+    // Queries: from the start to the centre of every partition reachable from it.
     let comps = graph.components();
     let start_node = graph
         .index_of(
@@ -204,40 +216,60 @@ fn bench_path(c: &mut Criterion) {
                 .id,
         )
         .expect("start node");
-    let target = graph
+    let targets: Vec<_> = graph
         .nodes()
         .iter()
         .enumerate()
-        .filter(|(k, _)| comps[*k] == comps[start_node])
+        .filter(|(k, _)| comps[*k] == comps[start_node] && *k != start_node)
         .map(|(_, &id)| id)
-        .max_by(|a, b| {
-            let d = |id| {
-                let (x, y) = map.get(id).expect("node").rect.center();
-                (x - start.0).abs() + (y - start.1).abs()
-            };
-            d(*a).total_cmp(&d(*b))
-        })
-        .expect("a target");
-    let goal = map.get(target).expect("target").rect.center();
-    let plan = shortest_path(&map, &graph, start, target).expect("a path");
+        .collect();
     let grid = UniformGrid::new(&world, 0.05);
-    let (s, t) = (grid.index(start), grid.index(goal));
-    let cells = grid.astar(s, t).expect("grid path");
+    let s = grid.index(start);
+    let goals: Vec<usize> = targets
+        .iter()
+        .map(|&id| grid.index(map.get(id).expect("target").rect.center()))
+        .collect();
+    let graph_total: f64 = targets
+        .iter()
+        .map(|&t| {
+            shortest_path(&map, &graph, start, t)
+                .expect("graph path")
+                .cost
+        })
+        .sum();
+    let grid_total: f64 = goals
+        .iter()
+        .map(|&t| grid.astar(s, t).expect("grid path") as f64 * grid.cell)
+        .sum();
     println!(
-        "path: office graph {} nodes / {} arcs, {} partitions on the path, cost {:.2} m; grid {}×{} cells, path {:.2} m",
+        "path: office graph {} nodes / {} arcs, {} queries (start to every reachable partition), \
+         total length {:.2} m on the graph, {:.2} m on the {}×{} grid",
         graph.nodes().len(),
         graph.arcs().len(),
-        plan.partitions.len(),
-        plan.cost,
+        targets.len(),
+        graph_total,
+        grid_total,
         grid.nx,
-        grid.ny,
-        cells as f64 * grid.cell
+        grid.ny
     );
     c.bench_function("path/partition_graph", |b| {
-        b.iter(|| shortest_path(black_box(&map), black_box(&graph), start, target).map(|p| p.cost))
+        b.iter(|| {
+            targets
+                .iter()
+                .map(|&t| {
+                    shortest_path(black_box(&map), black_box(&graph), start, t)
+                        .map_or(0.0, |p| p.cost)
+                })
+                .sum::<f64>()
+        })
     });
     c.bench_function("path/grid_astar_5cm", |b| {
-        b.iter(|| grid.astar(black_box(s), black_box(t)))
+        b.iter(|| {
+            goals
+                .iter()
+                .map(|&t| grid.astar(black_box(s), t).unwrap_or(0))
+                .sum::<u32>()
+        })
     });
 }
 
