@@ -9,7 +9,11 @@
 //!   local occupancy grid (paper §III-A).
 //! - [`motion`]: the reactive module.
 
+pub mod boundary_follow;
+pub mod explore;
+pub mod interpret;
 pub mod map;
+pub mod map_update;
 pub mod motion;
 pub mod msg;
 pub mod neural;

@@ -151,3 +151,62 @@ impl DriverHandle {
         self.call(|reply| DriverRequest::Stop(reason, reply)).await
     }
 }
+
+// ---- The learning loop (paper Fig. 5): boundary-follow → map-update → explore ----
+
+/// Why boundary-follow gave up modelling an obstacle.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AbortReason {
+    /// The obstacle was lost (no boundary cells in the grid for too long).
+    LostContact,
+    /// No believable line could be fitted within the allowed travel.
+    NoLine,
+    /// Modelling took longer than its budget (time or corners).
+    Budget,
+    /// The corners do not close into a rectilinear polygon.
+    BadOutline(String),
+    /// The mode changed away from modelling before the outline closed.
+    Cancelled,
+}
+
+/// boundary-follow → map-update: an obstacle's whole perimeter was modelled
+/// (the first/second-line closing test of paper §III-C succeeded).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObstacleModelled {
+    /// The outline, in the odometry frame (the only frame the learner has).
+    pub polygon: crate::map::RectilinearPolygon,
+    /// The boundary lines found, already aligned with existing ones (d_ε).
+    pub lines: Vec<crate::map::AxisLine>,
+}
+
+/// The end of one modelling episode.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModellingOutcome {
+    /// The obstacle is modelled: map-update inserts it, the mode returns to exploring.
+    Modelled(ObstacleModelled),
+    /// Modelling failed; the mode returns to exploring.
+    Aborted(AbortReason),
+}
+
+/// map-update → supervisor: readings show an obstacle inside a free
+/// partition, beyond what the reactive module absorbs; switch to modelling.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Incoherency {
+    /// Where the unexpected obstacle was seen, odometry frame.
+    pub at: crate::map::Point,
+    /// The free partition it lies in (None while P = ∅).
+    pub partition: Option<crate::map::PartitionId>,
+}
+
+/// map-update → everyone (on a `watch`): the latest map, cheap to clone.
+#[derive(Debug, Clone)]
+pub struct MapSnapshot {
+    /// Increments on every change, so readers can tell a new map from an old one.
+    pub revision: u64,
+    /// The partitioning P with labels, visit counters and D.
+    pub partitioning: std::sync::Arc<crate::map::Partitioning>,
+    /// The topological graph derived from P and D.
+    pub graph: std::sync::Arc<crate::map::TopologicalGraph>,
+    /// The boundary lines so far, for aligning new ones.
+    pub lines: std::sync::Arc<Vec<crate::map::AxisLine>>,
+}
