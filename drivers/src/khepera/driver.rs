@@ -139,13 +139,18 @@ impl WheelGeometry {
 
 /// A Khepera over a serial line.
 pub struct KheperaDriver {
+    /// The model the runtime and actors read (sensor order, body size).
     model: RobotModel,
+    /// The model's drive figures, validated at open.
     geometry: WheelGeometry,
+    /// The line, boxed so that one driver type serves a serial port, a pty
+    /// or an in-memory stream.
     link: Framed<Box<dyn ByteLink>, KheperaCodec>,
     /// Per-exchange deadline.
     timeout: Duration,
     /// `SensorFrame::t` counts from here.
     start: Instant,
+    /// Pose integrated from the counters since open.
     odometry: Pose,
     /// The counters at the last frame, to integrate the next delta.
     counters: (i32, i32),

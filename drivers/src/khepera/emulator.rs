@@ -84,32 +84,42 @@ struct RobotState {
     /// Reported counter = simulator count + offset (then wrapped to 32 bits);
     /// `G` sets it.
     counter_offset: [i64; 2],
+    /// Speed (`D`) or position (`C`) control: what `sync` and `K` do.
     mode: ControlMode,
     /// Position targets in simulator-count space (position mode).
     target: [i64; 2],
     /// The speeds last asked for with `D`, units (speed mode).
     requested_units: [i32; 2],
+    /// The two LEDs (`L`); nothing reads them but `L,led,2` toggles them.
     leds: [bool; 2],
 }
 
 /// Flags the handle shares with the running emulator.
 #[derive(Debug, Default)]
 struct Control {
+    /// Fault injection: read requests but answer none.
     silent: AtomicBool,
+    /// Request lines received, readable while the emulator runs.
     requests: AtomicU64,
 }
 
 /// A Khepera emulated over a byte stream; see the module doc.
 #[derive(Debug)]
 pub struct KheperaEmulator {
+    /// The simulated robot, shared with the handle for ground truth; locked
+    /// only between awaits.
     sim: Arc<Mutex<Simulator>>,
+    /// Line speed for the wire-time model; 0 = instantaneous.
     baud: u32,
     /// The tokio instant the emulator started at...
     start: Instant,
     /// ...and the simulator's time then (a simulator may come already run).
     epoch: Duration,
+    /// What the robot holds beside the simulator (offsets, mode, LEDs).
     state: RobotState,
+    /// Flags shared with the handle.
     control: Arc<Control>,
+    /// Counts returned when the emulator stops.
     summary: EmulatorSummary,
     /// Simulated time the robot has been integrated to; the position
     /// controller steps from here.
@@ -119,9 +129,13 @@ pub struct KheperaEmulator {
 /// The running emulator: fault injection, ground truth and its end.
 #[derive(Debug)]
 pub struct EmulatorHandle {
+    /// The emulator task.
     task: JoinHandle<Result<EmulatorSummary, EmulatorError>>,
+    /// Flags shared with the task.
     control: Arc<Control>,
+    /// Cancelling it hangs the line up.
     cancel: CancellationToken,
+    /// The simulated robot, for ground truth.
     sim: Arc<Mutex<Simulator>>,
 }
 
@@ -231,8 +245,7 @@ impl KheperaEmulator {
     where
         S: AsyncRead + AsyncWrite + Send + Unpin + 'static,
     {
-        let mut emulator = KheperaEmulator::new(simulator, baud)?;
-        emulator.start = Instant::now();
+        let emulator = KheperaEmulator::new(simulator, baud)?;
         let cancel = CancellationToken::new();
         let control = emulator.control.clone();
         let sim = emulator.sim.clone();
@@ -247,7 +260,7 @@ impl KheperaEmulator {
     }
 
     /// Serves the protocol on `stream` until the peer closes it, an I/O
-    /// error, or `cancel`.
+    /// error, or `cancel`. Simulated time runs from the call on.
     pub async fn serve<S>(
         mut self,
         stream: S,
@@ -256,6 +269,8 @@ impl KheperaEmulator {
     where
         S: AsyncRead + AsyncWrite + Send + Unpin,
     {
+        // Simulated time runs from here.
+        self.start = Instant::now();
         let mut link = Framed::new(stream, KheperaCodec::default());
         loop {
             // Receiving a frame is cancel-safe: a partial line stays buffered.

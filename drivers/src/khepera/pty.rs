@@ -27,6 +27,7 @@ use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 /// The master side of a pseudo-terminal, as an async byte stream.
 #[derive(Debug)]
 pub struct PtyMaster {
+    /// The non-blocking master descriptor on the tokio reactor.
     master: AsyncFd<OwnedFd>,
     /// Held open so that the line does not hang up while no driver has the
     /// slave open (a master read would fail with EIO in between).
