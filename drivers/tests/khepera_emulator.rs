@@ -303,25 +303,56 @@ async fn a_nomad_cannot_be_emulated() {
 }
 
 /// A hand-written robot on the far end of a duplex: answers the opening
-/// `B` and `G`, then answers the next request with `reply`.
-async fn scripted_robot(reply: &'static str) -> Result<KheperaDriver, DriverError> {
+/// `B` and `G`, then each next request with the next `(delay, reply)` of
+/// the script, then keeps the line open answering nothing more.
+async fn scripted_robot(
+    script: Vec<(Duration, &'static str)>,
+) -> Result<KheperaDriver, DriverError> {
     let (host, robot) = tokio::io::duplex(4096);
     tokio::spawn(async move {
         let (read, mut write) = tokio::io::split(robot);
         let mut lines = BufReader::new(read).lines();
-        let script = ["b,5.02,5.02\r\n", "g\r\n", reply];
-        for answer in script {
+        let opening = [
+            (Duration::ZERO, "b,5.02,5.02\r\n"),
+            (Duration::ZERO, "g\r\n"),
+        ];
+        for (delay, answer) in opening.into_iter().chain(script) {
             if lines.next_line().await.ok().flatten().is_none() {
                 return;
             }
+            tokio::time::sleep(delay).await;
             if write.write_all(answer.as_bytes()).await.is_err() {
                 return;
             }
         }
-        // Keep the line open, answering nothing more.
         while let Ok(Some(_)) = lines.next_line().await {}
     });
     KheperaDriver::from_stream(host, khepera(), TIMEOUT).await
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_late_reply_after_a_timeout_is_skipped() {
+    let late = TIMEOUT + Duration::from_millis(200);
+    let mut driver = scripted_robot(vec![
+        (late, "n,1,2,3,4,5,6,7,8\r\n"),
+        (Duration::ZERO, "h,5,-5\r\n"),
+        (Duration::ZERO, "h,6,-6\r\n"),
+    ])
+    .await
+    .expect("opens");
+    assert!(matches!(
+        driver.request(Command::ReadProximity).await,
+        Err(DriverError::Timeout(_))
+    ));
+    // The late `n` arrives first and is not taken for the `h`.
+    assert_eq!(
+        driver.request(Command::ReadPosition).await.expect("H"),
+        Reply::Position { left: 5, right: -5 }
+    );
+    assert_eq!(
+        driver.request(Command::ReadPosition).await.expect("H"),
+        Reply::Position { left: 6, right: -6 }
+    );
 }
 
 #[tokio::test(start_paused = true)]
@@ -332,7 +363,9 @@ async fn wrong_letters_z_and_garbage_are_protocol_errors() {
         ("n,1,2,3\r\n", "takes 8 field(s)"),
         ("n,1,2,3,4,5,6,7,4000\n", "outside 0..=1023"),
     ] {
-        let mut driver = scripted_robot(reply).await.expect("opens");
+        let mut driver = scripted_robot(vec![(Duration::ZERO, reply)])
+            .await
+            .expect("opens");
         match driver.read_frame().await {
             Err(DriverError::Protocol(msg)) => {
                 assert!(msg.contains(needle), "{reply:?}: {msg}")

@@ -15,7 +15,10 @@
 //! After a timeout the late reply may still arrive. The driver counts such
 //! outstanding replies and discards, while waiting for the next reply, as
 //! many lines that do not answer the current command, so one slow answer
-//! does not desynchronise every later exchange.
+//! does not desynchronise every later exchange. As the robot answers in
+//! order, the first genuine answer clears the count. (A late reply with the
+//! very letter of the next command is taken for its answer: one frame of
+//! stale data, and the next exchange reports a protocol error.)
 //!
 //! Odometry is integrated on the host from the counter deltas with the
 //! model's nominal `encoder_resolution` and `wheel_base` (the robot knows
@@ -308,7 +311,12 @@ impl KheperaDriver {
                 }
             };
             match reply {
-                Ok(reply) if cmd.is_answered_by(&reply) => return Ok(reply),
+                Ok(reply) if cmd.is_answered_by(&reply) => {
+                    // The robot answers in order: whatever late replies were
+                    // owed came before this one, or will never come.
+                    self.outstanding = 0;
+                    return Ok(reply);
+                }
                 // A late answer to an exchange that timed out: skip it.
                 _ if self.outstanding > 0 => {
                     self.outstanding -= 1;
