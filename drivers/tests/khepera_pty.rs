@@ -10,7 +10,7 @@ use std::time::Duration;
 use cogmap_config::schema::{DriverKind, DriverSection, SimSection};
 use cogmap_config::{Pose, Rect, RobotModel, World};
 use cogmap_drivers::khepera::protocol::wire_time;
-use cogmap_drivers::khepera::{open_pty, Command, EmulatorHandle, KheperaDriver, KheperaEmulator};
+use cogmap_drivers::khepera::{Command, EmulatorHandle, KheperaDriver, KheperaEmulator};
 use cogmap_drivers::sim::Simulator;
 use cogmap_drivers::{DriverError, RobotDriver, VelocityCmd};
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
@@ -42,7 +42,6 @@ fn section(port: &Path, baud: u32, timeout_ms: u64) -> DriverSection {
 
 /// An emulated Khepera at `baud` on a fresh pty; returns it and the slave path.
 fn emulated(baud: u32) -> (EmulatorHandle, std::path::PathBuf) {
-    let (master, slave) = open_pty().expect("pty");
     let sim = Simulator::new(
         khepera(),
         arena(),
@@ -52,8 +51,7 @@ fn emulated(baud: u32) -> (EmulatorHandle, std::path::PathBuf) {
         },
     )
     .expect("simulator");
-    let emulator = KheperaEmulator::spawn(master, sim, baud).expect("emulator");
-    (emulator, slave)
+    KheperaEmulator::spawn_on_pty(sim, baud).expect("emulator on a pty")
 }
 
 #[tokio::test]

@@ -37,7 +37,7 @@ use tokio::time::Instant;
 use tokio_serial::SerialPortBuilderExt;
 use tokio_util::codec::Framed;
 
-use super::codec::{KheperaCodec, LineError};
+use super::codec::KheperaCodec;
 use super::protocol::{Command, Reply, SENSOR_COUNT};
 use crate::robot::{BoxFuture, DriverError, RobotDriver, SensorFrame, VelocityCmd};
 use crate::sim::kinematics::{integrate_arc, quantize_speed, Arc};
@@ -306,9 +306,7 @@ impl KheperaDriver {
             let reply = match line {
                 Ok(text) => Reply::parse(&text)
                     .map_err(|e| DriverError::Protocol(format!("reply to {cmd}: {text:?}: {e}"))),
-                Err(e @ (LineError::TooLong { .. } | LineError::NotAscii { .. })) => {
-                    Err(DriverError::Protocol(format!("reply to {cmd}: {e}")))
-                }
+                Err(e) => Err(DriverError::Protocol(format!("reply to {cmd}: {e}"))),
             };
             match reply {
                 Ok(reply) if cmd.is_answered_by(&reply) => {

@@ -259,6 +259,17 @@ impl KheperaEmulator {
         })
     }
 
+    /// Starts an emulator of `simulator` at `baud` behind a fresh raw
+    /// pseudo-terminal; returns it and the slave device path, which a
+    /// [`super::KheperaDriver`] (or any serial program) opens as the robot's port.
+    pub fn spawn_on_pty(
+        simulator: Simulator,
+        baud: u32,
+    ) -> Result<(EmulatorHandle, std::path::PathBuf), EmulatorError> {
+        let (master, slave) = super::pty::open_pty()?;
+        Ok((KheperaEmulator::spawn(master, simulator, baud)?, slave))
+    }
+
     /// Serves the protocol on `stream` until the peer closes it, an I/O
     /// error, or `cancel`. Simulated time runs from the call on.
     pub async fn serve<S>(
