@@ -15,7 +15,10 @@
 //! After a timeout the late reply may still arrive. The driver counts such
 //! outstanding replies and discards, while waiting for the next reply, as
 //! many lines that do not answer the current command, so one slow answer
-//! does not desynchronise every later exchange.
+//! does not desynchronise every later exchange. As the robot answers in
+//! order, the first genuine answer clears the count. (A late reply with the
+//! very letter of the next command is taken for its answer: one frame of
+//! stale data, and the next exchange reports a protocol error.)
 //!
 //! Odometry is integrated on the host from the counter deltas with the
 //! model's nominal `encoder_resolution` and `wheel_base` (the robot knows
@@ -34,7 +37,7 @@ use tokio::time::Instant;
 use tokio_serial::SerialPortBuilderExt;
 use tokio_util::codec::Framed;
 
-use super::codec::{KheperaCodec, LineError};
+use super::codec::KheperaCodec;
 use super::protocol::{Command, Reply, SENSOR_COUNT};
 use crate::robot::{BoxFuture, DriverError, RobotDriver, SensorFrame, VelocityCmd};
 use crate::sim::kinematics::{integrate_arc, quantize_speed, Arc};
@@ -139,13 +142,18 @@ impl WheelGeometry {
 
 /// A Khepera over a serial line.
 pub struct KheperaDriver {
+    /// The model the runtime and actors read (sensor order, body size).
     model: RobotModel,
+    /// The model's drive figures, validated at open.
     geometry: WheelGeometry,
+    /// The line, boxed so that one driver type serves a serial port, a pty
+    /// or an in-memory stream.
     link: Framed<Box<dyn ByteLink>, KheperaCodec>,
     /// Per-exchange deadline.
     timeout: Duration,
     /// `SensorFrame::t` counts from here.
     start: Instant,
+    /// Pose integrated from the counters since open.
     odometry: Pose,
     /// The counters at the last frame, to integrate the next delta.
     counters: (i32, i32),
@@ -298,12 +306,15 @@ impl KheperaDriver {
             let reply = match line {
                 Ok(text) => Reply::parse(&text)
                     .map_err(|e| DriverError::Protocol(format!("reply to {cmd}: {text:?}: {e}"))),
-                Err(e @ (LineError::TooLong { .. } | LineError::NotAscii { .. })) => {
-                    Err(DriverError::Protocol(format!("reply to {cmd}: {e}")))
-                }
+                Err(e) => Err(DriverError::Protocol(format!("reply to {cmd}: {e}"))),
             };
             match reply {
-                Ok(reply) if cmd.is_answered_by(&reply) => return Ok(reply),
+                Ok(reply) if cmd.is_answered_by(&reply) => {
+                    // The robot answers in order: whatever late replies were
+                    // owed came before this one, or will never come.
+                    self.outstanding = 0;
+                    return Ok(reply);
+                }
                 // A late answer to an exchange that timed out: skip it.
                 _ if self.outstanding > 0 => {
                     self.outstanding -= 1;
