@@ -21,6 +21,7 @@ use cogmap_actors::msg::{MotionGoal, SensorFrame, StopReason};
 use cogmap_actors::sensor_poll::{self, poll_period};
 use cogmap_config::schema::DriverKind;
 use cogmap_config::{Config, RobotModel};
+use cogmap_drivers::khepera::KheperaDriver;
 use cogmap_drivers::sim::{GroundTruthProbe, SimDriver};
 use cogmap_drivers::{DriverError, RobotDriver};
 use tokio::sync::{broadcast, mpsc, Mutex};
@@ -126,14 +127,19 @@ pub async fn run(
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
     let model = config.robot_model()?;
-    let driver: Box<dyn RobotDriver> =
-        match config.driver.kind {
-            DriverKind::Sim => Box::new(open_simulator(&config, &model)?.0),
-            DriverKind::KheperaSerial => return Err(CommandError::Runtime(
-                "driver.kind = \"khepera-serial\": the serial driver is not part of this build yet"
-                    .into(),
-            )),
-        };
+    let driver: Box<dyn RobotDriver> = match config.driver.kind {
+        DriverKind::Sim => Box::new(open_simulator(&config, &model)?.0),
+        DriverKind::KheperaSerial => Box::new(
+            KheperaDriver::open(&config.driver, model.clone())
+                .await
+                .map_err(|e| {
+                    CommandError::Runtime(format!(
+                        "khepera-serial on {} at {} baud: {e}",
+                        config.driver.port, config.driver.baud
+                    ))
+                })?,
+        ),
+    };
     supervise(&config, &model, driver, FaultPlan::default(), shutdown)
         .await?
         .into_result()
