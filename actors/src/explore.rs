@@ -1,1 +1,424 @@
-//! The explore actor: counter-based target selection, planning and exhaustive exploration of the target (paper §III-D, §III-E).
+//! The explore actor (paper §III-D, §III-E, Fig. 5): while the mode is
+//! *exploring*, picks the next target partition, plans the way there on the
+//! topological graph, sends the axis-parallel waypoints to motion and, on
+//! arrival, covers the target; then selects again.
+//!
+//! - Before any free partition exists it drives straight in a random
+//!   (seeded) direction; a straight run that stops making progress picks a
+//!   new direction.
+//! - Active exploration selects with [`Explorer::select_target`] (decay λ,
+//!   K); `random` with [`Explorer::select_random`] (the Fig. 14 baseline).
+//!   U_m is recorded after every selection (the report's `utility_curve`).
+//! - P and its counters belong to map-update: the selection runs on a copy
+//!   of the latest snapshot and the decay is sent back as
+//!   [`MapFeedback::TargetSelected`]; a crossing that makes no progress
+//!   within a timeout is sent as [`MapFeedback::FailedCrossing`] (into D).
+//!
+//! [`ExploreCore`] is the pure core (time is given, never read); [`run`] is
+//! the thin async shell.
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::Duration;
+
+use cogmap_config::Pose;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use tokio::sync::{broadcast, mpsc, watch};
+use tokio_util::sync::CancellationToken;
+
+use crate::map::planner::{shortest_path, start_partition, waypoints};
+use crate::map::{Explorer, PartitionId, Partitioning, Plan, Point, Selection};
+use crate::msg::{MapFeedback, MapSnapshot, Mode, MotionGoal, SensorFrame};
+
+/// How targets are chosen (paper Fig. 14 compares the two).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Strategy {
+    /// Counter-based active exploration: argmax U_e.
+    #[default]
+    Active,
+    /// A uniformly random free partition.
+    Random,
+}
+
+/// The explore actor's constants.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExploreParams {
+    /// λ and K.
+    pub explorer: Explorer,
+    /// Active or random.
+    pub strategy: Strategy,
+    /// How far into a partition a crossing goes, and how far from the
+    /// walls the coverage of a target stays, metres (about a diameter).
+    pub clearance: f64,
+    /// A waypoint closer than this is reached, metres (at least motion's tolerance).
+    pub arrive_tolerance: f64,
+    /// Progress smaller than this does not count, metres.
+    pub min_progress: f64,
+    /// No progress for this long: the crossing failed (or the straight run is blocked).
+    pub progress_timeout: Duration,
+    /// How far ahead the straight run's goal lies, metres.
+    pub straight_distance: f64,
+    /// Seeds the random directions and the random strategy.
+    pub seed: u64,
+}
+
+impl ExploreParams {
+    /// Defaults for a robot of this radius.
+    pub fn for_robot(explorer: Explorer, strategy: Strategy, body_radius: f64, seed: u64) -> Self {
+        ExploreParams {
+            explorer,
+            strategy,
+            clearance: 2.0 * body_radius,
+            arrive_tolerance: body_radius,
+            min_progress: 0.2 * body_radius,
+            progress_timeout: Duration::from_secs(20),
+            straight_distance: 1000.0 * body_radius,
+            seed,
+        }
+    }
+}
+
+/// What the core asks the shell to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ExploreOutput {
+    /// Send this goal to motion.
+    Goal(MotionGoal),
+    /// Send this to map-update.
+    Feedback(MapFeedback),
+    /// A target was selected (its U_m is on the curve).
+    Selected(Selection),
+}
+
+/// What the core is doing.
+#[derive(Debug, Clone, PartialEq)]
+enum Phase {
+    /// Nothing under way: select (or start a straight run) at the next step.
+    Idle,
+    /// P has no free partition yet: straight ahead from `origin`.
+    Straight {
+        /// Where the run started.
+        origin: Point,
+        /// The farthest the robot got from `origin`.
+        best: f64,
+        /// When it last got farther.
+        last_progress: Duration,
+    },
+    /// On the way to (and then around) a target.
+    Travelling {
+        /// The target partition.
+        target: PartitionId,
+        /// The graph path (for naming a failed crossing).
+        plan: Option<Plan>,
+        /// The waypoints still ahead, the coverage of the target included.
+        route: VecDeque<Point>,
+        /// The nearest the robot got to the first waypoint of `route`.
+        best: f64,
+        /// When it last got nearer.
+        last_progress: Duration,
+        /// P's shape when planned: (partitions, next id); a change means replan.
+        shape: (usize, u64),
+    },
+}
+
+/// The pure core of the explore actor.
+#[derive(Debug, Clone)]
+pub struct ExploreCore {
+    params: ExploreParams,
+    rng: Pcg64,
+    phase: Phase,
+    /// U_m after each selection: `[t_s, U_m]`.
+    curve: Vec<[f64; 2]>,
+}
+
+fn shape(p: &Partitioning) -> (usize, u64) {
+    (p.len(), p.next_id())
+}
+
+fn dist(a: Point, b: Point) -> f64 {
+    (a.0 - b.0).hypot(a.1 - b.1)
+}
+
+/// Waypoints that cover `rect` from `entry`: to the nearest corner of the
+/// rectangle inset by `clearance` (axis-parallel), then around the other
+/// three corners. Every move is parallel to an axis.
+pub fn coverage_route(rect: &cogmap_config::Rect, entry: Point, clearance: f64) -> Vec<Point> {
+    let cx = clearance.min(0.5 * rect.width());
+    let cy = clearance.min(0.5 * rect.height());
+    let corners = [
+        (rect.x0 + cx, rect.y0 + cy),
+        (rect.x1 - cx, rect.y0 + cy),
+        (rect.x1 - cx, rect.y1 - cy),
+        (rect.x0 + cx, rect.y1 - cy),
+    ];
+    let first = (0..4)
+        .min_by(|&a, &b| dist(corners[a], entry).total_cmp(&dist(corners[b], entry)))
+        .unwrap_or(0);
+    let mut out = vec![(corners[first].0, entry.1)];
+    out.extend((0..4).map(|k| corners[(first + k) % 4]));
+    out.dedup();
+    out.retain(|&p| p != entry);
+    out
+}
+
+impl ExploreCore {
+    /// A core with nothing under way.
+    pub fn new(params: ExploreParams) -> Self {
+        let rng = Pcg64::seed_from_u64(params.seed);
+        ExploreCore {
+            params,
+            rng,
+            phase: Phase::Idle,
+            curve: Vec::new(),
+        }
+    }
+
+    /// U_m after each selection so far, `[t_s, U_m]`.
+    pub fn utility_curve(&self) -> &[[f64; 2]] {
+        &self.curve
+    }
+
+    /// Drops what is under way (the mode changed): the next step starts afresh.
+    pub fn reset(&mut self) {
+        self.phase = Phase::Idle;
+    }
+
+    /// One step at time `t` with the robot at `pose` (odometry) and the latest map.
+    pub fn step(&mut self, t: Duration, pose: Pose, map: &MapSnapshot) -> Vec<ExploreOutput> {
+        let here = (pose.x, pose.y);
+        let p = &*map.partitioning;
+        if p.free_partitions().next().is_none() {
+            return self.straight(t, here);
+        }
+        let mut out = Vec::new();
+        let mut failed = false;
+        if let Phase::Travelling {
+            plan,
+            route,
+            best,
+            last_progress,
+            shape: planned,
+            target,
+        } = &mut self.phase
+        {
+            if *planned != shape(p) || p.get(*target).is_none() {
+                // P changed under the plan: its ids and passages may be gone.
+                self.phase = Phase::Idle;
+            } else {
+                while route
+                    .front()
+                    .is_some_and(|&w| dist(w, here) <= self.params.arrive_tolerance)
+                {
+                    route.pop_front();
+                    *best = f64::INFINITY;
+                    *last_progress = t;
+                }
+                match route.front() {
+                    None => self.phase = Phase::Idle,
+                    Some(&w) => {
+                        let d = dist(w, here);
+                        if d < *best - self.params.min_progress {
+                            *best = d;
+                            *last_progress = t;
+                        } else if t.saturating_sub(*last_progress) > self.params.progress_timeout {
+                            let from = start_partition(p, here).ok();
+                            let next = plan.as_ref().zip(from).and_then(|(plan, from)| {
+                                let k = plan.partitions.iter().position(|&q| q == from)?;
+                                plan.partitions.get(k + 1).copied()
+                            });
+                            if let (Some(from), Some(to)) = (from, next) {
+                                out.push(ExploreOutput::Feedback(MapFeedback::FailedCrossing {
+                                    from,
+                                    to,
+                                }));
+                            }
+                            failed = true;
+                        }
+                    }
+                }
+            }
+        }
+        if failed {
+            self.phase = Phase::Idle;
+        }
+        if matches!(self.phase, Phase::Idle | Phase::Straight { .. }) {
+            out.extend(self.select(t, here, map));
+        }
+        out
+    }
+
+    fn straight(&mut self, t: Duration, here: Point) -> Vec<ExploreOutput> {
+        if let Phase::Straight {
+            origin,
+            best,
+            last_progress,
+        } = &mut self.phase
+        {
+            let d = dist(*origin, here);
+            if d > *best + self.params.min_progress {
+                *best = d;
+                *last_progress = t;
+                return Vec::new();
+            }
+            if t.saturating_sub(*last_progress) <= self.params.progress_timeout {
+                return Vec::new();
+            }
+        }
+        let heading = self.rng.random_range(0.0..std::f64::consts::TAU);
+        let far = self.params.straight_distance;
+        self.phase = Phase::Straight {
+            origin: here,
+            best: 0.0,
+            last_progress: t,
+        };
+        vec![ExploreOutput::Goal(MotionGoal::Waypoints(vec![(
+            here.0 + far * heading.cos(),
+            here.1 + far * heading.sin(),
+        )]))]
+    }
+
+    fn select(&mut self, t: Duration, here: Point, map: &MapSnapshot) -> Vec<ExploreOutput> {
+        let mut p: Partitioning = (*map.partitioning).clone();
+        let graph = &map.graph;
+        let from = start_partition(&p, here).ok();
+        // Only targets on the robot's component of the graph can be reached.
+        let components = graph.components();
+        let component_of = |id: PartitionId| graph.index_of(id).map(|k| components[k]);
+        let mine = from.and_then(component_of);
+        let eligible = |id: PartitionId| mine.is_none() || component_of(id) == mine;
+        let selection = match self.params.strategy {
+            Strategy::Active => self.params.explorer.select_target(&mut p, &eligible),
+            Strategy::Random => {
+                self.params
+                    .explorer
+                    .select_random(&mut p, &eligible, &mut self.rng)
+            }
+        };
+        let Some(selection) = selection else {
+            return Vec::new();
+        };
+        self.curve.push([t.as_secs_f64(), selection.mean_utility]);
+        let mut out = vec![
+            ExploreOutput::Feedback(MapFeedback::TargetSelected {
+                lambda: self.params.explorer.lambda,
+            }),
+            ExploreOutput::Selected(selection),
+        ];
+        let Some(target_rect) = p.get(selection.target).map(|q| q.rect) else {
+            return out;
+        };
+        let planned = shortest_path(&p, graph, here, selection.target)
+            .ok()
+            .and_then(|plan| {
+                let w = waypoints(&p, here, &plan, self.params.clearance).ok()?;
+                Some((plan, w))
+            });
+        let (plan, mut route) = match planned {
+            Some((plan, w)) => (Some(plan), w),
+            None => {
+                // Off the graph (odometry outside free space): straight for
+                // the target's centre, one axis at a time.
+                let c = target_rect.center();
+                (None, vec![(c.0, here.1), c])
+            }
+        };
+        let entry = route.last().copied().unwrap_or(here);
+        route.extend(coverage_route(&target_rect, entry, self.params.clearance));
+        out.push(ExploreOutput::Goal(MotionGoal::Waypoints(route.clone())));
+        self.phase = Phase::Travelling {
+            target: selection.target,
+            plan,
+            route: route.into(),
+            best: f64::INFINITY,
+            last_progress: t,
+            shape: shape(&p),
+        };
+        out
+    }
+}
+
+/// The explore actor's channel ends (the same for every generation).
+#[derive(Debug)]
+pub struct ExploreEndpoints {
+    /// Sensor frames (for the odometry pose and the clock).
+    pub frames: broadcast::Receiver<SensorFrame>,
+    /// The latest map from map-update.
+    pub snapshots: watch::Receiver<MapSnapshot>,
+    /// The supervisor's mode: explore acts only while exploring.
+    pub mode: watch::Receiver<Mode>,
+    /// Goals for motion.
+    pub goals: mpsc::Sender<MotionGoal>,
+    /// Decay and failed crossings for map-update.
+    pub feedback: mpsc::Sender<MapFeedback>,
+    /// U_m after each selection, across generations (for the report).
+    pub utility_curve: Arc<std::sync::Mutex<Vec<[f64; 2]>>>,
+}
+
+/// Why the explore actor stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ExploreError {
+    /// The sensor frame channel closed.
+    #[error("the sensor frame channel closed")]
+    FramesClosed,
+    /// Motion or map-update is gone for good.
+    #[error("the {0} channel closed")]
+    Closed(&'static str),
+}
+
+/// The explore actor: steps the core on every frame while exploring.
+pub async fn run(
+    params: ExploreParams,
+    endpoints: ExploreEndpoints,
+    cancel: CancellationToken,
+) -> Result<(), ExploreError> {
+    let ExploreEndpoints {
+        frames,
+        snapshots,
+        mut mode,
+        goals,
+        feedback,
+        utility_curve,
+    } = endpoints;
+    let mut frames = frames.resubscribe();
+    let mut core = ExploreCore::new(params);
+    loop {
+        tokio::select! {
+            biased;
+            _ = cancel.cancelled() => return Ok(()),
+            changed = mode.changed() => {
+                changed.map_err(|_| ExploreError::Closed("mode"))?;
+                mode.borrow_and_update();
+                core.reset();
+            }
+            frame = frames.recv() => match frame {
+                Ok(frame) => {
+                    if *mode.borrow() != Mode::Exploring {
+                        continue;
+                    }
+                    let map = snapshots.borrow().clone();
+                    for output in core.step(frame.t, frame.odometry, &map) {
+                        match output {
+                            ExploreOutput::Goal(goal) => {
+                                tracing::debug!(?goal, "exploration goal");
+                                goals.send(goal).await.map_err(|_| ExploreError::Closed("motion goal"))?;
+                            }
+                            ExploreOutput::Feedback(fb) => {
+                                feedback.send(fb).await.map_err(|_| ExploreError::Closed("map feedback"))?;
+                            }
+                            ExploreOutput::Selected(s) => {
+                                tracing::info!(target = %s.target, utility = s.utility, u_m = s.mean_utility, "exploration target selected");
+                                if let Ok(mut curve) = utility_curve.lock() {
+                                    curve.push([frame.t.as_secs_f64(), s.mean_utility]);
+                                }
+                            }
+                        }
+                    }
+                }
+                Err(broadcast::error::RecvError::Lagged(missed)) => {
+                    tracing::debug!(missed, "explore lagged behind the sensor frames");
+                }
+                Err(broadcast::error::RecvError::Closed) => return Err(ExploreError::FramesClosed),
+            },
+        }
+    }
+}

@@ -1,1 +1,684 @@
-//! The map-update actor: owns the partitioning P, inserts modelled obstacles, detects incoherency, persists the map (paper §III-C).
+//! The map-update actor (paper §III-C, Fig. 5): owns the partitioning P and
+//! its boundary lines, inserts every modelled obstacle, counts visits,
+//! records failed crossings in D, detects *incoherency* (an obstacle where
+//! the map says free space) and keeps the map persisted.
+//!
+//! - [`MapUpdater`] is the pure core: given modelling outcomes, sensor
+//!   frames and explore's feedback it changes P and answers with what the
+//!   shell must publish. It reads only raw readings, odometry and bumps.
+//! - [`IncoherencyDetector`] (inside the core) turns raw range readings into
+//!   obstacle points in the odometry frame and debounces them.
+//! - [`MapStore`] is how the shell persists and resumes the map without
+//!   knowing where it goes (the runtime writes it atomically under `state.dir`).
+//! - [`run`] is the thin async shell the supervisor restarts; every
+//!   generation resumes from the store, so a restart continues the same map.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use cogmap_config::robot::IrModel;
+use cogmap_config::{Pose, RobotModel, SensorKind};
+use tokio::sync::{broadcast, mpsc, watch, Mutex};
+use tokio_util::sync::CancellationToken;
+
+use crate::map::partition::InsertReport;
+use crate::map::{
+    AxisLine, BoundaryKind, Label, MapError, MapState, PartitionId, PartitionParams, Partitioning,
+    Point, TopologicalGraph,
+};
+use crate::msg::{
+    Incoherency, MapFeedback, MapSnapshot, Mode, ModeCause, ModellingOutcome, ObstacleModelled,
+    SensorFrame,
+};
+
+/// Why the map-update actor failed.
+#[derive(Debug, thiserror::Error)]
+pub enum MapUpdateError {
+    /// The store could not load or save the map.
+    #[error("map store: {0}")]
+    Store(String),
+    /// A persisted map could not be restored.
+    #[error(transparent)]
+    Map(#[from] MapError),
+    /// The sensor frame channel closed (sensor-poll is gone for good).
+    #[error("the sensor frame channel closed")]
+    FramesClosed,
+    /// The supervisor's mode channel closed.
+    #[error("the mode channel closed")]
+    ModeClosed,
+}
+
+/// Where the map lives between updates and across restarts.
+pub trait MapStore: Send + Sync + std::fmt::Debug {
+    /// The latest persisted map, if any.
+    fn load(&self) -> Result<Option<MapState>, MapUpdateError>;
+    /// Persists `state` (atomically: a crash never leaves a torn map).
+    fn save(&self, state: &MapState) -> Result<(), MapUpdateError>;
+}
+
+/// A store that keeps the map in memory only (tests, and runs without a state directory).
+#[derive(Debug, Default)]
+pub struct MemoryStore {
+    /// The latest saved map; a std mutex, held only to copy.
+    latest: std::sync::Mutex<Option<MapState>>,
+}
+
+impl MapStore for MemoryStore {
+    fn load(&self) -> Result<Option<MapState>, MapUpdateError> {
+        Ok(self
+            .latest
+            .lock()
+            .map_err(|_| MapUpdateError::Store("memory store poisoned".into()))?
+            .clone())
+    }
+
+    fn save(&self, state: &MapState) -> Result<(), MapUpdateError> {
+        *self
+            .latest
+            .lock()
+            .map_err(|_| MapUpdateError::Store("memory store poisoned".into()))? =
+            Some(state.clone());
+        Ok(())
+    }
+}
+
+/// What makes readings an incoherency.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IncoherencyParams {
+    /// The nominal IR response table, to turn counts into a distance.
+    pub ir: IrModel,
+    /// An IR reading above this many counts is an obstacle near the sensor.
+    pub ir_near_counts: f64,
+    /// A sonar reading below this many metres (and above its minimum range) is an obstacle.
+    pub sonar_near_m: f64,
+    /// Shortest valid sonar range, metres (below it a reading is noise).
+    pub sonar_min_m: f64,
+    /// An obstacle point closer than this to an occupied partition is the
+    /// known obstacle seen with odometry error, not a new one, metres.
+    pub margin: f64,
+    /// Consecutive incoherent frames before the incoherency is reported
+    /// (one noisy frame must not start a modelling episode).
+    pub frames: u32,
+    /// After an incoherency or the end of a modelling episode, frames are
+    /// ignored this long, so the robot can turn away from an obstacle it
+    /// could not model instead of starting over at once.
+    pub cooldown: Duration,
+}
+
+impl IncoherencyParams {
+    /// Defaults for a robot model: IR "near" is the model's response at
+    /// 3 cm, sonar "near" is 1 m, the margin two body radii (at least 4 cm).
+    pub fn for_model(model: &RobotModel) -> Self {
+        IncoherencyParams {
+            ir: model.ir.clone(),
+            ir_near_counts: ir_response(&model.ir, 0.03),
+            sonar_near_m: 1.0,
+            sonar_min_m: model.sonar.range_min,
+            margin: (2.0 * model.body_radius).max(0.04),
+            frames: 3,
+            cooldown: Duration::from_secs(10),
+        }
+    }
+}
+
+/// The nominal IR response at `distance` (table interpolated; the noise floor beyond).
+fn ir_response(ir: &IrModel, distance: f64) -> f64 {
+    let Some(first) = ir.response.first() else {
+        return ir.noise_floor;
+    };
+    if distance <= first[0] {
+        return first[1];
+    }
+    for pair in ir.response.windows(2) {
+        let ([d0, v0], [d1, v1]) = (pair[0], pair[1]);
+        if distance <= d1 {
+            let f = if d1 > d0 {
+                (distance - d0) / (d1 - d0)
+            } else {
+                1.0
+            };
+            return v0 + f * (v1 - v0);
+        }
+    }
+    ir.noise_floor
+}
+
+/// The distance at which the nominal IR response gives `counts` (the table
+/// inverted; values decrease with distance). `None` below the last entry.
+fn ir_distance(ir: &IrModel, counts: f64) -> Option<f64> {
+    let first = ir.response.first()?;
+    if counts >= first[1] {
+        return Some(first[0]);
+    }
+    for pair in ir.response.windows(2) {
+        let ([d0, v0], [d1, v1]) = (pair[0], pair[1]);
+        if counts >= v1 && v0 > v1 {
+            return Some(d0 + (v0 - counts) / (v0 - v1) * (d1 - d0));
+        }
+    }
+    None
+}
+
+/// One range sensor as the detector needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RangeSensor {
+    /// Index in the frame's readings vector.
+    index: usize,
+    kind: SensorKind,
+    /// Body-frame position, metres, and heading, radians.
+    x: f64,
+    y: f64,
+    heading: f64,
+}
+
+/// Finds obstacle points in raw readings that the map does not explain.
+#[derive(Debug, Clone)]
+pub struct IncoherencyDetector {
+    params: IncoherencyParams,
+    /// The IR and sonar sensors, in reading order.
+    sensors: Vec<RangeSensor>,
+    /// Consecutive incoherent frames so far.
+    streak: u32,
+    /// Frames before this time are ignored (cooldown).
+    quiet_until: Duration,
+}
+
+impl IncoherencyDetector {
+    /// A detector for `model`'s range sensors.
+    pub fn new(model: &RobotModel, params: IncoherencyParams) -> Self {
+        let sensors = model
+            .sensors
+            .iter()
+            .filter(|s| s.kind != SensorKind::Bump)
+            .enumerate()
+            .map(|(index, s)| RangeSensor {
+                index,
+                kind: s.kind,
+                x: s.x,
+                y: s.y,
+                heading: s.heading_deg.to_radians(),
+            })
+            .collect();
+        IncoherencyDetector {
+            params,
+            sensors,
+            streak: 0,
+            quiet_until: Duration::ZERO,
+        }
+    }
+
+    /// Ignores frames until `until` (and forgets the current streak).
+    pub fn quiet_until(&mut self, until: Duration) {
+        self.quiet_until = self.quiet_until.max(until);
+        self.streak = 0;
+    }
+
+    /// The obstacle points this frame's readings show, odometry frame.
+    pub fn obstacle_points(&self, frame: &SensorFrame) -> Vec<Point> {
+        let pose = frame.odometry;
+        let mut out = Vec::new();
+        for s in &self.sensors {
+            let Some(&r) = frame.readings.get(s.index) else {
+                continue;
+            };
+            if !r.is_finite() {
+                continue;
+            }
+            let range = match s.kind {
+                SensorKind::Ir if r > self.params.ir_near_counts => ir_distance(&self.params.ir, r),
+                SensorKind::Sonar
+                    if r < self.params.sonar_near_m && r >= self.params.sonar_min_m =>
+                {
+                    Some(r)
+                }
+                _ => None,
+            };
+            if let Some(range) = range {
+                let bx = s.x + range * s.heading.cos();
+                let by = s.y + range * s.heading.sin();
+                out.push(pose.transform_point(bx, by));
+            }
+        }
+        out
+    }
+
+    /// Whether an obstacle at `pt` contradicts `map`: P is empty; or the
+    /// point is in a free partition farther than the margin from every
+    /// occupied partition and line; or it is outside a universe that may still grow.
+    pub fn contradicts(
+        &self,
+        map: &Partitioning,
+        lines: &[AxisLine],
+        pt: Point,
+    ) -> Option<Option<PartitionId>> {
+        if map.is_empty() {
+            return Some(None);
+        }
+        match map.partition_at(pt.0, pt.1) {
+            Some(p) if p.label == Label::Free => {
+                let m = self.params.margin;
+                let near_occupied = map
+                    .partitions()
+                    .filter(|q| q.label == Label::Occupied)
+                    .any(|q| q.rect.distance_to(pt.0, pt.1) <= m);
+                let near_line = lines.iter().any(|l| line_distance(l, pt) <= m);
+                let near_edge_of_universe = map
+                    .universe()
+                    .is_some_and(|u| map.is_enclosed() && edge_distance(&u, pt) <= m);
+                (!near_occupied && !near_line && !near_edge_of_universe).then_some(Some(p.id))
+            }
+            Some(_) => None,
+            None => (!map.is_enclosed()).then_some(None),
+        }
+    }
+
+    /// Feeds one frame; `Some` when the incoherency is confirmed (after
+    /// `frames` consecutive incoherent frames). The streak then restarts.
+    pub fn on_frame(
+        &mut self,
+        map: &Partitioning,
+        lines: &[AxisLine],
+        frame: &SensorFrame,
+    ) -> Option<Incoherency> {
+        if frame.t < self.quiet_until {
+            return None;
+        }
+        let hit = self
+            .obstacle_points(frame)
+            .into_iter()
+            .find_map(|pt| self.contradicts(map, lines, pt).map(|p| (pt, p)));
+        match hit {
+            None => {
+                self.streak = 0;
+                None
+            }
+            Some((at, partition)) => {
+                self.streak += 1;
+                if self.streak < self.params.frames {
+                    return None;
+                }
+                self.quiet_until(frame.t + self.params.cooldown);
+                Some(Incoherency { at, partition })
+            }
+        }
+    }
+}
+
+/// Distance from `pt` to the boundary line's segment.
+fn line_distance(l: &AxisLine, pt: Point) -> f64 {
+    use crate::map::Orientation;
+    let (along, across) = match l.orientation {
+        Orientation::Horizontal => (pt.0, pt.1),
+        Orientation::Vertical => (pt.1, pt.0),
+    };
+    let (lo, hi) = (l.from.min(l.to), l.from.max(l.to));
+    let d_along = (lo - along).max(0.0).max(along - hi);
+    d_along.hypot(across - l.offset)
+}
+
+/// Distance from a point inside `r` to its nearest side.
+fn edge_distance(r: &cogmap_config::Rect, pt: Point) -> f64 {
+    (pt.0 - r.x0)
+        .min(r.x1 - pt.0)
+        .min(pt.1 - r.y0)
+        .min(r.y1 - pt.1)
+        .max(0.0)
+}
+
+/// What one frame changed.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FrameEffect {
+    /// The robot entered this free partition (its counter went up).
+    pub visited: Option<PartitionId>,
+    /// The readings contradict the map.
+    pub incoherency: Option<Incoherency>,
+}
+
+/// The pure core of the map-update actor.
+#[derive(Debug, Clone)]
+pub struct MapUpdater {
+    map: Partitioning,
+    lines: Vec<AxisLine>,
+    /// Derived from `map` after every change (arcs need this passage width).
+    graph: Arc<TopologicalGraph>,
+    /// A shared boundary must be at least this wide to be an arc, metres.
+    min_passage: f64,
+    /// Bumped on every change of P, D or the counters.
+    revision: u64,
+    /// The partition the odometry pose was in at the last frame (visits count entries).
+    current: Option<PartitionId>,
+    /// The latest odometry pose: where the robot is when an outline arrives.
+    pose: Option<Pose>,
+    detector: IncoherencyDetector,
+    /// Obstacles inserted since this core started.
+    obstacles_modelled: u32,
+}
+
+impl MapUpdater {
+    /// An empty map (P = ∅). `min_passage` is the robot's diameter plus the door margin.
+    pub fn new(params: PartitionParams, min_passage: f64, detector: IncoherencyDetector) -> Self {
+        Self::from_parts(Partitioning::new(params), Vec::new(), min_passage, detector)
+    }
+
+    /// Resumes a persisted map.
+    pub fn resume(
+        state: &MapState,
+        min_passage: f64,
+        detector: IncoherencyDetector,
+    ) -> Result<Self, MapError> {
+        let (map, lines) = state.restore()?;
+        Ok(Self::from_parts(map, lines, min_passage, detector))
+    }
+
+    fn from_parts(
+        map: Partitioning,
+        lines: Vec<AxisLine>,
+        min_passage: f64,
+        detector: IncoherencyDetector,
+    ) -> Self {
+        let graph = Arc::new(TopologicalGraph::build(&map, min_passage));
+        MapUpdater {
+            map,
+            lines,
+            graph,
+            min_passage,
+            revision: 0,
+            current: None,
+            pose: None,
+            detector,
+            obstacles_modelled: 0,
+        }
+    }
+
+    /// The partitioning P.
+    pub fn map(&self) -> &Partitioning {
+        &self.map
+    }
+
+    /// The boundary lines so far.
+    pub fn lines(&self) -> &[AxisLine] {
+        &self.lines
+    }
+
+    /// The revision of the latest change.
+    pub fn revision(&self) -> u64 {
+        self.revision
+    }
+
+    /// Obstacles inserted since this core started.
+    pub fn obstacles_modelled(&self) -> u32 {
+        self.obstacles_modelled
+    }
+
+    /// The incoherency detector (to quiet it around modelling episodes).
+    pub fn detector_mut(&mut self) -> &mut IncoherencyDetector {
+        &mut self.detector
+    }
+
+    fn changed(&mut self) {
+        self.graph = Arc::new(TopologicalGraph::build(&self.map, self.min_passage));
+        self.revision += 1;
+        // Ids may have changed under the robot: the next frame re-locates it.
+        self.current = self
+            .pose
+            .and_then(|p| self.map.partition_at(p.x, p.y))
+            .filter(|q| q.label == Label::Free)
+            .map(|q| q.id);
+    }
+
+    /// Inserts a modelled obstacle: classified as an obstacle or the room's
+    /// enclosure by whether it surrounds the robot's latest odometry pose,
+    /// split into P, its lines recorded, the graph rebuilt.
+    pub fn on_modelled(&mut self, modelled: &ObstacleModelled) -> Result<InsertReport, MapError> {
+        let robot = self.pose.map(|p| (p.x, p.y)).unwrap_or_else(|| {
+            // No frame yet: a point just outside the outline, so it is an obstacle.
+            let b = modelled.polygon.bounds();
+            (b.x0 - 1.0, b.y0 - 1.0)
+        });
+        let kind = BoundaryKind::classify(&modelled.polygon, robot);
+        let report = self.map.insert_obstacle(&modelled.polygon, kind)?;
+        self.lines.extend(modelled.lines.iter().copied());
+        self.obstacles_modelled += 1;
+        self.changed();
+        Ok(report)
+    }
+
+    /// Feeds one frame: counts a visit when the robot enters a free
+    /// partition, and runs the incoherency detector.
+    pub fn on_frame(&mut self, frame: &SensorFrame, detect: bool) -> FrameEffect {
+        self.pose = Some(frame.odometry);
+        let here = self
+            .map
+            .partition_at(frame.odometry.x, frame.odometry.y)
+            .filter(|q| q.label == Label::Free)
+            .map(|q| q.id);
+        let mut effect = FrameEffect::default();
+        if here.is_some() && here != self.current {
+            if let Some(id) = here {
+                if self.map.record_visit(id).is_ok() {
+                    effect.visited = Some(id);
+                    self.revision += 1;
+                }
+            }
+        }
+        self.current = here;
+        if detect {
+            effect.incoherency = self.detector.on_frame(&self.map, &self.lines, frame);
+        }
+        effect
+    }
+
+    /// Applies explore's feedback.
+    pub fn on_feedback(&mut self, feedback: MapFeedback) -> Result<(), MapError> {
+        match feedback {
+            MapFeedback::TargetSelected { lambda } => {
+                self.map.decay_visits(lambda);
+                self.revision += 1;
+            }
+            MapFeedback::FailedCrossing { from, to } => {
+                self.map.record_failed_crossing(from, to)?;
+                self.changed();
+            }
+        }
+        Ok(())
+    }
+
+    /// The latest map, cheap to share.
+    pub fn snapshot(&self) -> MapSnapshot {
+        MapSnapshot {
+            revision: self.revision,
+            partitioning: Arc::new(self.map.clone()),
+            graph: self.graph.clone(),
+            lines: Arc::new(self.lines.clone()),
+        }
+    }
+
+    /// The map as persisted.
+    pub fn state(&self) -> MapState {
+        MapState::capture(&self.map, &self.lines)
+    }
+}
+
+/// The map-update actor's constants.
+#[derive(Debug, Clone)]
+pub struct MapUpdateParams {
+    /// How P is partitioned.
+    pub partition: PartitionParams,
+    /// Robot diameter plus door margin: the narrowest passage, metres.
+    pub min_passage: f64,
+    /// What counts as an incoherency.
+    pub incoherency: IncoherencyParams,
+    /// The robot model (sensor placement for the detector).
+    pub model: RobotModel,
+    /// A modelling episode with no outcome within this long is aborted, so a
+    /// lost boundary-follow cannot hold the robot in modelling mode for ever.
+    pub modelling_budget: Duration,
+}
+
+/// The channel ends of the map-update actor (the same for every generation).
+#[derive(Debug)]
+pub struct MapUpdateEndpoints {
+    /// Sensor frames from sensor-poll.
+    pub frames: broadcast::Receiver<SensorFrame>,
+    /// Modelling outcomes from boundary-follow.
+    pub outcomes: Arc<Mutex<mpsc::Receiver<ModellingOutcome>>>,
+    /// Decay and failed crossings from explore.
+    pub feedback: Arc<Mutex<mpsc::Receiver<MapFeedback>>>,
+    /// Where the latest map is published.
+    pub snapshots: watch::Sender<MapSnapshot>,
+    /// Incoherencies and modelling results for the supervisor's mode machine.
+    pub causes: mpsc::Sender<ModeCause>,
+    /// The current mode (detection runs only while exploring).
+    pub mode: watch::Receiver<Mode>,
+    /// Where the map is persisted and resumed from.
+    pub store: Arc<dyn MapStore>,
+    /// Obstacles inserted in this run, across generations (for the report).
+    pub obstacles_modelled: Arc<std::sync::atomic::AtomicU32>,
+}
+
+/// The map-update actor: resumes the stored map, then applies outcomes,
+/// frames and feedback until `cancel` fires. Persists after every change
+/// (obstacle, visit, decay, failed crossing) and once more on the way out.
+pub async fn run(
+    params: MapUpdateParams,
+    endpoints: MapUpdateEndpoints,
+    cancel: CancellationToken,
+) -> Result<(), MapUpdateError> {
+    use std::sync::atomic::Ordering;
+    let MapUpdateEndpoints {
+        frames,
+        outcomes,
+        feedback,
+        snapshots,
+        causes,
+        mut mode,
+        store,
+        obstacles_modelled,
+    } = endpoints;
+    let detector = IncoherencyDetector::new(&params.model, params.incoherency.clone());
+    let mut core = match store.load()? {
+        Some(state) => {
+            let core = MapUpdater::resume(&state, params.min_passage, detector)?;
+            tracing::info!(partitions = core.map().len(), "map resumed from the store");
+            core
+        }
+        None => MapUpdater::new(params.partition, params.min_passage, detector),
+    };
+    // Readers can tell a resumed map from the last one they saw.
+    let revision_base = snapshots.borrow().revision + 1;
+    let publish = |core: &MapUpdater, base: u64| {
+        let mut s = core.snapshot();
+        s.revision += base;
+        snapshots.send_replace(s);
+    };
+    publish(&core, revision_base);
+    let mut frames = frames.resubscribe();
+    let mut outcomes = outcomes.lock_owned().await;
+    let mut feedback = feedback.lock_owned().await;
+    let start = tokio::time::Instant::now();
+    let mut modelling_since: Option<tokio::time::Instant> = match *mode.borrow() {
+        Mode::ModellingObstacle => Some(start),
+        Mode::Exploring => None,
+    };
+    let mut last_t = Duration::ZERO;
+    // A closed input (every sender gone) is simply not polled any more.
+    let (mut outcomes_open, mut feedback_open) = (true, true);
+    loop {
+        let budget_end = modelling_since.map(|s| s + params.modelling_budget);
+        tokio::select! {
+            biased;
+            _ = cancel.cancelled() => break,
+            outcome = outcomes.recv(), if outcomes_open => {
+                let Some(outcome) = outcome else { outcomes_open = false; continue };
+                let cause = match outcome {
+                    ModellingOutcome::Modelled(m) => match core.on_modelled(&m) {
+                        Ok(report) => {
+                            obstacles_modelled.fetch_add(1, Ordering::Relaxed);
+                            tracing::info!(
+                                partitions = core.map().len(),
+                                pieces = report.obstacle_pieces,
+                                splits = report.splits,
+                                merges = report.merges,
+                                "obstacle inserted into the map"
+                            );
+                            store.save(&core.state())?;
+                            publish(&core, revision_base);
+                            ModeCause::ObstacleModelled
+                        }
+                        Err(e) => {
+                            tracing::warn!(error = %e, "modelled outline rejected by the map");
+                            ModeCause::ModellingAborted { reason: format!("outline rejected: {e}") }
+                        }
+                    },
+                    ModellingOutcome::Aborted(reason) => ModeCause::ModellingAborted {
+                        reason: format!("{reason:?}"),
+                    },
+                };
+                core.detector_mut().quiet_until(last_t + params.incoherency.cooldown);
+                let _ = causes.send(cause).await;
+            }
+            fb = feedback.recv(), if feedback_open => {
+                let Some(fb) = fb else { feedback_open = false; continue };
+                match core.on_feedback(fb) {
+                    Ok(()) => {
+                        if matches!(fb, MapFeedback::FailedCrossing { .. }) {
+                            tracing::info!(?fb, "failed crossing recorded in D");
+                        }
+                        store.save(&core.state())?;
+                        publish(&core, revision_base);
+                    }
+                    Err(e) => tracing::debug!(error = %e, ?fb, "stale feedback ignored"),
+                }
+            }
+            changed = mode.changed() => {
+                changed.map_err(|_| MapUpdateError::ModeClosed)?;
+                let now_mode = *mode.borrow_and_update();
+                modelling_since = match now_mode {
+                    Mode::ModellingObstacle => Some(tokio::time::Instant::now()),
+                    Mode::Exploring => {
+                        core.detector_mut().quiet_until(last_t + params.incoherency.cooldown);
+                        None
+                    }
+                };
+            }
+            _ = async {
+                match budget_end {
+                    Some(at) => tokio::time::sleep_until(at).await,
+                    None => std::future::pending().await,
+                }
+            } => {
+                modelling_since = None;
+                tracing::warn!(
+                    budget_s = params.modelling_budget.as_secs_f64(),
+                    "no modelling outcome within the budget: aborting the episode"
+                );
+                let _ = causes
+                    .send(ModeCause::ModellingAborted { reason: "no outcome within the modelling budget".into() })
+                    .await;
+            }
+            frame = frames.recv() => match frame {
+                Ok(frame) => {
+                    last_t = frame.t;
+                    let detect = *mode.borrow() == Mode::Exploring;
+                    let effect = core.on_frame(&frame, detect);
+                    if effect.visited.is_some() {
+                        store.save(&core.state())?;
+                        publish(&core, revision_base);
+                    }
+                    if let Some(inc) = effect.incoherency {
+                        tracing::info!(at = ?inc.at, partition = ?inc.partition, "incoherency: an obstacle the map does not explain");
+                        let _ = causes.send(ModeCause::Incoherency).await;
+                    }
+                }
+                Err(broadcast::error::RecvError::Lagged(missed)) => {
+                    tracing::debug!(missed, "map-update lagged behind the sensor frames");
+                }
+                Err(broadcast::error::RecvError::Closed) => return Err(MapUpdateError::FramesClosed),
+            },
+        }
+    }
+    // The counters changed since the last save: the shutdown hook writes the
+    // store's copy, so bring it up to date.
+    store.save(&core.state())?;
+    Ok(())
+}

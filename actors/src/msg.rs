@@ -210,3 +210,24 @@ pub struct MapSnapshot {
     /// The boundary lines so far, for aligning new ones.
     pub lines: std::sync::Arc<Vec<crate::map::AxisLine>>,
 }
+
+// ---- map-update / explore ----
+
+/// explore → map-update: what exploration learned that the map must keep.
+/// map-update owns P (with its visit counters and D), so explore reports
+/// instead of changing a copy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MapFeedback {
+    /// A target was selected: every visit counter decays, c(p) ← λ·c(p) (paper §III-D).
+    TargetSelected {
+        /// The decay factor λ the selection used.
+        lambda: f64,
+    },
+    /// The robot could not cross from `from` into `to`: (from, to, false) goes into D.
+    FailedCrossing {
+        /// The partition the robot was in.
+        from: crate::map::PartitionId,
+        /// The partition it failed to enter.
+        to: crate::map::PartitionId,
+    },
+}
