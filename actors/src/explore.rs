@@ -4,8 +4,9 @@
 //! arrival, covers the target; then selects again.
 //!
 //! - Before any free partition exists it drives straight in a random
-//!   (seeded) direction; a straight run that stops making progress picks a
-//!   new direction.
+//!   (seeded) direction; once that run is blocked it hands over to the
+//!   reactive wander (straight on, turning away from obstacles) until map-update
+//!   has a partition (each mode change starts a new straight run).
 //! - Active exploration selects with [`Explorer::select_target`] (decay λ,
 //!   K); `random` with [`Explorer::select_random`] (the Fig. 14 baseline).
 //!   U_m is recorded after every selection (the report's `utility_curve`).
@@ -55,8 +56,10 @@ pub struct ExploreParams {
     pub arrive_tolerance: f64,
     /// Progress smaller than this does not count, metres.
     pub min_progress: f64,
-    /// No progress for this long: the crossing failed (or the straight run is blocked).
+    /// No progress for this long: the crossing failed.
     pub progress_timeout: Duration,
+    /// No progress for this long: the straight run is blocked, wander on.
+    pub straight_timeout: Duration,
     /// How far ahead the straight run's goal lies, metres.
     pub straight_distance: f64,
     /// Seeds the random directions and the random strategy.
@@ -73,6 +76,7 @@ impl ExploreParams {
             arrive_tolerance: body_radius,
             min_progress: 0.2 * body_radius,
             progress_timeout: Duration::from_secs(20),
+            straight_timeout: Duration::from_secs(4),
             straight_distance: 1000.0 * body_radius,
             seed,
         }
@@ -104,6 +108,9 @@ enum Phase {
         /// When it last got farther.
         last_progress: Duration,
     },
+    /// P has no free partition yet and the straight run was blocked: the
+    /// reactive module's wander (straight on, turning away from obstacles).
+    Wandering,
     /// On the way to (and then around) a target.
     Travelling {
         /// The target partition.
@@ -241,7 +248,10 @@ impl ExploreCore {
         if failed {
             self.phase = Phase::Idle;
         }
-        if matches!(self.phase, Phase::Idle | Phase::Straight { .. }) {
+        if matches!(
+            self.phase,
+            Phase::Idle | Phase::Straight { .. } | Phase::Wandering
+        ) {
             out.extend(self.select(t, here, map));
         }
         out
@@ -260,9 +270,15 @@ impl ExploreCore {
                 *last_progress = t;
                 return Vec::new();
             }
-            if t.saturating_sub(*last_progress) <= self.params.progress_timeout {
+            if t.saturating_sub(*last_progress) <= self.params.straight_timeout {
                 return Vec::new();
             }
+            // Blocked: go on reactively until a partition exists.
+            self.phase = Phase::Wandering;
+            return vec![ExploreOutput::Goal(MotionGoal::Wander)];
+        }
+        if self.phase == Phase::Wandering {
+            return Vec::new();
         }
         let heading = self.rng.random_range(0.0..std::f64::consts::TAU);
         let far = self.params.straight_distance;

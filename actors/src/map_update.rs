@@ -513,6 +513,9 @@ pub struct MapUpdateParams {
     /// A modelling episode with no outcome within this long is aborted, so a
     /// lost boundary-follow cannot hold the robot in modelling mode for ever.
     pub modelling_budget: Duration,
+    /// Whether incoherencies are reported to the supervisor. Off when no
+    /// boundary-follow actor runs: modelling mode would only idle the robot.
+    pub report_incoherency: bool,
 }
 
 /// The channel ends of the map-update actor (the same for every generation).
@@ -659,7 +662,7 @@ pub async fn run(
             frame = frames.recv() => match frame {
                 Ok(frame) => {
                     last_t = frame.t;
-                    let detect = *mode.borrow() == Mode::Exploring;
+                    let detect = params.report_incoherency && *mode.borrow() == Mode::Exploring;
                     let effect = core.on_frame(&frame, detect);
                     if effect.visited.is_some() {
                         store.save(&core.state())?;

@@ -7,39 +7,84 @@
 //! same with a driver and a fault plan given, which `cogmap sim` uses to
 //! keep the simulator's ground-truth probe for its report.
 //!
-//! Channels today: sensor-poll → `broadcast<SensorFrame>` → motion; a
-//! bounded `mpsc<MotionGoal>` into motion (its senders are for the later
-//! explore and boundary-follow actors); the mode `watch` from the supervisor.
+//! Channels (DESIGN §2): sensor-poll → `broadcast<SensorFrame>` → motion,
+//! map-update, explore; explore → bounded `mpsc<MotionGoal>` → motion;
+//! explore → `mpsc<MapFeedback>` → map-update (decay, failed crossings);
+//! boundary-follow → `mpsc<ModellingOutcome>` → map-update (its sender is
+//! held for the boundary-follow actor); map-update → `watch<MapSnapshot>` →
+//! explore; map-update → the supervisor's `mpsc<ModeCause>` (incoherency,
+//! modelled, aborted) → the mode `watch` read by map-update and explore.
+//! The map is persisted through a [`FileMapStore`] under `state.dir`.
 
 use std::collections::BTreeMap;
 use std::future::Future;
 use std::sync::Arc;
 use std::time::Duration;
 
+use cogmap_actors::explore::{self, ExploreEndpoints, ExploreParams, Strategy};
+use cogmap_actors::map::{Explorer, MapState, PartitionParams};
+use cogmap_actors::map_update::{
+    self, IncoherencyDetector, IncoherencyParams, MapUpdateEndpoints, MapUpdateParams, MapUpdater,
+};
 use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
-use cogmap_actors::msg::{MotionGoal, SensorFrame, StopReason};
+use cogmap_actors::msg::{
+    MapFeedback, MapSnapshot, ModellingOutcome, MotionGoal, SensorFrame, StopReason,
+};
 use cogmap_actors::sensor_poll::{self, poll_period};
 use cogmap_config::schema::DriverKind;
 use cogmap_config::{Config, RobotModel};
 use cogmap_drivers::khepera::KheperaDriver;
 use cogmap_drivers::sim::{GroundTruthProbe, SimDriver};
 use cogmap_drivers::{DriverError, RobotDriver};
-use tokio::sync::{broadcast, mpsc, Mutex};
+use std::sync::atomic::{AtomicU32, Ordering};
+use tokio::sync::{broadcast, mpsc, watch, Mutex};
 use tokio_util::sync::CancellationToken;
 
 use crate::driver_actor::{self, DriverCounts};
 use crate::error::CommandError;
 use crate::fault::FaultPlan;
 use crate::journal::{Journal, JournalEntry};
-use crate::persist::{PersistHook, SessionHook};
+use crate::persist::{FileMapStore, MapHook, PersistHook, SessionHook};
 use crate::supervisor::{ActorContext, ActorFactory, End, Supervisor};
 
 /// The sensor-poll actor's name (in logs, policies and `--inject-panic`).
 pub const SENSOR_POLL: &str = "sensor-poll";
 /// The motion actor's name.
 pub const MOTION: &str = "motion";
+/// The map-update actor's name.
+pub const MAP_UPDATE: &str = "map-update";
+/// The explore actor's name.
+pub const EXPLORE: &str = "explore";
 /// Every actor the daemon runs today, in start order.
-pub const ACTORS: &[&str] = &[SENSOR_POLL, MOTION];
+pub const ACTORS: &[&str] = &[SENSOR_POLL, MOTION, MAP_UPDATE, EXPLORE];
+
+/// A modelling episode without an outcome within this long is aborted (so a
+/// boundary-follow that lost its obstacle, or none at all, cannot hold the
+/// robot in modelling mode for ever).
+const MODELLING_BUDGET: Duration = Duration::from_secs(120);
+/// Feedback messages that may wait for map-update.
+const FEEDBACK_BUFFER: usize = 16;
+
+/// How the learning loop runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LoopOptions {
+    /// Active or random target selection.
+    pub strategy: Strategy,
+    /// Continue the map persisted under `state.dir` (the daemon); batch
+    /// runs start from an empty map so a seed always gives the same run.
+    pub resume: bool,
+}
+
+/// What the learning loop produced.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LearningSummary {
+    /// The learned map at the end (None if map-update never ran).
+    pub map: Option<MapState>,
+    /// Obstacles inserted during this run.
+    pub obstacles_modelled: u32,
+    /// U_m after each target selection: `[t_s, U_m]`.
+    pub utility_curve: Vec<[f64; 2]>,
+}
 
 /// Frames a slow subscriber may fall behind before it skips (it then
 /// just takes the newest: frames are a live stream).
@@ -64,6 +109,8 @@ pub struct RunSummary {
     pub robot_stopped: bool,
     /// The first persistence failure, if any.
     pub persist_error: Option<String>,
+    /// The learned map and the exploration figures.
+    pub learning: LearningSummary,
 }
 
 impl RunSummary {
@@ -140,9 +187,20 @@ pub async fn run(
                 })?,
         ),
     };
-    supervise(&config, &model, driver, FaultPlan::default(), shutdown)
-        .await?
-        .into_result()
+    let options = LoopOptions {
+        strategy: Strategy::Active,
+        resume: true,
+    };
+    supervise(
+        &config,
+        &model,
+        driver,
+        FaultPlan::default(),
+        options,
+        shutdown,
+    )
+    .await?
+    .into_result()
 }
 
 /// Runs the actors over `driver` under the supervisor until `shutdown`
@@ -154,6 +212,7 @@ pub async fn supervise(
     model: &RobotModel,
     driver: Box<dyn RobotDriver>,
     faults: FaultPlan,
+    options: LoopOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
     if let Some(unknown) = faults
@@ -169,12 +228,38 @@ pub async fn supervise(
     let journal = Journal::new();
     let (handle, driver_actor) = driver_actor::spawn(driver, journal.clone());
     let (frames_tx, _) = broadcast::channel::<SensorFrame>(FRAME_BUFFER);
-    // The goal senders are for the later explore/boundary-follow actors;
-    // holding one keeps the channel open so motion keeps its goal.
-    let (_goals_tx, goals_rx) = mpsc::channel::<MotionGoal>(GOAL_BUFFER);
+    // Explore sends goals; the sender kept here is for boundary-follow and
+    // keeps the channel open so motion keeps its goal.
+    let (goals_tx, goals_rx) = mpsc::channel::<MotionGoal>(GOAL_BUFFER);
     let goals = Arc::new(Mutex::new(goals_rx));
+    // The sender is for boundary-follow (paper §III-C): until it is wired,
+    // modelling episodes end by map-update's budget.
+    let (_outcomes_tx, outcomes_rx) = mpsc::channel::<ModellingOutcome>(GOAL_BUFFER);
+    let outcomes = Arc::new(Mutex::new(outcomes_rx));
+    let (feedback_tx, feedback_rx) = mpsc::channel::<MapFeedback>(FEEDBACK_BUFFER);
+    let feedback = Arc::new(Mutex::new(feedback_rx));
 
-    let hooks: Vec<Box<dyn PersistHook>> = vec![Box::new(SessionHook)];
+    let store = Arc::new(
+        FileMapStore::open(&config.state.dir, options.resume)
+            .map_err(|e| CommandError::Input(e.to_string()))?,
+    );
+    let partition_params = PartitionParams::from_config(&config.map);
+    let min_passage = 2.0 * model.body_radius + config.map.door_margin;
+    let incoherency = IncoherencyParams::for_model(model);
+    let initial = {
+        let detector = IncoherencyDetector::new(model, incoherency.clone());
+        match store.latest() {
+            Some(state) => MapUpdater::resume(&state, min_passage, detector)
+                .map_err(|e| CommandError::Input(e.to_string()))?,
+            None => MapUpdater::new(partition_params, min_passage, detector),
+        }
+    };
+    let (snapshots_tx, snapshots_rx) = watch::channel::<MapSnapshot>(initial.snapshot());
+    let obstacles_modelled = Arc::new(AtomicU32::new(0));
+    let utility_curve = Arc::new(std::sync::Mutex::new(Vec::<[f64; 2]>::new()));
+
+    let hooks: Vec<Box<dyn PersistHook>> =
+        vec![Box::new(SessionHook), Box::new(MapHook(store.clone()))];
     let mut supervisor = Supervisor::new(&config.supervisor, handle.clone(), journal.clone())
         .with_faults(faults)
         .with_persistence(config.state.dir.clone(), hooks)
@@ -217,6 +302,75 @@ pub async fn supervise(
         })
     };
     supervisor.add_child(MOTION, motion_factory);
+
+    let map_update_params = MapUpdateParams {
+        partition: partition_params,
+        min_passage,
+        incoherency,
+        model: model.clone(),
+        modelling_budget: MODELLING_BUDGET,
+        // Until the boundary-follow actor is wired, nothing could model the
+        // obstacle: switching to modelling would only idle the robot.
+        report_incoherency: false,
+    };
+    let map_update_factory: ActorFactory = {
+        let frames = frames_tx.clone();
+        let mode = supervisor.mode();
+        let causes = supervisor.mode_causes();
+        let store = store.clone();
+        let obstacles_modelled = obstacles_modelled.clone();
+        Box::new(move |ctx: ActorContext| {
+            let endpoints = MapUpdateEndpoints {
+                frames: frames.subscribe(),
+                outcomes: outcomes.clone(),
+                feedback: feedback.clone(),
+                snapshots: snapshots_tx.clone(),
+                causes: causes.clone(),
+                mode: mode.clone(),
+                store: store.clone(),
+                obstacles_modelled: obstacles_modelled.clone(),
+            };
+            let params = map_update_params.clone();
+            Box::pin(async move {
+                map_update::run(params, endpoints, ctx.cancel)
+                    .await
+                    .map_err(Into::into)
+            })
+        })
+    };
+    supervisor.add_child(MAP_UPDATE, map_update_factory);
+
+    let explorer = Explorer::from_config(&config.explore);
+    let seed = config.sim.seed;
+    let body_radius = model.body_radius;
+    let explore_factory: ActorFactory = {
+        let frames = frames_tx.clone();
+        let mode = supervisor.mode();
+        let utility_curve = utility_curve.clone();
+        Box::new(move |ctx: ActorContext| {
+            let endpoints = ExploreEndpoints {
+                frames: frames.subscribe(),
+                snapshots: snapshots_rx.clone(),
+                mode: mode.clone(),
+                goals: goals_tx.clone(),
+                feedback: feedback_tx.clone(),
+                utility_curve: utility_curve.clone(),
+            };
+            // A restarted generation draws other directions than the one that failed.
+            let params = ExploreParams::for_robot(
+                explorer,
+                options.strategy,
+                body_radius,
+                seed ^ u64::from(ctx.generation).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            );
+            Box::pin(async move {
+                explore::run(params, endpoints, ctx.cancel)
+                    .await
+                    .map_err(Into::into)
+            })
+        })
+    };
+    supervisor.add_child(EXPLORE, explore_factory);
 
     tracing::info!(
         robot = %model.name,
@@ -261,5 +415,10 @@ pub async fn supervise(
         journal: journal.entries(),
         robot_stopped: outcome.robot_stopped,
         persist_error: outcome.persist_error,
+        learning: LearningSummary {
+            map: store.latest(),
+            obstacles_modelled: obstacles_modelled.load(Ordering::Relaxed),
+            utility_curve: utility_curve.lock().map(|c| c.clone()).unwrap_or_default(),
+        },
     })
 }

@@ -2,15 +2,22 @@
 //! down or escalates, every registered [`PersistHook`] writes its state
 //! under `state.dir`.
 //!
-//! The map-update actor (a later issue) registers a hook for the map
-//! (partitions, lines, D, visit counters). Today the runtime persists what
-//! exists: a [`SessionRecord`] of the run (why it ended, how long it ran,
-//! restarts per actor, driver counters), written atomically (temporary file
-//! then rename) so a crash mid-write never leaves a torn file.
+//! Two things are persisted, each written atomically (temporary file then
+//! rename) so a crash mid-write never leaves a torn file:
+//! - `session.json`, a [`SessionRecord`] of the run (why it ended, how long
+//!   it ran, restarts per actor, driver counters), by [`SessionHook`];
+//! - `map.json`, the learned map ([`MapState`]: partitions, lines, D, visit
+//!   counters). The map-update actor saves it through a [`FileMapStore`]
+//!   after every change; [`MapHook`] writes the store's latest copy once
+//!   more on shutdown and escalation. A restarted map-update actor resumes
+//!   from the store's memory, a restarted daemon from the file.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
+use cogmap_actors::map::MapState;
+use cogmap_actors::map_update::{MapStore, MapUpdateError};
 use serde::Serialize;
 
 use crate::driver_actor::DriverCounts;
@@ -26,6 +33,14 @@ pub enum PersistError {
         /// The I/O error.
         #[source]
         source: std::io::Error,
+    },
+    /// A persisted map that cannot be resumed.
+    #[error("{path}: {message}")]
+    BadMap {
+        /// The map file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
     },
     /// The state could not be serialised.
     #[error("{what}: {source}")]
@@ -100,6 +115,99 @@ impl PersistHook for SessionHook {
         })?;
         write_atomically(dir, "session.json", &json)?;
         Ok(())
+    }
+}
+
+/// The map file's name under `state.dir`.
+pub const MAP_FILE: &str = "map.json";
+
+/// The map store of a daemon: the latest map in memory (what a restarted
+/// map-update actor resumes), saved to `dir/map.json` on every change.
+#[derive(Debug)]
+pub struct FileMapStore {
+    /// `state.dir`.
+    dir: PathBuf,
+    /// The latest saved map (a std mutex: held only to copy, never across an await).
+    latest: Mutex<Option<MapState>>,
+}
+
+impl FileMapStore {
+    /// A store under `dir`. With `resume`, a `map.json` already there is
+    /// loaded (a restarted daemon continues its map); a file that cannot be
+    /// read or parsed is an error naming it. Without `resume` (batch runs)
+    /// the map starts empty and the file is overwritten.
+    pub fn open(dir: &Path, resume: bool) -> Result<Self, PersistError> {
+        let path = dir.join(MAP_FILE);
+        let latest = if resume && path.exists() {
+            let text = std::fs::read_to_string(&path).map_err(|source| PersistError::Io {
+                path: path.clone(),
+                source,
+            })?;
+            let state = MapState::from_json(&text, &path.display().to_string()).map_err(|e| {
+                PersistError::BadMap {
+                    path: path.clone(),
+                    message: e.to_string(),
+                }
+            })?;
+            // Validate now, so a bad file stops the daemon at start rather
+            // than making the map-update actor fail over and over.
+            state.restore().map_err(|e| PersistError::BadMap {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            Some(state)
+        } else {
+            None
+        };
+        Ok(FileMapStore {
+            dir: dir.to_path_buf(),
+            latest: Mutex::new(latest),
+        })
+    }
+
+    /// The latest saved map.
+    pub fn latest(&self) -> Option<MapState> {
+        self.latest.lock().ok().and_then(|g| g.clone())
+    }
+
+    fn write(&self, state: &MapState) -> Result<PathBuf, PersistError> {
+        std::fs::create_dir_all(&self.dir).map_err(|source| PersistError::Io {
+            path: self.dir.clone(),
+            source,
+        })?;
+        write_atomically(&self.dir, MAP_FILE, state.to_json().as_bytes())
+    }
+}
+
+impl MapStore for FileMapStore {
+    fn load(&self) -> Result<Option<MapState>, MapUpdateError> {
+        Ok(self.latest())
+    }
+
+    fn save(&self, state: &MapState) -> Result<(), MapUpdateError> {
+        if let Ok(mut latest) = self.latest.lock() {
+            *latest = Some(state.clone());
+        }
+        self.write(state)
+            .map(|_| ())
+            .map_err(|e| MapUpdateError::Store(e.to_string()))
+    }
+}
+
+/// The hook that writes the map store's latest map to `map.json` on exit.
+#[derive(Debug)]
+pub struct MapHook(pub Arc<FileMapStore>);
+
+impl PersistHook for MapHook {
+    fn name(&self) -> &str {
+        "map"
+    }
+
+    fn persist(&mut self, _dir: &Path, _session: &SessionRecord) -> Result<(), PersistError> {
+        match self.0.latest() {
+            Some(state) => self.0.write(&state).map(|_| ()),
+            None => Ok(()),
+        }
     }
 }
 

@@ -3,27 +3,33 @@
 //! (DESIGN §3, §5). Prints a summary, writes the JSON report (`--report`)
 //! and a picture (`--svg`), shows a progress bar on a terminal.
 //!
-//! The learning loop (interpret, boundary-follow, map-update, explore)
-//! comes in a later issue; today the robot wanders, so the report carries
-//! the map crate's evaluation of an empty map (no partitions, error 1,
-//! coverage 0) beside the honest run figures: simulated and wall time, the
-//! true distance and collisions from the ground-truth probe, restarts,
-//! escalation. The same seed gives the same report, `wall_time_s` apart.
-//! `cogmap sim` always drives the simulator, whatever `driver.kind` says.
+//! The run is the daemon's own learning loop (map-update, explore; the
+//! boundary-follow actor feeds map-update once it is wired) starting from
+//! an empty map. The report's map figures (`partitions`, `error`,
+//! `coverage`) are the learned map evaluated against the true world AFTER
+//! the run (evaluation only: the learner never sees the world). The map is
+//! in the odometry frame, which the simulator starts at the world's start
+//! pose, so the two frames agree up to the odometry drift. Beside them: the
+//! honest run figures (simulated and wall time, true distance and
+//! collisions from the ground-truth probe, restarts, escalation) and U_m
+//! after each target selection. The same seed gives the same report,
+//! `wall_time_s` apart. `cogmap sim` always drives the simulator, whatever
+//! `driver.kind` says.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use cogmap_actors::explore::Strategy;
 use cogmap_actors::map::picture::{render_svg, Picture};
-use cogmap_actors::map::{evaluate, PartitionParams, Partitioning};
+use cogmap_actors::map::{evaluate, PartitionParams, Partitioning, TopologicalGraph};
 use cogmap_config::{Config, World};
 use cogmap_drivers::sim::GroundTruth;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
 use crate::commands::run::{build_runtime, load_config};
-use crate::daemon::{self, RunSummary};
+use crate::daemon::{self, LoopOptions, RunSummary};
 use crate::error::CommandError;
 use crate::fault::{FaultPlan, Injection};
 use crate::logging;
@@ -37,6 +43,15 @@ pub enum Explorer {
     Active,
     /// A random walk.
     Random,
+}
+
+impl From<Explorer> for Strategy {
+    fn from(e: Explorer) -> Strategy {
+        match e {
+            Explorer::Active => Strategy::Active,
+            Explorer::Random => Strategy::Random,
+        }
+    }
 }
 
 /// Arguments of `cogmap sim`.
@@ -54,8 +69,7 @@ pub struct SimArgs {
     /// Simulated seconds to run.
     #[arg(long, value_name = "SIM_SECONDS", default_value_t = 1800.0)]
     pub duration: f64,
-    /// The exploration strategy (recorded in the report; the robot wanders
-    /// until the explore actor lands).
+    /// The exploration strategy: counter-based active exploration or a random choice of target.
     #[arg(long, value_enum, default_value_t = Explorer::Active)]
     pub explorer: Explorer,
     /// Where to write the JSON report.
@@ -64,7 +78,7 @@ pub struct SimArgs {
     /// Where to write the SVG picture.
     #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
-    /// Make an actor (sensor-poll, motion) panic at a simulated time
+    /// Make an actor (sensor-poll, motion, map-update, explore) panic at a simulated time
     /// (fault injection); repeatable.
     #[arg(long = "inject-panic", value_name = "ACTOR@SIM_SECONDS")]
     pub inject_panic: Vec<Injection>,
@@ -75,7 +89,7 @@ pub struct SimArgs {
 pub struct BatchOptions {
     /// Simulated time to run.
     pub duration: Duration,
-    /// Recorded in the report (no explorer runs yet).
+    /// How the explore actor selects its targets.
     pub explorer: Explorer,
     /// Scheduled panics.
     pub inject_panic: Vec<Injection>,
@@ -131,7 +145,7 @@ pub struct BatchRun {
     pub truth: GroundTruth,
     /// The true world.
     pub world: World,
-    /// The learned map (empty until the learning loop lands).
+    /// The learned map (odometry frame).
     pub map: Partitioning,
 }
 
@@ -181,12 +195,16 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
         &model,
         Box::new(driver),
         FaultPlan::new(options.inject_panic.iter().cloned()),
+        LoopOptions {
+            strategy: options.explorer.into(),
+            resume: false,
+        },
         end,
     )
     .await?;
     bar.finish_and_clear();
     let truth = probe.snapshot();
-    let map = learned_map(config);
+    let map = learned_map(config, &summary)?;
     let figures = evaluate(&map, &world);
     let report = SimReport {
         world: world.name.clone(),
@@ -200,9 +218,9 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
         sim_time_s: summary.run_time.as_secs_f64(),
         wall_time_s: wall.elapsed().as_secs_f64(),
         distance_m: truth.distance,
-        obstacles_modelled: 0,
+        obstacles_modelled: summary.learning.obstacles_modelled,
         actor_restarts: summary.actor_restarts(),
-        utility_curve: Vec::new(),
+        utility_curve: summary.learning.utility_curve.clone(),
         collisions: truth.collisions,
         escalated: summary.escalated(),
     };
@@ -215,21 +233,33 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
     })
 }
 
-/// The map the run learned. The learning loop (interpret, boundary-follow,
-/// map-update) comes in a later issue, so today it is the empty
-/// partitioning; the report and the picture already go through the map
-/// crate's evaluation and rendering, so they fill in once the map does.
-fn learned_map(config: &Config) -> Partitioning {
-    Partitioning::new(PartitionParams::from_config(&config.map))
+/// The map the run learned: map-update's last saved state (the empty
+/// partitioning if it never saved one).
+fn learned_map(config: &Config, summary: &RunSummary) -> Result<Partitioning, CommandError> {
+    match &summary.learning.map {
+        Some(state) => state
+            .restore()
+            .map(|(map, _lines)| map)
+            .map_err(|e| CommandError::Runtime(format!("the learned map: {e}"))),
+        None => Ok(Partitioning::new(PartitionParams::from_config(&config.map))),
+    }
 }
 
 /// The SVG picture: the learned map over the true world, with the true trajectory.
-pub fn picture(map: &Partitioning, world: &World, truth: &GroundTruth, title: &str) -> String {
+pub fn picture(
+    map: &Partitioning,
+    min_passage: f64,
+    world: &World,
+    truth: &GroundTruth,
+    title: &str,
+) -> String {
     let trajectory: Vec<(f64, f64)> = truth.trajectory.iter().map(|(_, p)| (p.x, p.y)).collect();
+    let graph = TopologicalGraph::build(map, min_passage);
     render_svg(
         map,
         &Picture {
             world: Some(world),
+            graph: Some(&graph),
             trajectory: &trajectory,
             title: Some(title),
             ..Picture::default()
@@ -286,7 +316,8 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
     let r = &run.report;
     println!(
         "cogmap sim: {} / {} / seed {}: {:.1} sim s in {:.2} wall s ({:.0}x), {:.2} m travelled, \
-         {} collisions, {} actor restarts{}",
+         {} collisions, {} actor restarts; map: {} partitions ({} free), e = {:.4}, coverage {:.3}, \
+         {} obstacles modelled{}",
         r.world,
         r.robot,
         r.seed,
@@ -296,6 +327,11 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
         r.distance_m,
         r.collisions,
         r.actor_restarts,
+        r.partitions,
+        r.free_partitions,
+        r.error,
+        r.coverage,
+        r.obstacles_modelled,
         if r.escalated { ", ESCALATED" } else { "" }
     );
     if let Some(path) = &args.report {
@@ -308,7 +344,12 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
             "{} / {} / seed {}: {:.0} sim s, {:.2} m",
             r.world, r.robot, r.seed, r.sim_time_s, r.distance_m
         );
-        write_file(path, &picture(&run.map, &run.world, &run.truth, &title))?;
+        let model = config.robot_model()?;
+        let min_passage = 2.0 * model.body_radius + config.map.door_margin;
+        write_file(
+            path,
+            &picture(&run.map, min_passage, &run.world, &run.truth, &title),
+        )?;
     }
     // Escalation → exit 70 (after the report is written); a failed final
     // stop or persist → exit 1.
