@@ -385,21 +385,30 @@ impl OccupancyGrid {
         }
         self.recentre(pose);
         let half_extent = self.n as f64 * self.cell_size / 2.0;
-        let side = self.side;
-        for row in 0..side {
-            for col in 0..side {
+        let side = self.side as i64;
+        let evidence: Vec<f64> = probabilities.iter().map(|&p| log_odds(p)).collect();
+        let (sin, cos) = pose.theta.sin_cos();
+        // Only patch cells within the footprint's bounding circle can fall in it.
+        let reach = half_extent * std::f64::consts::SQRT_2;
+        let (lo_x, lo_y) = self.world_cell(pose.x - reach, pose.y - reach);
+        let (hi_x, hi_y) = self.world_cell(pose.x + reach, pose.y + reach);
+        let cols = (lo_x - self.origin.0).max(0)..=(hi_x - self.origin.0).min(side - 1);
+        let rows = (lo_y - self.origin.1).max(0)..=(hi_y - self.origin.1).min(side - 1);
+        for row in rows {
+            let wy = (self.origin.1 + row) as f64 * self.cell_size + self.cell_size / 2.0 - pose.y;
+            for col in cols.clone() {
                 let wx =
-                    (self.origin.0 + col as i64) as f64 * self.cell_size + self.cell_size / 2.0;
-                let wy =
-                    (self.origin.1 + row as i64) as f64 * self.cell_size + self.cell_size / 2.0;
-                let (bx, by) = pose.inverse_transform_point(wx, wy);
+                    (self.origin.0 + col) as f64 * self.cell_size + self.cell_size / 2.0 - pose.x;
+                // The world point in the robot frame (Pose::inverse_transform_point).
+                let bx = cos * wx + sin * wy;
+                let by = -sin * wx + cos * wy;
                 if bx.abs() >= half_extent || by.abs() >= half_extent {
                     continue;
                 }
                 let i = (((bx + half_extent) / self.cell_size) as usize).min(self.n - 1);
                 let j = (((by + half_extent) / self.cell_size) as usize).min(self.n - 1);
-                let l = &mut self.log_odds[row * side + col];
-                *l = (*l + log_odds(probabilities[j * self.n + i])).clamp(-self.l_max, self.l_max);
+                let l = &mut self.log_odds[(row * side + col) as usize];
+                *l = (*l + evidence[j * self.n + i]).clamp(-self.l_max, self.l_max);
             }
         }
         self.pose = Some(pose);
