@@ -641,6 +641,32 @@ mod tests {
             occupied >= n,
             "the wall shows in the view ({occupied} cells)"
         );
+
+        // Turning on the spot by a quarter turn to the left keeps the wall
+        // where it is in the world, and the view turns with the robot: the
+        // wall, on the view's left (+y) before, is now in front (+x).
+        let before: Vec<f64> = (0..10)
+            .map(|k| grid.probability_at(pose.x - 0.04 + 0.008 * k as f64, 0.06))
+            .collect();
+        for step in 1..=20 {
+            let angle = pose.theta + step as f64 * std::f64::consts::FRAC_PI_2 / 20.0;
+            let turned = Pose::new(pose.x, pose.y, angle);
+            grid.update(turned, &perceive(&wall, turned, n, cell))
+                .expect("n² cells");
+        }
+        for (k, p) in before.iter().enumerate() {
+            let x = pose.x - 0.04 + 0.008 * k as f64;
+            assert!(
+                *p > 0.9 && grid.probability_at(x, 0.06) > 0.9,
+                "wall at x = {x}"
+            );
+            assert!(grid.probability_at(x, 0.02) < 0.1, "free at x = {x}");
+        }
+        let view = grid.robot_frame();
+        let occupied: Vec<usize> = (0..n * n).filter(|&c| view[c] > 0.5).collect();
+        let in_front = occupied.iter().filter(|&&c| c % n >= n / 2).count();
+        assert!(occupied.len() >= n, "{} occupied", occupied.len());
+        assert_eq!(in_front, occupied.len(), "the wall is ahead now");
     }
 
     #[test]
