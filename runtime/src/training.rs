@@ -396,4 +396,44 @@ mod tests {
             .expect("free space");
         assert_eq!(again, patterns);
     }
+
+    #[test]
+    fn evaluation_scores_a_constant_network_exactly() {
+        use cogmap_actors::neural::network::{sigmoid, Network};
+        let model = RobotModel::resolve("khepera").expect("preset");
+        let layout = GridLayout::new(&model).expect("layout");
+        // Zero weights everywhere and an output bias of 2: y = sigmoid(2) for every input.
+        let mut network = Network::random(&[1], 0.0, &mut Pcg64::seed_from_u64(1));
+        network.layers[1].bias[0] = 2.0;
+        let y = sigmoid(2.0);
+        let trained = TrainedNetwork {
+            network,
+            normalization: layout.normalization,
+            robot: "khepera".into(),
+            seed: 0,
+            samples: 0,
+            final_error: 0.0,
+        };
+        let patterns: Vec<Pattern> = (0..10)
+            .map(|k| Pattern {
+                cell: k,
+                triple: [80.0; 3],
+                occupied: k < 3,
+            })
+            .collect();
+        let inverse = InverseSensorModel::new(
+            &model,
+            &layout,
+            cogmap_actors::neural::inverse_model::InverseModelParams::default(),
+        );
+        let e = evaluate(&trained, &layout, &inverse, &patterns);
+        // y > 0.5 everywhere: right on the 3 occupied cells only.
+        assert!((e.accuracy - 0.3).abs() < 1e-12);
+        let expected = (3.0 * -(y.ln()) + 7.0 * -((1.0 - y).ln())) / 10.0;
+        assert!((e.cross_entropy - expected).abs() < 1e-9);
+        assert!((e.cell_mean_error[0] - (1.0 - y)).abs() < 1e-9);
+        assert!((e.cell_mean_error[5] - y).abs() < 1e-9);
+        assert_eq!(e.cell_mean_error[50], 0.0);
+        assert_eq!(e.patterns, 10);
+    }
 }

@@ -231,3 +231,13 @@ fn shipped_networks_stay_within_their_error_bound_and_beat_the_inverse_model() {
         assert!(e.accuracy > e.baseline_accuracy, "{robot}: {e:?}");
     }
 }
+
+#[test]
+fn bad_training_arguments_exit_2() {
+    let output = run(&["train", "--samples", "5", "--out", "/dev/null"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "stderr: {stderr}");
+    assert!(stderr.contains("training.samples"), "stderr: {stderr}");
+    let output = run(&["eval-network", "--patterns", "0"]);
+    assert_eq!(output.status.code(), Some(2));
+}
