@@ -30,7 +30,7 @@ pub struct TrainArgs {
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// Seed of every random draw: same seed, same network file, byte for byte.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
     /// Patterns to generate (validation share included); overrides `neural.training.samples`.
     #[arg(long, value_name = "N")]
