@@ -20,8 +20,13 @@ use cogmap_config::{Config, Pose, RobotModel, World};
 use super::simulator::Simulator;
 use crate::robot::{BoxFuture, DriverError, RobotDriver, SensorFrame, VelocityCmd};
 
-/// Simulated time between two recorded trajectory samples.
+/// Simulated time between two recorded trajectory samples, at first.
 pub const TRAJECTORY_SPACING: Duration = Duration::from_millis(100);
+
+/// The most trajectory samples kept. A daemon runs for days: past this the
+/// trajectory is thinned to every other sample and the spacing doubles, so
+/// memory stays bounded while the picture still shows the whole path.
+pub const MAX_TRAJECTORY_SAMPLES: usize = 20_000;
 
 /// What the probe holds: the truth as of the driver's last call.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -36,8 +41,35 @@ pub struct GroundTruth {
     pub distance: f64,
     /// Contacts with walls or obstacles so far.
     pub collisions: u64,
-    /// True poses, at most one every [`TRAJECTORY_SPACING`], for pictures.
+    /// True poses, at most one every `trajectory_spacing`, for pictures.
     pub trajectory: Vec<(Duration, Pose)>,
+    /// The current sample spacing: [`TRAJECTORY_SPACING`], doubled each
+    /// time the trajectory is thinned.
+    pub trajectory_spacing: Duration,
+}
+
+impl GroundTruth {
+    /// Appends a trajectory sample when one is due, thinning past
+    /// [`MAX_TRAJECTORY_SAMPLES`].
+    fn record_trajectory(&mut self) {
+        let spacing = self.trajectory_spacing.max(TRAJECTORY_SPACING);
+        let due = self
+            .trajectory
+            .last()
+            .is_none_or(|&(last, _)| self.t >= last + spacing);
+        if !due {
+            return;
+        }
+        self.trajectory.push((self.t, self.pose));
+        if self.trajectory.len() > MAX_TRAJECTORY_SAMPLES {
+            let mut i = 0;
+            self.trajectory.retain(|_| {
+                i += 1;
+                i % 2 == 1
+            });
+            self.trajectory_spacing = spacing * 2;
+        }
+    }
 }
 
 /// The evaluation-only view of a simulated robot's truth. Cheap to clone.
@@ -131,14 +163,7 @@ impl SimDriver {
         truth.odometry = self.sim.odometry();
         truth.distance = self.sim.distance_travelled();
         truth.collisions = self.sim.collisions();
-        let due = truth
-            .trajectory
-            .last()
-            .is_none_or(|&(last, _)| truth.t >= last + TRAJECTORY_SPACING);
-        if due {
-            let sample = (truth.t, truth.pose);
-            truth.trajectory.push(sample);
-        }
+        truth.record_trajectory();
     }
 }
 
@@ -169,4 +194,26 @@ pub fn open_sim(
     world: World,
 ) -> Result<(SimDriver, GroundTruthProbe), DriverError> {
     SimDriver::new(model, world, &config.sim)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_trajectory_stays_bounded_and_spans_the_whole_run() {
+        let mut truth = GroundTruth::default();
+        let steps = 5 * MAX_TRAJECTORY_SAMPLES as u64;
+        for i in 0..=steps {
+            truth.t = TRAJECTORY_SPACING * i as u32;
+            truth.pose = Pose::new(i as f64, 0.0, 0.0);
+            truth.record_trajectory();
+        }
+        assert!(truth.trajectory.len() <= MAX_TRAJECTORY_SAMPLES);
+        assert!(truth.trajectory.len() > MAX_TRAJECTORY_SAMPLES / 4);
+        assert_eq!(truth.trajectory[0].0, Duration::ZERO, "the start is kept");
+        let last = truth.trajectory.last().expect("samples").0;
+        assert!(last >= TRAJECTORY_SPACING * (steps as u32) - truth.trajectory_spacing);
+        assert!(truth.trajectory_spacing > TRAJECTORY_SPACING);
+    }
 }
