@@ -1,1 +1,67 @@
-//! End-to-end tests live in `tests/`; this library is empty on purpose.
+//! Helpers shared by the end-to-end tests in `tests/`: the real `cogmap`
+//! binary and scratch directories. The tests themselves live in `tests/`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+/// The `cogmap` binary of this workspace, built once per test process.
+///
+/// `CARGO_BIN_EXE_cogmap` exists only in the crate that defines the binary,
+/// so this builds it with the same cargo, profile and target directory that
+/// built the running test (test executables live in `<target>/<profile>/deps/`).
+pub fn cogmap_binary() -> &'static Path {
+    static BINARY: OnceLock<PathBuf> = OnceLock::new();
+    BINARY.get_or_init(|| {
+        let exe = std::env::current_exe().expect("test executable path");
+        let profile_dir = exe
+            .parent()
+            .and_then(Path::parent)
+            .expect("test executable in <target>/<profile>/deps");
+        let target_dir = profile_dir.parent().expect("<target>/<profile>");
+        let mut build = Command::new(env!("CARGO"));
+        build
+            .args([
+                "build",
+                "--quiet",
+                "-p",
+                "cogmap-runtime",
+                "--bin",
+                "cogmap",
+            ])
+            .arg("--target-dir")
+            .arg(target_dir)
+            .current_dir(env!("CARGO_MANIFEST_DIR"));
+        if profile_dir.file_name().is_some_and(|n| n == "release") {
+            build.arg("--release");
+        }
+        let status = build.status().expect("run cargo build");
+        assert!(status.success(), "building cogmap failed");
+        let binary = profile_dir.join(format!("cogmap{}", std::env::consts::EXE_SUFFIX));
+        assert!(binary.is_file(), "no binary at {}", binary.display());
+        binary
+    })
+}
+
+/// Runs `cogmap ARGS…` to completion.
+pub fn run_cogmap(args: &[&str]) -> Output {
+    Command::new(cogmap_binary())
+        .args(args)
+        .output()
+        .expect("run cogmap")
+}
+
+/// A fresh, empty scratch directory for one test, unique per test process.
+pub fn scratch_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("cogmap-test-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create scratch dir");
+    dir
+}
+
+/// The path of a file of this repository, from its root.
+pub fn repo_file(relative: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(relative)
+}

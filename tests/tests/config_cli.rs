@@ -2,62 +2,9 @@
 //! codes (0 valid, 2 bad input) and error text `FILE:LINE:COL: KEY: MESSAGE`
 //! for every class of bad input of DESIGN §5.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::OnceLock;
+use std::path::Path;
 
-/// The `cogmap` binary of this workspace, built once per test run.
-///
-/// `CARGO_BIN_EXE_cogmap` exists only in the crate that defines the binary,
-/// so this builds it with the same cargo, profile and target directory
-/// that built this test (the test executable lives in `<target>/<profile>/deps/`).
-fn cogmap() -> &'static Path {
-    static BINARY: OnceLock<PathBuf> = OnceLock::new();
-    BINARY.get_or_init(|| {
-        let exe = std::env::current_exe().expect("test executable path");
-        let profile_dir = exe
-            .parent()
-            .and_then(Path::parent)
-            .expect("test executable in <target>/<profile>/deps");
-        let target_dir = profile_dir.parent().expect("<target>/<profile>");
-        let mut build = Command::new(env!("CARGO"));
-        build
-            .args([
-                "build",
-                "--quiet",
-                "-p",
-                "cogmap-runtime",
-                "--bin",
-                "cogmap",
-            ])
-            .arg("--target-dir")
-            .arg(target_dir)
-            .current_dir(env!("CARGO_MANIFEST_DIR"));
-        if profile_dir.file_name().is_some_and(|n| n == "release") {
-            build.arg("--release");
-        }
-        let status = build.status().expect("run cargo build");
-        assert!(status.success(), "building cogmap failed");
-        let binary = profile_dir.join(format!("cogmap{}", std::env::consts::EXE_SUFFIX));
-        assert!(binary.is_file(), "no binary at {}", binary.display());
-        binary
-    })
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(cogmap())
-        .args(args)
-        .output()
-        .expect("run cogmap")
-}
-
-/// A fresh scratch directory for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("cogmap-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("create scratch dir");
-    dir
-}
+use cogmap_tests::{run_cogmap as run, scratch_dir as scratch};
 
 fn repo_file(relative: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -10,7 +10,6 @@ use std::os::unix::net::UnixDatagram;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use cogmap_actors::msg::StopReason;
@@ -21,6 +20,8 @@ use cogmap_runtime::journal::RuntimeEvent;
 use cogmap_runtime::supervisor::End;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
+
+use cogmap_tests::cogmap_binary as cogmap;
 
 fn temp_dir(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("cogmap-it-daemon-{tag}-{}", std::process::id()));
@@ -147,26 +148,6 @@ async fn unsupported_driver_and_unknown_actor_are_refused() {
     let err = run_batch(&config, &options).await.unwrap_err();
     assert_eq!(err.exit_code(), 2);
     assert!(err.to_string().contains("planner"), "{err}");
-}
-
-/// The `cogmap` binary, built once per test process (the tests crate is
-/// not the binary's package, so cargo does not build it for us).
-fn cogmap() -> &'static PathBuf {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .current_dir(&root)
-            .args(["build", "-p", "cogmap-runtime", "--bin", "cogmap"])
-            .status()
-            .expect("cargo runs");
-        assert!(status.success(), "building the cogmap binary failed");
-        let target = std::env::var_os("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| root.join("target"));
-        target.join("debug").join("cogmap")
-    })
 }
 
 /// What a signalled `cogmap run` did.

@@ -2,63 +2,18 @@
 //! fields and figures on the built-in worlds, determinism of the random
 //! order, and exit code 2 with a message naming the file for bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::OnceLock;
+use std::path::Path;
 
 use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
 use cogmap_actors::map::{MapState, PartitionParams};
 use cogmap_config::World;
 
-/// The `cogmap` binary of this workspace, built once per test run with the
-/// cargo, profile and target directory that built this test
-/// (`CARGO_BIN_EXE_cogmap` exists only in the binary's own crate).
-fn cogmap() -> &'static Path {
-    static BINARY: OnceLock<PathBuf> = OnceLock::new();
-    BINARY.get_or_init(|| {
-        let exe = std::env::current_exe().expect("test executable path");
-        let profile_dir = exe
-            .parent()
-            .and_then(Path::parent)
-            .expect("<target>/<profile>/deps");
-        let target_dir = profile_dir.parent().expect("<target>/<profile>");
-        let mut build = Command::new(env!("CARGO"));
-        build
-            .args([
-                "build",
-                "--quiet",
-                "-p",
-                "cogmap-runtime",
-                "--bin",
-                "cogmap",
-            ])
-            .arg("--target-dir")
-            .arg(target_dir)
-            .current_dir(env!("CARGO_MANIFEST_DIR"));
-        if profile_dir.file_name().is_some_and(|n| n == "release") {
-            build.arg("--release");
-        }
-        assert!(
-            build.status().expect("run cargo build").success(),
-            "building cogmap failed"
-        );
-        let binary = profile_dir.join(format!("cogmap{}", std::env::consts::EXE_SUFFIX));
-        assert!(binary.is_file(), "no binary at {}", binary.display());
-        binary
-    })
-}
+use cogmap_tests::{run_cogmap as run, scratch_dir};
 
-fn run(args: &[&str]) -> Output {
-    Command::new(cogmap())
-        .args(args)
-        .output()
-        .expect("run cogmap")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("cogmap-ideal-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir.join(name)
+/// A file in this test process's scratch directory.
+fn scratch(name: &str) -> std::path::PathBuf {
+    static DIR: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| scratch_dir("ideal-cli")).join(name)
 }
 
 fn report(path: &Path) -> serde_json::Value {

@@ -7,9 +7,8 @@
 //! - each shipped network stays within a stated error bound on fresh
 //!   patterns from the test worlds and beats the inverse sensor model.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::OnceLock;
+use std::path::Path;
+use std::process::Output;
 
 use cogmap_actors::neural::encoding::GridLayout;
 use cogmap_actors::neural::inverse_model::{InverseModelParams, InverseSensorModel};
@@ -17,56 +16,7 @@ use cogmap_config::{Config, RobotModel};
 use cogmap_runtime::training::{evaluate, resolve_network, worlds_for, PatternSource};
 use rand::SeedableRng;
 
-/// The `cogmap` binary of this workspace, built once per test run (only the
-/// binary's own package gets `CARGO_BIN_EXE_cogmap`), with the cargo, profile
-/// and target directory that built this test.
-fn cogmap() -> &'static Path {
-    static BINARY: OnceLock<PathBuf> = OnceLock::new();
-    BINARY.get_or_init(|| {
-        let exe = std::env::current_exe().expect("test executable path");
-        let profile_dir = exe
-            .parent()
-            .and_then(Path::parent)
-            .expect("test executable in <target>/<profile>/deps");
-        let target_dir = profile_dir.parent().expect("<target>/<profile>");
-        let mut build = Command::new(env!("CARGO"));
-        build
-            .args([
-                "build",
-                "--quiet",
-                "-p",
-                "cogmap-runtime",
-                "--bin",
-                "cogmap",
-            ])
-            .arg("--target-dir")
-            .arg(target_dir)
-            .current_dir(env!("CARGO_MANIFEST_DIR"));
-        if profile_dir.file_name().is_some_and(|n| n == "release") {
-            build.arg("--release");
-        }
-        let status = build.status().expect("run cargo build");
-        assert!(status.success(), "building cogmap failed");
-        let binary = profile_dir.join(format!("cogmap{}", std::env::consts::EXE_SUFFIX));
-        assert!(binary.is_file(), "no binary at {}", binary.display());
-        binary
-    })
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(cogmap())
-        .args(args)
-        .output()
-        .expect("run cogmap")
-}
-
-/// A fresh scratch directory for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("cogmap-network-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("create scratch dir");
-    dir
-}
+use cogmap_tests::{run_cogmap as run, scratch_dir as scratch};
 
 fn path_str(p: &Path) -> &str {
     p.to_str().expect("utf-8 temp path")
