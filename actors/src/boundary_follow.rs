@@ -1,1 +1,567 @@
-//! The boundary-follow actor: approaches an obstacle, follows its boundary, fits lines and corners until the outline closes (paper §III-B, §III-C).
+//! The boundary-follow actor (paper §III-B, §III-C, Fig. 5 step 5): models
+//! one obstacle by following its boundary, fitting one straight line per
+//! edge, until the outline closes.
+//!
+//! [`ObstacleModeller`] is the pure core. It is fed every [`SensorFrame`]
+//! (raw readings and encoder odometry only — never ground truth) together
+//! with the local grid the [`crate::interpret::Interpreter`] integrated from
+//! that same frame, and answers with a [`Step`]: a new [`MotionGoal`] for the
+//! reactive module, a request to reset the grid, or the final
+//! [`ModellingOutcome`]. The episode, in the paper's order:
+//!
+//! 1. **Approach / choose the side.** Standing still for a few frames lets
+//!    the grid integrate; the side with more boundary cells becomes the wall
+//!    side, and the reactive module is asked to follow the wall on it
+//!    ([`MotionGoal::FollowWall`]: it curves towards a wall it does not see,
+//!    so a robot near, not at, the obstacle also closes in).
+//! 2. **Seek a line.** While the robot's heading stays within
+//!    [`STEADY_HEADING`] of an axis, the sampling window (`sampling_window`
+//!    cells along the heading, centred on the robot) is searched across,
+//!    towards the wall side, for the boundary cell closest to the robot
+//!    (P > 1 − ε); those points of the last [`FIT_FRAMES`] frames are fitted
+//!    with the χ² method and tested with [`LineAcceptance`].
+//! 3. **Follow to the edge's end on raw sensors.** Once a line is accepted
+//!    the grid is no longer read; the reactive module keeps following the
+//!    wall, and the edge ends when the heading leaves the line's axis by more
+//!    than [`EDGE_END_TURN`] (the wall on that side disappeared, or one
+//!    appeared ahead, and the robot turned). The grid is reset and a new
+//!    line is sought. Each line is aligned (d_ε) with the map's lines and
+//!    this obstacle's; the corner is where consecutive lines meet.
+//! 4. **Closing test.** A line that aligns with the *first* line passes the
+//!    first test; the next line must then align with the *second* one, and
+//!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
+//!    trace goes on. Budgets on time, lines and travel without a line give
+//!    [`ModellingOutcome::Aborted`].
+//!
+//! The same loop models an obstacle (robot outside) and an enclosing wall
+//! (robot inside); map-update tells them apart with `BoundaryKind::classify`.
+//!
+//! [`run`] is the thin async shell: it runs only while the mode is
+//! [`Mode::ModellingObstacle`], owns an [`crate::interpret::Interpreter`] (see
+//! that module for why interpret is not a separate actor), and sends goals to
+//! motion and the outcome to the supervisor/map-update.
+
+use std::time::Duration;
+
+use cogmap_config::geom::normalize_angle;
+use cogmap_config::schema::MapSection;
+use cogmap_config::{Pose, RobotModel};
+use tokio::sync::{broadcast, mpsc, watch};
+use tokio_util::sync::CancellationToken;
+
+use crate::interpret::{InterpretError, Interpreter};
+use crate::map::lines::{align, fit_boundary, polygon_from_lines};
+use crate::map::{AxisLine, LineAcceptance, Orientation, Point};
+use crate::msg::{
+    AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, SensorFrame,
+    WallSide,
+};
+use crate::neural::grid::OccupancyGrid;
+
+/// Boundary points are only taken while the heading is within this angle of
+/// an axis (radians): the world is orthogonal, so a robot following an edge
+/// runs parallel to an axis, and one turning around a corner sees two edges.
+pub const STEADY_HEADING: f64 = 15.0 * std::f64::consts::PI / 180.0;
+
+/// The edge is over when the heading has left the line's axis by more than
+/// this (radians): the reactive module turned the robot around a corner.
+/// Large enough that wall-following oscillations along one edge do not count.
+pub const EDGE_END_TURN: f64 = 50.0 * std::f64::consts::PI / 180.0;
+
+/// How many recent frames' sampling windows are fitted together: one window
+/// alone holds `sampling_window` points; a few frames of motion spread them
+/// along the edge and outvote one badly integrated frame.
+pub const FIT_FRAMES: usize = 4;
+
+/// Frames standing still at the start, for the grid to integrate before the
+/// wall side is chosen.
+pub const SETTLE_FRAMES: usize = 5;
+
+/// March step across the sampling window, as a fraction of a grid cell:
+/// finer than a cell so the first boundary cell is found at its near edge.
+const MARCH_STEP_CELLS: f64 = 0.25;
+
+/// What the modeller needs to know, from the robot model and `[map]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModellerParams {
+    /// A grid cell is a boundary cell when P(occ) > 1 − epsilon (`[map] epsilon`).
+    pub epsilon: f64,
+    /// Cells along the heading searched for boundary points (`[map] sampling_window`).
+    pub sampling_window: usize,
+    /// σ of one boundary point in the χ² fit, metres (`[map] point_sigma`).
+    pub point_sigma: f64,
+    /// When a fit becomes a line (`[map]` min_line_points, min_goodness, max_slope).
+    pub acceptance: LineAcceptance,
+    /// Lines closer than this are merged (`[map] d_epsilon`).
+    pub d_epsilon: f64,
+    /// Side of a local-grid cell, metres (robot model).
+    pub cell_size: f64,
+    /// How far across from the robot's centre the window is searched: half
+    /// the local grid (nothing beyond it is interpreted).
+    pub reach: f64,
+    /// The side kept on the wall when the grid shows nothing at the start.
+    pub default_side: WallSide,
+    /// Modelling gives up after this much frame time.
+    pub max_duration: Duration,
+    /// Modelling gives up after this many lines without closing.
+    pub max_lines: usize,
+    /// Travel (metres) while seeking a line, without accepting one, before
+    /// giving up: `NoLine` if boundary cells were seen, `LostContact` if not.
+    pub max_seek_travel: f64,
+}
+
+impl ModellerParams {
+    /// The parameters for `model` with the `[map]` section `map`. Budgets
+    /// (no config key exists for them): 10 minutes, 24 lines, and 20 grid
+    /// widths of travel in search of one line.
+    pub fn new(model: &RobotModel, map: &MapSection) -> ModellerParams {
+        let cell_size = model.local_grid.cell_size;
+        let extent = model.local_grid.cells as f64 * cell_size;
+        ModellerParams {
+            epsilon: map.epsilon,
+            sampling_window: map.sampling_window,
+            point_sigma: map.point_sigma,
+            acceptance: LineAcceptance::from_config(map),
+            d_epsilon: map.d_epsilon,
+            cell_size,
+            reach: extent / 2.0,
+            default_side: WallSide::Right,
+            max_duration: Duration::from_secs(600),
+            max_lines: 24,
+            max_seek_travel: 20.0 * extent,
+        }
+    }
+}
+
+/// What the caller should do after a frame.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step {
+    /// Modelling goes on.
+    Continue {
+        /// A new goal for the motion actor (only when it changes).
+        goal: Option<MotionGoal>,
+        /// Clear the local grid before the next frame: a new boundary starts.
+        reset_grid: bool,
+    },
+    /// The episode is over.
+    Done(ModellingOutcome),
+}
+
+impl Step {
+    const NOTHING: Step = Step::Continue {
+        goal: None,
+        reset_grid: false,
+    };
+}
+
+/// Where the modeller is in the episode.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phase {
+    /// Standing still while the grid integrates; the count of frames seen.
+    Settling(usize),
+    /// Seeking the line of the current edge.
+    Seeking,
+    /// A line was accepted; following it on raw sensors to its end.
+    Following {
+        /// The axis direction (a multiple of π/2) the robot runs along.
+        axis: f64,
+    },
+}
+
+/// The pure boundary-follow state machine for one obstacle.
+#[derive(Debug, Clone)]
+pub struct ObstacleModeller {
+    params: ModellerParams,
+    /// The map's lines when the episode started, for alignment.
+    existing: Vec<AxisLine>,
+    /// The wall side, once chosen.
+    side: Option<WallSide>,
+    phase: Phase,
+    /// This obstacle's lines in tracing order.
+    lines: Vec<AxisLine>,
+    /// A line that aligned with the first one: the first closing test passed
+    /// and the next line decides.
+    closing: Option<AxisLine>,
+    /// Boundary points of the last frames while seeking, with the axis they
+    /// were taken along (odometry frame).
+    windows: Vec<(f64, Vec<Point>)>,
+    /// Whether any boundary point was seen since seeking started.
+    seen_boundary: bool,
+    /// Travel since seeking started, metres.
+    seek_travel: f64,
+    /// Time of the first frame.
+    started: Option<Duration>,
+    /// Pose of the previous frame, for travel.
+    last_pose: Option<Pose>,
+}
+
+/// The axis direction (multiple of π/2) nearest to `theta`, and how far off it is.
+fn nearest_axis(theta: f64) -> (f64, f64) {
+    let quarter = std::f64::consts::FRAC_PI_2;
+    let axis = normalize_angle((theta / quarter).round() * quarter);
+    (axis, normalize_angle(theta - axis))
+}
+
+impl ObstacleModeller {
+    /// A modeller for a new episode; `existing` are the map's lines so far.
+    pub fn new(params: ModellerParams, existing: Vec<AxisLine>) -> ObstacleModeller {
+        ObstacleModeller {
+            params,
+            existing,
+            side: None,
+            phase: Phase::Settling(0),
+            lines: Vec::new(),
+            closing: None,
+            windows: Vec::new(),
+            seen_boundary: false,
+            seek_travel: 0.0,
+            started: None,
+            last_pose: None,
+        }
+    }
+
+    /// The phase, for logs and tests.
+    pub fn phase(&self) -> &Phase {
+        &self.phase
+    }
+
+    /// The lines accepted so far, in tracing order.
+    pub fn lines(&self) -> &[AxisLine] {
+        &self.lines
+    }
+
+    /// The wall side, once chosen.
+    pub fn side(&self) -> Option<WallSide> {
+        self.side
+    }
+
+    /// Boundary points of the sampling window: for each of `sampling_window`
+    /// positions along `axis` (cell spacing, centred on the robot), the
+    /// nearest point across towards `side` with P > 1 − ε, within `reach`.
+    pub fn window_points(
+        &self,
+        grid: &OccupancyGrid,
+        pose: Pose,
+        axis: f64,
+        side: WallSide,
+    ) -> Vec<Point> {
+        let (ay, ax) = axis.sin_cos();
+        // Across: the axis turned by −90° (right) or +90° (left).
+        let (cx, cy) = match side {
+            WallSide::Right => (ay, -ax),
+            WallSide::Left => (-ay, ax),
+        };
+        let cell = self.params.cell_size;
+        let w = self.params.sampling_window.max(1);
+        let step = cell * MARCH_STEP_CELLS;
+        let steps = (self.params.reach / step).floor() as usize;
+        let mut points = Vec::with_capacity(w);
+        for k in 0..w {
+            let along = (k as f64 - (w as f64 - 1.0) / 2.0) * cell;
+            let (ox, oy) = (pose.x + along * ax, pose.y + along * ay);
+            let hit = (1..=steps).map(|s| s as f64 * step).find_map(|d| {
+                let (x, y) = (ox + d * cx, oy + d * cy);
+                (grid.probability_at(x, y) > 1.0 - self.params.epsilon).then_some((x, y))
+            });
+            if let Some(p) = hit {
+                points.push(p);
+            }
+        }
+        points
+    }
+
+    /// One frame and the grid integrated from it.
+    pub fn on_frame(&mut self, frame: &SensorFrame, grid: &OccupancyGrid) -> Step {
+        let pose = frame.odometry;
+        let started = *self.started.get_or_insert(frame.t);
+        if frame.t.saturating_sub(started) > self.params.max_duration {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
+        }
+        let moved = self
+            .last_pose
+            .map_or(0.0, |p| (pose.x - p.x).hypot(pose.y - p.y));
+        self.last_pose = Some(pose);
+
+        match self.phase.clone() {
+            Phase::Settling(seen) => self.settle(seen, grid, pose),
+            Phase::Seeking => {
+                self.seek_travel += moved;
+                self.seek(grid, pose)
+            }
+            Phase::Following { axis } => {
+                let off = normalize_angle(pose.theta - axis).abs();
+                if off > EDGE_END_TURN {
+                    self.start_seeking();
+                    Step::Continue {
+                        goal: None,
+                        reset_grid: true,
+                    }
+                } else {
+                    Step::NOTHING
+                }
+            }
+        }
+    }
+
+    fn settle(&mut self, seen: usize, grid: &OccupancyGrid, pose: Pose) -> Step {
+        if seen == 0 {
+            return self.stay(Phase::Settling(1), Some(MotionGoal::Stop));
+        }
+        if seen < SETTLE_FRAMES {
+            return self.stay(Phase::Settling(seen + 1), None);
+        }
+        // Count boundary points on either side, across the robot's own heading.
+        let count = |side| self.window_points(grid, pose, pose.theta, side).len();
+        let (left, right) = (count(WallSide::Left), count(WallSide::Right));
+        let side = if left > right {
+            WallSide::Left
+        } else if right > left {
+            WallSide::Right
+        } else {
+            self.params.default_side
+        };
+        self.side = Some(side);
+        self.start_seeking();
+        Step::Continue {
+            goal: Some(MotionGoal::FollowWall { side }),
+            reset_grid: false,
+        }
+    }
+
+    fn stay(&mut self, phase: Phase, goal: Option<MotionGoal>) -> Step {
+        self.phase = phase;
+        Step::Continue {
+            goal,
+            reset_grid: false,
+        }
+    }
+
+    fn start_seeking(&mut self) {
+        self.phase = Phase::Seeking;
+        self.windows.clear();
+        self.seen_boundary = false;
+        self.seek_travel = 0.0;
+    }
+
+    fn seek(&mut self, grid: &OccupancyGrid, pose: Pose) -> Step {
+        if self.seek_travel > self.params.max_seek_travel {
+            let reason = if self.seen_boundary {
+                AbortReason::NoLine
+            } else {
+                AbortReason::LostContact
+            };
+            return Step::Done(ModellingOutcome::Aborted(reason));
+        }
+        let (axis, off) = nearest_axis(pose.theta);
+        if off.abs() > STEADY_HEADING {
+            // Turning: points now would mix two edges.
+            self.windows.clear();
+            return Step::NOTHING;
+        }
+        if self.windows.last().is_some_and(|(a, _)| *a != axis) {
+            self.windows.clear();
+        }
+        let side = self.side.unwrap_or(self.params.default_side);
+        let points = self.window_points(grid, pose, axis, side);
+        self.seen_boundary |= !points.is_empty();
+        self.windows.push((axis, points));
+        if self.windows.len() > FIT_FRAMES {
+            self.windows.remove(0);
+        }
+        if self.windows.len() < FIT_FRAMES {
+            return Step::NOTHING;
+        }
+        let points: Vec<Point> = self
+            .windows
+            .iter()
+            .flat_map(|(_, p)| p.iter().copied())
+            .collect();
+        let Ok(fit) = fit_boundary(&points, self.params.point_sigma) else {
+            return Step::NOTHING;
+        };
+        let expected = if axis.sin().abs() < 0.5 {
+            Orientation::Horizontal
+        } else {
+            Orientation::Vertical
+        };
+        if fit.orientation != expected {
+            return Step::NOTHING;
+        }
+        let Ok(line) = self.params.acceptance.accept(&fit) else {
+            return Step::NOTHING;
+        };
+        self.on_line(line, axis)
+    }
+
+    /// An accepted line: align it, apply the closing test, follow it to its end.
+    fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
+        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
+        let (line, with) = align(line, &known, self.params.d_epsilon);
+        self.phase = Phase::Following { axis };
+        self.windows.clear();
+        if let Some(last) = self.lines.last() {
+            if last.orientation == line.orientation {
+                if with == Some(self.lines.len() - 1) {
+                    // The same edge again (the heading wobbled back): keep following it.
+                    return Step::NOTHING;
+                }
+                return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(format!(
+                    "two consecutive parallel edges at {:.3} and {:.3} m with no corner between",
+                    last.offset, line.offset
+                ))));
+            }
+        }
+        if let Some(first_again) = self.closing.take() {
+            if with == Some(1) {
+                return match polygon_from_lines(&self.lines) {
+                    Ok(polygon) => Step::Done(ModellingOutcome::Modelled(ObstacleModelled {
+                        polygon,
+                        lines: self.lines.clone(),
+                    })),
+                    Err(e) => Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(
+                        e.to_string(),
+                    ))),
+                };
+            }
+            // The first test passed by coincidence (a collinear edge): trace on.
+            self.lines.push(first_again);
+        }
+        if self.lines.len() >= 4 && with == Some(0) {
+            self.closing = Some(line);
+            return Step::NOTHING;
+        }
+        self.lines.push(line);
+        if self.lines.len() > self.params.max_lines {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
+        }
+        Step::NOTHING
+    }
+}
+
+/// Why the boundary-follow actor ended.
+#[derive(Debug, thiserror::Error)]
+pub enum BoundaryFollowError {
+    /// The frame broadcast closed: sensor-poll's sender is gone for good.
+    #[error("the sensor frame channel closed")]
+    FramesClosed,
+    /// The mode watch closed: the supervisor is gone.
+    #[error("the mode channel closed")]
+    ModeClosed,
+    /// The motion actor's goal channel closed.
+    #[error("the motion goal channel closed")]
+    GoalsClosed,
+    /// Nobody receives modelling outcomes any more.
+    #[error("the modelling outcome channel closed")]
+    OutcomesClosed,
+    /// A frame the interpreter cannot use (wrong reading count, NaN pose).
+    #[error("interpret: {0}")]
+    Interpret(#[from] InterpretError),
+}
+
+/// The channel ends of the boundary-follow actor; the supervisor keeps the
+/// originals and hands each generation clones / fresh subscriptions.
+#[derive(Debug)]
+pub struct BoundaryFollowEndpoints {
+    /// Sensor frames from sensor-poll.
+    pub frames: broadcast::Receiver<SensorFrame>,
+    /// The supervisor's mode: the actor works only while `ModellingObstacle`.
+    pub mode: watch::Receiver<Mode>,
+    /// The latest map from map-update (None before the first one), for line alignment.
+    pub map: watch::Receiver<Option<MapSnapshot>>,
+    /// Goals to the motion actor.
+    pub goals: mpsc::Sender<MotionGoal>,
+    /// The end of each episode, to map-update / the supervisor.
+    pub outcomes: mpsc::Sender<ModellingOutcome>,
+}
+
+/// The boundary-follow actor's shell. Idle while exploring; on each switch
+/// to [`Mode::ModellingObstacle`] it starts a fresh episode (grid reset, the
+/// map's lines for alignment), feeds every frame to `interpreter` and the
+/// modeller, forwards goals, and sends exactly one outcome per finished
+/// episode. If the mode leaves modelling first, the episode is dropped
+/// without an outcome (the supervisor already moved on). Returns when
+/// `cancel` fires or a channel closes.
+pub async fn run(
+    params: ModellerParams,
+    mut interpreter: Interpreter,
+    endpoints: BoundaryFollowEndpoints,
+    cancel: CancellationToken,
+) -> Result<(), BoundaryFollowError> {
+    let BoundaryFollowEndpoints {
+        frames,
+        mut mode,
+        map,
+        goals,
+        outcomes,
+    } = endpoints;
+    let mut frames = frames.resubscribe();
+    tracing::info!("boundary-follow started");
+    loop {
+        // Idle until the supervisor asks for modelling.
+        tokio::select! {
+            biased;
+            _ = cancel.cancelled() => return Ok(()),
+            waited = mode.wait_for(|m| *m == Mode::ModellingObstacle) => {
+                waited.map_err(|_| BoundaryFollowError::ModeClosed)?;
+            }
+        }
+        let existing = map
+            .borrow()
+            .as_ref()
+            .map(|s| s.lines.as_ref().clone())
+            .unwrap_or_default();
+        tracing::info!(known_lines = existing.len(), "modelling an obstacle");
+        interpreter.reset();
+        let mut modeller = ObstacleModeller::new(params.clone(), existing);
+        // Frames from before the switch are not this episode's.
+        frames = frames.resubscribe();
+        let mut finished = false;
+        while !finished {
+            tokio::select! {
+                biased;
+                _ = cancel.cancelled() => return Ok(()),
+                changed = mode.changed() => {
+                    changed.map_err(|_| BoundaryFollowError::ModeClosed)?;
+                    if *mode.borrow() != Mode::ModellingObstacle {
+                        tracing::info!("modelling interrupted by a mode change");
+                        break;
+                    }
+                }
+                frame = frames.recv() => match frame {
+                    Ok(frame) => {
+                        let grid = interpreter.on_frame(&frame)?;
+                        match modeller.on_frame(&frame, grid) {
+                            Step::Continue { goal, reset_grid } => {
+                                if reset_grid {
+                                    interpreter.reset();
+                                }
+                                if let Some(goal) = goal {
+                                    goals.send(goal).await.map_err(|_| BoundaryFollowError::GoalsClosed)?;
+                                }
+                            }
+                            Step::Done(outcome) => {
+                                tracing::info!(?outcome, lines = modeller.lines().len(), "modelling finished");
+                                outcomes.send(outcome).await.map_err(|_| BoundaryFollowError::OutcomesClosed)?;
+                                finished = true;
+                            }
+                        }
+                    }
+                    Err(broadcast::error::RecvError::Lagged(missed)) => {
+                        tracing::debug!(missed, "boundary-follow lagged behind the sensor frames");
+                    }
+                    Err(broadcast::error::RecvError::Closed) => return Err(BoundaryFollowError::FramesClosed),
+                },
+            }
+        }
+        if finished {
+            // Wait for the supervisor to leave modelling before a new episode can start.
+            tokio::select! {
+                biased;
+                _ = cancel.cancelled() => return Ok(()),
+                waited = mode.wait_for(|m| *m != Mode::ModellingObstacle) => {
+                    waited.map_err(|_| BoundaryFollowError::ModeClosed)?;
+                }
+            }
+        }
+    }
+}

@@ -1,1 +1,81 @@
-//! The interpret actor: runs the neural network over the local grid while modelling an obstacle (paper §III-A) and publishes the integrated grid.
+//! The interpretation core used while an obstacle is modelled (paper
+//! §III-A): the neural network run over the whole local grid for every
+//! [`SensorFrame`], integrated over time in log-odds and registered by
+//! odometry ([`LocalGridBuilder`]).
+//!
+//! **Why there is no separate interpret actor.** DESIGN §2 draws interpret
+//! as its own box, but its only consumer is boundary-follow, which needs
+//! the grid integrated with *exactly* the frame it is deciding on. A
+//! separate task would add a channel, a copy of a grid per frame and a race
+//! between "grid of frame k" and "frame k+1"; so [`Interpreter`] is a pure
+//! core owned by the boundary-follow actor
+//! ([`crate::boundary_follow::run`]), fed the same frames in the same task.
+
+use cogmap_config::RobotModel;
+
+use crate::msg::SensorFrame;
+use crate::neural::encoding::{GridError, GridLayout};
+use crate::neural::file::{NetworkFileError, TrainedNetwork};
+use crate::neural::grid::{LocalGridBuilder, OccupancyGrid};
+
+/// Why an interpreter could not be built or fed.
+#[derive(Debug, thiserror::Error)]
+pub enum InterpretError {
+    /// The robot model has no usable local grid, or a frame does not fit it.
+    #[error("local grid: {0}")]
+    Grid(#[from] GridError),
+    /// No network was shipped for this robot model.
+    #[error("no shipped network for robot `{0}`")]
+    NoShippedNetwork(String),
+    /// The network file is unusable (corrupt, other version, other robot).
+    #[error("network: {0}")]
+    Network(#[from] NetworkFileError),
+}
+
+/// The pure interpretation core: one network, one integrated grid.
+#[derive(Debug, Clone)]
+pub struct Interpreter {
+    /// The network precomputed for the layout plus the registered grid.
+    builder: LocalGridBuilder,
+}
+
+impl Interpreter {
+    /// An interpreter for `model` with the given trained network, clamping
+    /// log-odds at ±`l_max` (the `[neural]` section's `l_max`).
+    pub fn new(
+        model: &RobotModel,
+        network: &TrainedNetwork,
+        l_max: f64,
+    ) -> Result<Interpreter, InterpretError> {
+        let layout = GridLayout::new(model)?;
+        Ok(Interpreter {
+            builder: LocalGridBuilder::new(network, &layout, l_max),
+        })
+    }
+
+    /// An interpreter with the network shipped for `model` (tests, the
+    /// default configuration).
+    pub fn shipped(model: &RobotModel, l_max: f64) -> Result<Interpreter, InterpretError> {
+        let text = cogmap_config::networks::shipped(&model.name)
+            .ok_or_else(|| InterpretError::NoShippedNetwork(model.name.clone()))?;
+        let network = TrainedNetwork::from_json(text, &model.name)?;
+        Interpreter::new(model, &network, l_max)
+    }
+
+    /// Interprets one frame's raw range readings at its odometry pose and
+    /// integrates them; returns the integrated grid.
+    pub fn on_frame(&mut self, frame: &SensorFrame) -> Result<&OccupancyGrid, InterpretError> {
+        self.builder.observe(frame.odometry, &frame.readings)?;
+        Ok(self.builder.grid())
+    }
+
+    /// The integrated grid so far.
+    pub fn grid(&self) -> &OccupancyGrid {
+        self.builder.grid()
+    }
+
+    /// Forgets the integrated grid: a new boundary starts.
+    pub fn reset(&mut self) {
+        self.builder.clear();
+    }
+}
