@@ -399,9 +399,14 @@ impl ObstacleModeller {
         let (line, with) = align(line, &known, self.params.d_epsilon);
         self.phase = Phase::Following { axis };
         self.windows.clear();
-        if let Some(last) = self.lines.last() {
+        // The previous edge: the line that passed the first closing test, if any.
+        let previous = self
+            .closing
+            .map(|l| (l, Some(0)))
+            .or_else(|| self.lines.last().map(|l| (*l, Some(self.lines.len() - 1))));
+        if let Some((last, last_index)) = previous {
             if last.orientation == line.orientation {
-                if with == Some(self.lines.len() - 1) {
+                if with == last_index {
                     // The same edge again (the heading wobbled back): keep following it.
                     return Step::NOTHING;
                 }
