@@ -44,7 +44,7 @@
 use std::time::Duration;
 
 use cogmap_config::geom::normalize_angle;
-use cogmap_config::schema::MapSection;
+use cogmap_config::schema::{MapSection, MotionSection};
 use cogmap_config::{Pose, RobotModel};
 use tokio::sync::{broadcast, mpsc, watch};
 use tokio_util::sync::CancellationToken;
@@ -54,7 +54,7 @@ use crate::map::lines::{align, fit_boundary, polygon_from_lines};
 use crate::map::{AxisLine, LineAcceptance, Orientation, Point};
 use crate::msg::{
     AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, SensorFrame,
-    WallSide,
+    VelocityCmd, WallSide,
 };
 use crate::neural::grid::OccupancyGrid;
 
@@ -77,6 +77,12 @@ pub const FIT_FRAMES: usize = 4;
 /// wall side is chosen.
 pub const SETTLE_FRAMES: usize = 5;
 
+/// How far across the sampling window is searched, in body radii (capped by
+/// half the local grid): far enough for the distance wall following keeps,
+/// not so far that a second, farther boundary (a room wall behind the
+/// obstacle, for the Nomad's 3.6 m grid) is taken for this one.
+pub const REACH_BODY_RADII: f64 = 4.0;
+
 /// March step across the sampling window, as a fraction of a grid cell:
 /// finer than a cell so the first boundary cell is found at its near edge.
 const MARCH_STEP_CELLS: f64 = 0.25;
@@ -96,9 +102,13 @@ pub struct ModellerParams {
     pub d_epsilon: f64,
     /// Side of a local-grid cell, metres (robot model).
     pub cell_size: f64,
-    /// How far across from the robot's centre the window is searched: half
-    /// the local grid (nothing beyond it is interpreted).
+    /// How far across from the robot's centre the window is searched
+    /// ([`REACH_BODY_RADII`], at most half the local grid: nothing beyond it
+    /// is interpreted).
     pub reach: f64,
+    /// Forward speed while approaching an obstacle not yet in the grid, m/s
+    /// (the `[motion]` cruise speed).
+    pub approach_speed: f64,
     /// The side kept on the wall when the grid shows nothing at the start.
     pub default_side: WallSide,
     /// Modelling gives up after this much frame time.
@@ -111,10 +121,10 @@ pub struct ModellerParams {
 }
 
 impl ModellerParams {
-    /// The parameters for `model` with the `[map]` section `map`. Budgets
-    /// (no config key exists for them): 10 minutes, 24 lines, and 20 grid
-    /// widths of travel in search of one line.
-    pub fn new(model: &RobotModel, map: &MapSection) -> ModellerParams {
+    /// The parameters for `model` with the `[map]` and `[motion]` sections.
+    /// Budgets (no config key exists for them): 10 minutes, 24 lines, and 20
+    /// grid widths of travel in search of one line.
+    pub fn new(model: &RobotModel, map: &MapSection, motion: &MotionSection) -> ModellerParams {
         let cell_size = model.local_grid.cell_size;
         let extent = model.local_grid.cells as f64 * cell_size;
         ModellerParams {
@@ -124,7 +134,8 @@ impl ModellerParams {
             acceptance: LineAcceptance::from_config(map),
             d_epsilon: map.d_epsilon,
             cell_size,
-            reach: extent / 2.0,
+            reach: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
+            approach_speed: model.drive.max_speed * motion.cruise_speed_fraction,
             default_side: WallSide::Right,
             max_duration: Duration::from_secs(600),
             max_lines: 24,
@@ -159,6 +170,11 @@ impl Step {
 pub enum Phase {
     /// Standing still while the grid integrates; the count of frames seen.
     Settling(usize),
+    /// Driving straight ahead until the grid shows a boundary.
+    Approaching {
+        /// Travel so far, metres (budget: `max_seek_travel`).
+        travel: f64,
+    },
     /// Seeking the line of the current edge.
     Seeking,
     /// A line was accepted; following it on raw sensors to its end.
@@ -283,7 +299,8 @@ impl ObstacleModeller {
         self.last_pose = Some(pose);
 
         match self.phase.clone() {
-            Phase::Settling(seen) => self.settle(seen, grid, pose),
+            Phase::Settling(seen) => self.settle(seen, grid),
+            Phase::Approaching { travel } => self.approach(travel + moved, grid),
             Phase::Seeking => {
                 self.seek_travel += moved;
                 self.seek(grid, pose)
@@ -303,29 +320,68 @@ impl ObstacleModeller {
         }
     }
 
-    fn settle(&mut self, seen: usize, grid: &OccupancyGrid, pose: Pose) -> Step {
+    fn settle(&mut self, seen: usize, grid: &OccupancyGrid) -> Step {
         if seen == 0 {
             return self.stay(Phase::Settling(1), Some(MotionGoal::Stop));
         }
         if seen < SETTLE_FRAMES {
             return self.stay(Phase::Settling(seen + 1), None);
         }
-        // Count boundary points on either side, across the robot's own heading.
-        let count = |side| self.window_points(grid, pose, pose.theta, side).len();
-        let (left, right) = (count(WallSide::Left), count(WallSide::Right));
-        let side = if left > right {
-            WallSide::Left
-        } else if right > left {
-            WallSide::Right
-        } else {
-            self.params.default_side
-        };
-        self.side = Some(side);
-        self.start_seeking();
+        self.approach(0.0, grid)
+    }
+
+    /// Chooses the side once the grid shows a boundary; until then drives
+    /// straight ahead (the obstacle that started the episode was seen, so
+    /// it is near), within the seek-travel budget.
+    fn approach(&mut self, travel: f64, grid: &OccupancyGrid) -> Step {
+        if let Some(side) = self.nearest_boundary_side(grid) {
+            self.side = Some(side);
+            self.start_seeking();
+            return Step::Continue {
+                goal: Some(MotionGoal::FollowWall { side }),
+                reset_grid: false,
+            };
+        }
+        if travel > self.params.max_seek_travel {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::LostContact));
+        }
+        self.phase = Phase::Approaching { travel };
+        // A held velocity must be refreshed: send it with every frame.
         Step::Continue {
-            goal: Some(MotionGoal::FollowWall { side }),
+            goal: Some(MotionGoal::Velocity(VelocityCmd {
+                v: self.params.approach_speed,
+                omega: 0.0,
+            })),
             reset_grid: false,
         }
+    }
+
+    /// The side of the boundary cell (P > 1 − ε) nearest to the robot in the
+    /// integrated grid, if any: that is the boundary to follow. One straight
+    /// ahead gives the default side (the reactive module turns away from
+    /// the wall side, which puts it there).
+    pub fn nearest_boundary_side(&self, grid: &OccupancyGrid) -> Option<WallSide> {
+        let n = grid.n();
+        let cell = grid.cell_size();
+        let half = n as f64 / 2.0;
+        let probs = grid.robot_frame();
+        let (_, lateral) = probs
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| **p > 1.0 - self.params.epsilon)
+            .map(|(k, _)| {
+                let bx = ((k % n) as f64 + 0.5 - half) * cell;
+                let by = ((k / n) as f64 + 0.5 - half) * cell;
+                (bx.hypot(by), by)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))?;
+        Some(if lateral.abs() < cell {
+            self.params.default_side
+        } else if lateral > 0.0 {
+            WallSide::Left
+        } else {
+            WallSide::Right
+        })
     }
 
     fn stay(&mut self, phase: Phase, goal: Option<MotionGoal>) -> Step {
@@ -368,7 +424,11 @@ impl ObstacleModeller {
         if self.windows.len() > FIT_FRAMES {
             self.windows.remove(0);
         }
-        if self.windows.len() < FIT_FRAMES {
+        // A line needs the robot to have run along the edge for half a
+        // window's length: grids integrated while standing still, or just
+        // after a turn, have seen the edge from one place only.
+        let min_travel = self.params.sampling_window as f64 * self.params.cell_size / 2.0;
+        if self.windows.len() < FIT_FRAMES || self.seek_travel < min_travel {
             return Step::NOTHING;
         }
         let points: Vec<Point> = self
@@ -568,5 +628,459 @@ pub async fn run(
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::geom::Orientation;
+
+    fn khepera() -> RobotModel {
+        RobotModel::resolve("khepera").expect("preset")
+    }
+
+    fn params() -> ModellerParams {
+        ModellerParams::new(
+            &khepera(),
+            &MapSection::default(),
+            &MotionSection::default(),
+        )
+    }
+
+    /// The obstacle of the hand-made scenes: x 0.40–0.60, y 0.40–0.55.
+    fn in_block(x: f64, y: f64) -> bool {
+        (0.40..0.60).contains(&x) && (0.40..0.55).contains(&y)
+    }
+
+    /// A hand-made world: a perfect interpretation of `solid` integrated
+    /// into the grid at `pose`, and a frame (no readings: the modeller reads
+    /// only the grid and the odometry) stamped `t`.
+    struct Scene {
+        grid: OccupancyGrid,
+        t: Duration,
+    }
+
+    impl Scene {
+        fn new() -> Scene {
+            let model = khepera();
+            Scene {
+                grid: OccupancyGrid::new(
+                    model.local_grid.cells as usize,
+                    model.local_grid.cell_size,
+                    4.6,
+                ),
+                t: Duration::ZERO,
+            }
+        }
+
+        fn frame(&mut self, pose: Pose, solid: fn(f64, f64) -> bool) -> SensorFrame {
+            let n = self.grid.n();
+            let cell = self.grid.cell_size();
+            let half = n as f64 / 2.0;
+            let probabilities: Vec<f64> = (0..n * n)
+                .map(|k| {
+                    let bx = ((k % n) as f64 + 0.5 - half) * cell;
+                    let by = ((k / n) as f64 + 0.5 - half) * cell;
+                    let (x, y) = pose.transform_point(bx, by);
+                    if solid(x, y) {
+                        0.99
+                    } else {
+                        0.01
+                    }
+                })
+                .collect();
+            self.grid.update(pose, &probabilities).expect("grid update");
+            self.t += Duration::from_millis(100);
+            SensorFrame {
+                t: self.t,
+                odometry: pose,
+                readings: vec![],
+                bumps: vec![],
+            }
+        }
+
+        fn step(
+            &mut self,
+            modeller: &mut ObstacleModeller,
+            pose: Pose,
+            solid: fn(f64, f64) -> bool,
+        ) -> Step {
+            let frame = self.frame(pose, solid);
+            let step = modeller.on_frame(&frame, &self.grid);
+            if let Step::Continue {
+                reset_grid: true, ..
+            } = step
+            {
+                self.grid.clear();
+            }
+            step
+        }
+    }
+
+    fn pose(x: f64, y: f64, theta_deg: f64) -> Pose {
+        Pose {
+            x,
+            y,
+            theta: theta_deg.to_radians(),
+        }
+    }
+
+    #[test]
+    fn settles_then_follows_the_wall_on_the_side_it_is_seen() {
+        let mut modeller = ObstacleModeller::new(params(), vec![]);
+        let mut scene = Scene::new();
+        // The block's bottom edge 5 cm to the left of a robot heading +x.
+        let at = pose(0.45, 0.35, 0.0);
+        assert_eq!(
+            scene.step(&mut modeller, at, in_block),
+            Step::Continue {
+                goal: Some(MotionGoal::Stop),
+                reset_grid: false
+            }
+        );
+        for _ in 1..SETTLE_FRAMES {
+            assert_eq!(scene.step(&mut modeller, at, in_block), Step::NOTHING);
+        }
+        assert_eq!(
+            scene.step(&mut modeller, at, in_block),
+            Step::Continue {
+                goal: Some(MotionGoal::FollowWall {
+                    side: WallSide::Left
+                }),
+                reset_grid: false
+            }
+        );
+        assert_eq!(modeller.side(), Some(WallSide::Left));
+        assert_eq!(modeller.phase(), &Phase::Seeking);
+
+        // Heading −x instead, the same edge is on the right.
+        let mut modeller = ObstacleModeller::new(params(), vec![]);
+        let mut scene = Scene::new();
+        for _ in 0..=SETTLE_FRAMES {
+            scene.step(&mut modeller, pose(0.45, 0.35, 180.0), in_block);
+        }
+        assert_eq!(modeller.side(), Some(WallSide::Right));
+    }
+
+    #[test]
+    fn approaches_when_nothing_is_seen_and_gives_up_on_a_budget() {
+        let mut p = params();
+        p.max_seek_travel = 0.1;
+        let speed = p.approach_speed;
+        let mut modeller = ObstacleModeller::new(p, vec![]);
+        let mut scene = Scene::new();
+        let nothing = |_: f64, _: f64| false;
+        for _ in 0..SETTLE_FRAMES {
+            scene.step(&mut modeller, pose(0.1, 0.1, 0.0), nothing);
+        }
+        // Straight ahead at the cruise speed, refreshed with every frame.
+        for k in 0..10 {
+            let step = scene.step(
+                &mut modeller,
+                pose(0.1 + 0.01 * k as f64, 0.1, 0.0),
+                nothing,
+            );
+            assert_eq!(
+                step,
+                Step::Continue {
+                    goal: Some(MotionGoal::Velocity(VelocityCmd {
+                        v: speed,
+                        omega: 0.0
+                    })),
+                    reset_grid: false
+                }
+            );
+        }
+        assert!(matches!(modeller.phase(), Phase::Approaching { .. }));
+        let mut last = Step::NOTHING;
+        for k in 10..14 {
+            last = scene.step(
+                &mut modeller,
+                pose(0.1 + 0.01 * k as f64, 0.1, 0.0),
+                nothing,
+            );
+        }
+        assert_eq!(
+            last,
+            Step::Done(ModellingOutcome::Aborted(AbortReason::LostContact))
+        );
+    }
+
+    #[test]
+    fn time_budget_aborts() {
+        let mut p = params();
+        p.max_duration = Duration::from_millis(250);
+        let mut modeller = ObstacleModeller::new(p, vec![]);
+        let mut scene = Scene::new();
+        let steps: Vec<Step> = (0..4)
+            .map(|_| scene.step(&mut modeller, pose(0.45, 0.35, 0.0), in_block))
+            .collect();
+        assert_eq!(
+            steps[3],
+            Step::Done(ModellingOutcome::Aborted(AbortReason::Budget))
+        );
+        assert!(steps[..3]
+            .iter()
+            .all(|s| matches!(s, Step::Continue { .. })));
+    }
+
+    /// One straight leg of a hand-made trace: heading (degrees), start, end.
+    type Leg = (f64, (f64, f64), (f64, f64));
+
+    /// Drives a hand-made, noise-free trace (obstacle on the left, 5 cm off)
+    /// along `legs` of (heading, from, to), turning on the spot between them.
+    fn trace(
+        modeller: &mut ObstacleModeller,
+        scene: &mut Scene,
+        legs: &[Leg],
+    ) -> Option<ModellingOutcome> {
+        let mut heading: Option<f64> = None;
+        for &(theta, (x0, y0), (x1, y1)) in legs {
+            if let Some(h) = heading {
+                // Turn on the spot in 10° steps.
+                let turn = normalize_angle((theta - h).to_radians()).to_degrees();
+                for k in 1..=9 {
+                    let a = h + turn * k as f64 / 9.0;
+                    if let Step::Done(o) = scene.step(modeller, pose(x0, y0, a), in_block) {
+                        return Some(o);
+                    }
+                }
+            }
+            heading = Some(theta);
+            let steps = ((x1 - x0).hypot(y1 - y0) / 0.005).round() as usize;
+            for k in 0..=steps {
+                let f = k as f64 / steps as f64;
+                let at = pose(x0 + f * (x1 - x0), y0 + f * (y1 - y0), theta);
+                if let Step::Done(o) = scene.step(modeller, at, in_block) {
+                    return Some(o);
+                }
+            }
+        }
+        None
+    }
+
+    /// Counter-clockwise around the block, 5 cm off its edges.
+    const AROUND: [Leg; 4] = [
+        (0.0, (0.38, 0.35), (0.65, 0.35)),
+        (90.0, (0.65, 0.35), (0.65, 0.60)),
+        (180.0, (0.65, 0.60), (0.35, 0.60)),
+        (270.0, (0.35, 0.60), (0.35, 0.35)),
+    ];
+
+    #[test]
+    fn closes_the_outline_after_meeting_the_first_and_second_lines_again() {
+        let mut modeller = ObstacleModeller::new(params(), vec![]);
+        let mut scene = Scene::new();
+        let once = trace(&mut modeller, &mut scene, &AROUND);
+        assert_eq!(once, None, "one lap alone must not close the outline");
+        assert_eq!(modeller.lines().len(), 4);
+        // Back along the first edge: passes the first test, still open.
+        let first_again = trace(&mut modeller, &mut scene, &AROUND[..1]);
+        assert_eq!(first_again, None);
+        let Some(ModellingOutcome::Modelled(modelled)) =
+            trace(&mut modeller, &mut scene, &AROUND[1..2])
+        else {
+            panic!("not closed after meeting the second line");
+        };
+        let orientations: Vec<Orientation> = modelled.lines.iter().map(|l| l.orientation).collect();
+        assert_eq!(
+            orientations,
+            [
+                Orientation::Horizontal,
+                Orientation::Vertical,
+                Orientation::Horizontal,
+                Orientation::Vertical
+            ]
+        );
+        let truth = [(0.60, 0.40), (0.60, 0.55), (0.40, 0.55), (0.40, 0.40)];
+        assert_eq!(modelled.polygon.vertices().len(), 4);
+        for (corner, want) in modelled.polygon.vertices().iter().zip(truth) {
+            // The march finds the first occupied cell at its near edge, to a
+            // quarter cell (2.5 mm) — with a perfect grid.
+            assert!(
+                (corner.0 - want.0).abs() <= 0.003 && (corner.1 - want.1).abs() <= 0.003,
+                "corner {corner:?} vs {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn new_lines_align_with_the_maps_lines_within_d_epsilon() {
+        // The map already has the block's bottom edge 2 cm lower (< d_ε = 3 cm)
+        // and a vertical line far from any edge.
+        let known = vec![
+            AxisLine {
+                orientation: Orientation::Horizontal,
+                offset: 0.38,
+                from: 0.0,
+                to: 1.0,
+            },
+            AxisLine {
+                orientation: Orientation::Vertical,
+                offset: 0.9,
+                from: 0.0,
+                to: 1.0,
+            },
+        ];
+        let mut modeller = ObstacleModeller::new(params(), known);
+        let mut scene = Scene::new();
+        trace(&mut modeller, &mut scene, &AROUND[..2]);
+        let lines = modeller.lines();
+        assert_eq!(lines.len(), 2);
+        assert_eq!(lines[0].offset, 0.38, "aligned with the map's line");
+        assert!(
+            (lines[1].offset - 0.60).abs() <= 0.003,
+            "kept: {}",
+            lines[1].offset
+        );
+    }
+
+    #[test]
+    fn following_ends_when_the_heading_leaves_the_line() {
+        let mut modeller = ObstacleModeller::new(params(), vec![]);
+        let mut scene = Scene::new();
+        trace(&mut modeller, &mut scene, &AROUND[..1]);
+        assert_eq!(modeller.phase(), &Phase::Following { axis: 0.0 });
+        // Wobbling 30° off the line is still the same edge…
+        assert_eq!(
+            scene.step(&mut modeller, pose(0.65, 0.35, 30.0), in_block),
+            Step::NOTHING
+        );
+        // …turning past 50° ends it: the grid is reset for the next edge.
+        assert_eq!(
+            scene.step(&mut modeller, pose(0.65, 0.35, 60.0), in_block),
+            Step::Continue {
+                goal: None,
+                reset_grid: true
+            }
+        );
+        assert_eq!(modeller.phase(), &Phase::Seeking);
+    }
+
+    #[test]
+    fn nearest_axis_rounds_to_quarter_turns() {
+        let (axis, off) = nearest_axis(100f64.to_radians());
+        assert!((axis - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!((off - 10f64.to_radians()).abs() < 1e-12);
+        let (axis, _) = nearest_axis(-170f64.to_radians());
+        assert!((axis.abs() - std::f64::consts::PI).abs() < 1e-12);
+    }
+
+    /// The shell's channel ends, with the supervisor's sides.
+    struct Harness {
+        frames: broadcast::Sender<SensorFrame>,
+        mode: watch::Sender<Mode>,
+        goals: mpsc::Receiver<MotionGoal>,
+        outcomes: mpsc::Receiver<ModellingOutcome>,
+        cancel: CancellationToken,
+        actor: tokio::task::JoinHandle<Result<(), BoundaryFollowError>>,
+    }
+
+    fn start_shell(p: ModellerParams) -> Harness {
+        let model = khepera();
+        let interpreter = Interpreter::shipped(&model, 4.6).expect("shipped network");
+        let (frames, frames_rx) = broadcast::channel(16);
+        let (mode, mode_rx) = watch::channel(Mode::Exploring);
+        let (_map, map_rx) = watch::channel(None);
+        let (goals_tx, goals) = mpsc::channel(16);
+        let (outcomes_tx, outcomes) = mpsc::channel(4);
+        let cancel = CancellationToken::new();
+        let actor = tokio::spawn(run(
+            p,
+            interpreter,
+            BoundaryFollowEndpoints {
+                frames: frames_rx,
+                mode: mode_rx,
+                map: map_rx,
+                goals: goals_tx,
+                outcomes: outcomes_tx,
+            },
+            cancel.clone(),
+        ));
+        Harness {
+            frames,
+            mode,
+            goals,
+            outcomes,
+            cancel,
+            actor,
+        }
+    }
+
+    /// A Khepera frame seeing nothing (8 IR readings at the noise floor).
+    fn quiet_frame(t_ms: u64) -> SensorFrame {
+        SensorFrame {
+            t: Duration::from_millis(t_ms),
+            odometry: pose(0.1, 0.1, 0.0),
+            readings: vec![0.0; 8],
+            bumps: vec![false; 2],
+        }
+    }
+
+    /// Sends a frame and lets the actor run.
+    async fn feed(h: &Harness, t_ms: u64) {
+        h.frames
+            .send(quiet_frame(t_ms))
+            .expect("the actor subscribes");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn shell_works_only_while_modelling_and_reports_one_outcome() {
+        let mut p = params();
+        p.max_duration = Duration::from_millis(1000);
+        let mut h = start_shell(p);
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        // Exploring: frames are ignored.
+        feed(&h, 0).await;
+        assert!(h.goals.try_recv().is_err());
+        h.mode.send(Mode::ModellingObstacle).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        feed(&h, 100).await;
+        assert_eq!(h.goals.try_recv().ok(), Some(MotionGoal::Stop));
+        // Frames up to 1.1 s after the episode's first one exceed the budget.
+        for k in 2..=12 {
+            feed(&h, 100 * k).await;
+        }
+        assert_eq!(
+            h.outcomes.try_recv().ok(),
+            Some(ModellingOutcome::Aborted(AbortReason::Budget))
+        );
+        // Still in modelling mode: no second episode, no second outcome.
+        for k in 13..=30 {
+            feed(&h, 100 * k).await;
+        }
+        assert!(h.outcomes.try_recv().is_err());
+        // Back to exploring, then modelling again: a fresh episode starts.
+        h.mode.send(Mode::Exploring).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        while h.goals.try_recv().is_ok() {}
+        h.mode.send(Mode::ModellingObstacle).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        feed(&h, 5000).await;
+        assert_eq!(h.goals.try_recv().ok(), Some(MotionGoal::Stop));
+        // Interrupted by the supervisor: no outcome.
+        h.mode.send(Mode::Exploring).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        assert!(h.outcomes.try_recv().is_err());
+        h.cancel.cancel();
+        let result = h.actor.await.expect("no panic");
+        assert!(result.is_ok(), "{result:?}");
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn shell_fails_on_frames_that_do_not_fit_the_grid() {
+        let h = start_shell(params());
+        h.mode.send(Mode::ModellingObstacle).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        let mut bad = quiet_frame(0);
+        bad.readings.pop();
+        h.frames.send(bad).expect("the actor subscribes");
+        let result = h.actor.await.expect("no panic");
+        assert!(
+            matches!(result, Err(BoundaryFollowError::Interpret(_))),
+            "{result:?}"
+        );
     }
 }

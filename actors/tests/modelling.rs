@@ -17,22 +17,40 @@ use cogmap_config::schema::{MapSection, MotionSection, NeuralSection, SimSection
 use cogmap_config::{RobotModel, World};
 use cogmap_drivers::sim::Simulator;
 
-const PERIOD: Duration = Duration::from_millis(100);
+/// The `[map]` section and frame period used for a robot: the defaults are
+/// Khepera-scale (d_ε = 3 cm, σ = 5 mm for 1 cm cells); the Nomad 200's
+/// 13 cm cells need them scaled (σ about half a cell, d_ε 20 cm), and its
+/// example config polls at 5 Hz.
+fn robot_settings(model: &RobotModel) -> (MapSection, Duration) {
+    if model.name == "nomad200" {
+        let map = MapSection {
+            d_epsilon: 0.2,
+            point_sigma: 0.065,
+            ..MapSection::default()
+        };
+        (map, Duration::from_millis(200))
+    } else {
+        (MapSection::default(), Duration::from_millis(100))
+    }
+}
 
 /// Runs one modelling episode to its end (or `limit` of simulated time).
 fn model_episode(robot: &str, world_toml: &str, seed: u64, limit: Duration) -> ModellingOutcome {
     let model = RobotModel::resolve(robot).expect("preset");
+    let (map, period) = robot_settings(&model);
     let world = World::from_toml_str(world_toml, "test world").expect("world");
     let sim_section = SimSection {
         seed,
         ..SimSection::default()
     };
     let mut sim = Simulator::new(model.clone(), world, &sim_section).expect("simulator");
-    let mut controller = ReactiveController::new(&model, &MotionSection::default(), PERIOD);
+    let mut controller = ReactiveController::new(&model, &MotionSection::default(), period);
     let mut interpreter =
         Interpreter::shipped(&model, NeuralSection::default().l_max).expect("shipped network");
-    let mut modeller =
-        ObstacleModeller::new(ModellerParams::new(&model, &MapSection::default()), vec![]);
+    let mut modeller = ObstacleModeller::new(
+        ModellerParams::new(&model, &map, &MotionSection::default()),
+        vec![],
+    );
     let mut t = Duration::ZERO;
     while t < limit {
         sim.advance_to(t);
@@ -68,7 +86,7 @@ fn model_episode(robot: &str, world_toml: &str, seed: u64, limit: Duration) -> M
             );
         }
         sim.set_command(controller.decide(t).cmd);
-        t += PERIOD;
+        t += period;
     }
     panic!(
         "no outcome within {limit:?}; lines so far {:?}",
@@ -91,6 +109,9 @@ fn corner_error(modelled: &ObstacleModelled, truth: &[(f64, f64)]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The block's true corners, and a box around it with the Khepera just
+/// below its bottom edge, heading +x (block on its left).
+const BLOCK: [(f64, f64); 4] = [(0.40, 0.40), (0.60, 0.40), (0.60, 0.55), (0.40, 0.55)];
 const BLOCK_WORLD: &str = r#"
 name = "block"
 bounds = [0.0, 0.0, 1.0, 1.0]
@@ -99,37 +120,59 @@ start = [0.45, 0.35, 0.0]
 rect = [0.40, 0.40, 0.60, 0.55]
 "#;
 
-#[test]
-fn khepera_models_a_block_from_outside() {
-    let outcome = model_episode("khepera", BLOCK_WORLD, 7, Duration::from_secs(120));
-    let ModellingOutcome::Modelled(modelled) = outcome else {
-        panic!("not modelled: {outcome:?}");
-    };
-    eprintln!("{:?}", modelled.polygon.vertices());
-    assert_eq!(modelled.polygon.vertices().len(), 4);
-    let err = corner_error(
-        &modelled,
-        &[(0.40, 0.40), (0.60, 0.40), (0.60, 0.55), (0.40, 0.55)],
-    );
-    eprintln!("block corner error {err:.4}");
-    assert!(err <= 0.03, "corner error {err:.4} m");
-}
-
+/// A plain room, the Khepera inside near its bottom wall.
+const ROOM: [(f64, f64); 4] = [(0.0, 0.0), (0.5, 0.0), (0.5, 0.3), (0.0, 0.3)];
 const ROOM_WORLD: &str = r#"
 name = "room"
 bounds = [0.0, 0.0, 0.5, 0.3]
 start = [0.25, 0.06, 0.0]
 "#;
 
+/// The Khepera's outlines must have their corners within this of the truth
+/// (two grid cells; measured: at most 1.2 cm over seeds 1–12).
+const KHEPERA_TOLERANCE: f64 = 0.02;
+
+/// Models `world` with the Khepera for each seed and checks the outline.
+fn check_khepera(world: &str, truth: &[(f64, f64)], seeds: std::ops::RangeInclusive<u64>) {
+    for seed in seeds {
+        let outcome = model_episode("khepera", world, seed, Duration::from_secs(200));
+        let ModellingOutcome::Modelled(modelled) = outcome else {
+            panic!("seed {seed}: not modelled: {outcome:?}");
+        };
+        assert_eq!(
+            modelled.polygon.vertices().len(),
+            truth.len(),
+            "seed {seed}: {:?}",
+            modelled.polygon.vertices()
+        );
+        assert_eq!(modelled.lines.len(), truth.len());
+        let err = corner_error(&modelled, truth);
+        assert!(
+            err <= KHEPERA_TOLERANCE,
+            "seed {seed}: corner error {err:.4} m, outline {:?}",
+            modelled.polygon.vertices()
+        );
+    }
+}
+
+#[test]
+fn khepera_models_a_block_from_outside() {
+    check_khepera(BLOCK_WORLD, &BLOCK, 1..=3);
+}
+
+#[test]
+fn khepera_models_a_block_kept_on_its_right() {
+    let world = BLOCK_WORLD.replace("start = [0.45, 0.35, 0.0]", "start = [0.55, 0.35, 3.14159]");
+    check_khepera(&world, &BLOCK, 1..=2);
+}
+
+#[test]
+fn khepera_models_a_block_met_head_on() {
+    let world = BLOCK_WORLD.replace("start = [0.45, 0.35, 0.0]", "start = [0.30, 0.47, 0.0]");
+    check_khepera(&world, &BLOCK, 1..=2);
+}
+
 #[test]
 fn khepera_models_the_room_it_is_in() {
-    let outcome = model_episode("khepera", ROOM_WORLD, 11, Duration::from_secs(200));
-    let ModellingOutcome::Modelled(modelled) = outcome else {
-        panic!("not modelled: {outcome:?}");
-    };
-    eprintln!("{:?}", modelled.polygon.vertices());
-    assert_eq!(modelled.polygon.vertices().len(), 4);
-    let err = corner_error(&modelled, &[(0.0, 0.0), (0.5, 0.0), (0.5, 0.3), (0.0, 0.3)]);
-    eprintln!("room corner error {err:.4}");
-    assert!(err <= 0.03, "corner error {err:.4} m");
+    check_khepera(ROOM_WORLD, &ROOM, 1..=3);
 }
