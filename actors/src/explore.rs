@@ -358,8 +358,8 @@ impl ExploreCore {
 pub struct ExploreEndpoints {
     /// Sensor frames (for the odometry pose and the clock).
     pub frames: broadcast::Receiver<SensorFrame>,
-    /// The latest map from map-update.
-    pub snapshots: watch::Receiver<MapSnapshot>,
+    /// The latest map from map-update (None before its first).
+    pub snapshots: watch::Receiver<Option<MapSnapshot>>,
     /// The supervisor's mode: explore acts only while exploring.
     pub mode: watch::Receiver<Mode>,
     /// Goals for motion.
@@ -411,7 +411,7 @@ pub async fn run(
                     if *mode.borrow() != Mode::Exploring {
                         continue;
                     }
-                    let map = snapshots.borrow().clone();
+                    let Some(map) = snapshots.borrow().clone() else { continue };
                     for output in core.step(frame.t, frame.odometry, &map) {
                         match output {
                             ExploreOutput::Goal(goal) => {

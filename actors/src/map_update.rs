@@ -527,8 +527,8 @@ pub struct MapUpdateEndpoints {
     pub outcomes: Arc<Mutex<mpsc::Receiver<ModellingOutcome>>>,
     /// Decay and failed crossings from explore.
     pub feedback: Arc<Mutex<mpsc::Receiver<MapFeedback>>>,
-    /// Where the latest map is published.
-    pub snapshots: watch::Sender<MapSnapshot>,
+    /// Where the latest map is published (None until the first generation starts).
+    pub snapshots: watch::Sender<Option<MapSnapshot>>,
     /// Incoherencies and modelling results for the supervisor's mode machine.
     pub causes: mpsc::Sender<ModeCause>,
     /// The current mode (detection runs only while exploring).
@@ -568,11 +568,11 @@ pub async fn run(
         None => MapUpdater::new(params.partition, params.min_passage, detector),
     };
     // Readers can tell a resumed map from the last one they saw.
-    let revision_base = snapshots.borrow().revision + 1;
+    let revision_base = snapshots.borrow().as_ref().map_or(0, |s| s.revision + 1);
     let publish = |core: &MapUpdater, base: u64| {
         let mut s = core.snapshot();
         s.revision += base;
-        snapshots.send_replace(s);
+        snapshots.send_replace(Some(s));
     };
     publish(&core, revision_base);
     let mut frames = frames.resubscribe();

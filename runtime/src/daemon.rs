@@ -10,9 +10,9 @@
 //! Channels (DESIGN §2): sensor-poll → `broadcast<SensorFrame>` → motion,
 //! map-update, explore; explore → bounded `mpsc<MotionGoal>` → motion;
 //! explore → `mpsc<MapFeedback>` → map-update (decay, failed crossings);
-//! boundary-follow → `mpsc<ModellingOutcome>` → map-update (its sender is
-//! held for the boundary-follow actor); map-update → `watch<MapSnapshot>` →
-//! explore; map-update → the supervisor's `mpsc<ModeCause>` (incoherency,
+//! boundary-follow (with interpretation inside it) → `mpsc<MotionGoal>` →
+//! motion and → `mpsc<ModellingOutcome>` → map-update; map-update →
+//! `watch<Option<MapSnapshot>>` → explore and boundary-follow; map-update → the supervisor's `mpsc<ModeCause>` (incoherency,
 //! modelled, aborted) → the mode `watch` read by map-update and explore.
 //! The map is persisted through a [`FileMapStore`] under `state.dir`.
 
@@ -21,11 +21,11 @@ use std::future::Future;
 use std::sync::Arc;
 use std::time::Duration;
 
+use cogmap_actors::boundary_follow::{self, BoundaryFollowEndpoints, ModellerParams};
 use cogmap_actors::explore::{self, ExploreEndpoints, ExploreParams, Strategy};
+use cogmap_actors::interpret::Interpreter;
 use cogmap_actors::map::{Explorer, MapState, PartitionParams};
-use cogmap_actors::map_update::{
-    self, IncoherencyDetector, IncoherencyParams, MapUpdateEndpoints, MapUpdateParams, MapUpdater,
-};
+use cogmap_actors::map_update::{self, IncoherencyParams, MapUpdateEndpoints, MapUpdateParams};
 use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
 use cogmap_actors::msg::{
     MapFeedback, MapSnapshot, ModellingOutcome, MotionGoal, SensorFrame, StopReason,
@@ -55,19 +55,28 @@ pub const MOTION: &str = "motion";
 pub const MAP_UPDATE: &str = "map-update";
 /// The explore actor's name.
 pub const EXPLORE: &str = "explore";
+/// The boundary-follow actor's name (interpretation runs inside it).
+pub const BOUNDARY_FOLLOW: &str = "boundary-follow";
 /// Every actor the daemon runs today, in start order.
-pub const ACTORS: &[&str] = &[SENSOR_POLL, MOTION, MAP_UPDATE, EXPLORE];
+pub const ACTORS: &[&str] = &[SENSOR_POLL, MOTION, MAP_UPDATE, EXPLORE, BOUNDARY_FOLLOW];
 
-/// A modelling episode without an outcome within this long is aborted (so a
-/// boundary-follow that lost its obstacle, or none at all, cannot hold the
-/// robot in modelling mode for ever).
-const MODELLING_BUDGET: Duration = Duration::from_secs(120);
+/// A modelling episode without an outcome this long after boundary-follow's
+/// own budget is aborted by map-update (so a boundary-follow generation that
+/// died mid-episode cannot hold the robot in modelling mode for ever).
+const MODELLING_GRACE: Duration = Duration::from_secs(30);
 /// Feedback messages that may wait for map-update.
 const FEEDBACK_BUFFER: usize = 16;
+
+/// The actors of the learning loop (paper Fig. 5), started after sensor-poll and motion.
+pub const LEARNING_ACTORS: &[&str] = &[MAP_UPDATE, EXPLORE, BOUNDARY_FOLLOW];
 
 /// How the learning loop runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LoopOptions {
+    /// Run the learning loop (map-update, explore, boundary-follow). Without
+    /// it only sensor-poll and motion run: the reactive wander alone (a
+    /// baseline, and the plain set-up the supervision tests use).
+    pub learning: bool,
     /// Active or random target selection.
     pub strategy: Strategy,
     /// Continue the map persisted under `state.dir` (the daemon); batch
@@ -188,6 +197,7 @@ pub async fn run(
         ),
     };
     let options = LoopOptions {
+        learning: true,
         strategy: Strategy::Active,
         resume: true,
     };
@@ -215,14 +225,18 @@ pub async fn supervise(
     options: LoopOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
-    if let Some(unknown) = faults
-        .actors()
-        .into_iter()
-        .find(|a| !ACTORS.contains(&a.as_str()))
-    {
+    if let Some(unknown) = faults.actors().into_iter().find(|a| {
+        !ACTORS.contains(&a.as_str())
+            || (!options.learning && LEARNING_ACTORS.contains(&a.as_str()))
+    }) {
+        let running: Vec<&str> = ACTORS
+            .iter()
+            .copied()
+            .filter(|a| options.learning || !LEARNING_ACTORS.contains(a))
+            .collect();
         return Err(CommandError::Input(format!(
-            "--inject-panic {unknown}@…: no actor named {unknown:?} (actors: {})",
-            ACTORS.join(", ")
+            "--inject-panic {unknown}@…: no actor named {unknown:?} in this run (actors: {})",
+            running.join(", ")
         )));
     }
     let journal = Journal::new();
@@ -232,9 +246,8 @@ pub async fn supervise(
     // keeps the channel open so motion keeps its goal.
     let (goals_tx, goals_rx) = mpsc::channel::<MotionGoal>(GOAL_BUFFER);
     let goals = Arc::new(Mutex::new(goals_rx));
-    // The sender is for boundary-follow (paper §III-C): until it is wired,
-    // modelling episodes end by map-update's budget.
-    let (_outcomes_tx, outcomes_rx) = mpsc::channel::<ModellingOutcome>(GOAL_BUFFER);
+    // boundary-follow → map-update (which tells the supervisor).
+    let (outcomes_tx, outcomes_rx) = mpsc::channel::<ModellingOutcome>(GOAL_BUFFER);
     let outcomes = Arc::new(Mutex::new(outcomes_rx));
     let (feedback_tx, feedback_rx) = mpsc::channel::<MapFeedback>(FEEDBACK_BUFFER);
     let feedback = Arc::new(Mutex::new(feedback_rx));
@@ -246,15 +259,8 @@ pub async fn supervise(
     let partition_params = PartitionParams::from_config(&config.map);
     let min_passage = 2.0 * model.body_radius + config.map.door_margin;
     let incoherency = IncoherencyParams::for_model(model);
-    let initial = {
-        let detector = IncoherencyDetector::new(model, incoherency.clone());
-        match store.latest() {
-            Some(state) => MapUpdater::resume(&state, min_passage, detector)
-                .map_err(|e| CommandError::Input(e.to_string()))?,
-            None => MapUpdater::new(partition_params, min_passage, detector),
-        }
-    };
-    let (snapshots_tx, snapshots_rx) = watch::channel::<MapSnapshot>(initial.snapshot());
+    // map-update publishes the first snapshot when it starts (resumed or empty).
+    let (snapshots_tx, snapshots_rx) = watch::channel::<Option<MapSnapshot>>(None);
     let obstacles_modelled = Arc::new(AtomicU32::new(0));
     let utility_curve = Arc::new(std::sync::Mutex::new(Vec::<[f64; 2]>::new()));
 
@@ -303,74 +309,105 @@ pub async fn supervise(
     };
     supervisor.add_child(MOTION, motion_factory);
 
-    let map_update_params = MapUpdateParams {
-        partition: partition_params,
-        min_passage,
-        incoherency,
-        model: model.clone(),
-        modelling_budget: MODELLING_BUDGET,
-        // Until the boundary-follow actor is wired, nothing could model the
-        // obstacle: switching to modelling would only idle the robot.
-        report_incoherency: false,
-    };
-    let map_update_factory: ActorFactory = {
-        let frames = frames_tx.clone();
-        let mode = supervisor.mode();
-        let causes = supervisor.mode_causes();
-        let store = store.clone();
-        let obstacles_modelled = obstacles_modelled.clone();
-        Box::new(move |ctx: ActorContext| {
-            let endpoints = MapUpdateEndpoints {
-                frames: frames.subscribe(),
-                outcomes: outcomes.clone(),
-                feedback: feedback.clone(),
-                snapshots: snapshots_tx.clone(),
-                causes: causes.clone(),
-                mode: mode.clone(),
-                store: store.clone(),
-                obstacles_modelled: obstacles_modelled.clone(),
-            };
-            let params = map_update_params.clone();
-            Box::pin(async move {
-                map_update::run(params, endpoints, ctx.cancel)
-                    .await
-                    .map_err(Into::into)
+    if options.learning {
+        let network = crate::training::resolve_network(config, model, None)
+            .map_err(|e| CommandError::Input(e.to_string()))?;
+        let interpreter = Interpreter::new(model, &network, config.neural.l_max)
+            .map_err(|e| CommandError::Input(format!("the interpretation network: {e}")))?;
+        let modeller_params = ModellerParams::new(model, &config.map, &config.motion);
+        let map_update_params = MapUpdateParams {
+            partition: partition_params,
+            min_passage,
+            incoherency,
+            model: model.clone(),
+            modelling_budget: modeller_params.max_duration + MODELLING_GRACE,
+            report_incoherency: true,
+        };
+        let boundary_follow_factory: ActorFactory = {
+            let frames = frames_tx.clone();
+            let mode = supervisor.mode();
+            let map = snapshots_rx.clone();
+            let goals = goals_tx.clone();
+            Box::new(move |ctx: ActorContext| {
+                // A restarted generation starts with an empty local grid.
+                let mut interpreter = interpreter.clone();
+                interpreter.reset();
+                let endpoints = BoundaryFollowEndpoints {
+                    frames: frames.subscribe(),
+                    mode: mode.clone(),
+                    map: map.clone(),
+                    goals: goals.clone(),
+                    outcomes: outcomes_tx.clone(),
+                };
+                let params = modeller_params.clone();
+                Box::pin(async move {
+                    boundary_follow::run(params, interpreter, endpoints, ctx.cancel)
+                        .await
+                        .map_err(Into::into)
+                })
             })
-        })
-    };
-    supervisor.add_child(MAP_UPDATE, map_update_factory);
+        };
 
-    let explorer = Explorer::from_config(&config.explore);
-    let seed = config.sim.seed;
-    let body_radius = model.body_radius;
-    let explore_factory: ActorFactory = {
-        let frames = frames_tx.clone();
-        let mode = supervisor.mode();
-        let utility_curve = utility_curve.clone();
-        Box::new(move |ctx: ActorContext| {
-            let endpoints = ExploreEndpoints {
-                frames: frames.subscribe(),
-                snapshots: snapshots_rx.clone(),
-                mode: mode.clone(),
-                goals: goals_tx.clone(),
-                feedback: feedback_tx.clone(),
-                utility_curve: utility_curve.clone(),
-            };
-            // A restarted generation draws other directions than the one that failed.
-            let params = ExploreParams::for_robot(
-                explorer,
-                options.strategy,
-                body_radius,
-                seed ^ u64::from(ctx.generation).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-            );
-            Box::pin(async move {
-                explore::run(params, endpoints, ctx.cancel)
-                    .await
-                    .map_err(Into::into)
+        let map_update_factory: ActorFactory = {
+            let frames = frames_tx.clone();
+            let mode = supervisor.mode();
+            let causes = supervisor.mode_causes();
+            let store = store.clone();
+            let obstacles_modelled = obstacles_modelled.clone();
+            Box::new(move |ctx: ActorContext| {
+                let endpoints = MapUpdateEndpoints {
+                    frames: frames.subscribe(),
+                    outcomes: outcomes.clone(),
+                    feedback: feedback.clone(),
+                    snapshots: snapshots_tx.clone(),
+                    causes: causes.clone(),
+                    mode: mode.clone(),
+                    store: store.clone(),
+                    obstacles_modelled: obstacles_modelled.clone(),
+                };
+                let params = map_update_params.clone();
+                Box::pin(async move {
+                    map_update::run(params, endpoints, ctx.cancel)
+                        .await
+                        .map_err(Into::into)
+                })
             })
-        })
-    };
-    supervisor.add_child(EXPLORE, explore_factory);
+        };
+        supervisor.add_child(MAP_UPDATE, map_update_factory);
+
+        let explorer = Explorer::from_config(&config.explore);
+        let seed = config.sim.seed;
+        let body_radius = model.body_radius;
+        let explore_factory: ActorFactory = {
+            let frames = frames_tx.clone();
+            let mode = supervisor.mode();
+            let utility_curve = utility_curve.clone();
+            Box::new(move |ctx: ActorContext| {
+                let endpoints = ExploreEndpoints {
+                    frames: frames.subscribe(),
+                    snapshots: snapshots_rx.clone(),
+                    mode: mode.clone(),
+                    goals: goals_tx.clone(),
+                    feedback: feedback_tx.clone(),
+                    utility_curve: utility_curve.clone(),
+                };
+                // A restarted generation draws other directions than the one that failed.
+                let params = ExploreParams::for_robot(
+                    explorer,
+                    options.strategy,
+                    body_radius,
+                    seed ^ u64::from(ctx.generation).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                );
+                Box::pin(async move {
+                    explore::run(params, endpoints, ctx.cancel)
+                        .await
+                        .map_err(Into::into)
+                })
+            })
+        };
+        supervisor.add_child(EXPLORE, explore_factory);
+        supervisor.add_child(BOUNDARY_FOLLOW, boundary_follow_factory);
+    }
 
     tracing::info!(
         robot = %model.name,

@@ -122,11 +122,21 @@ fn the_report_has_the_design_fields_and_the_same_seed_gives_the_same_report() {
     assert_eq!(a["seed"], 3);
     assert_eq!(a["explorer"], "active");
     assert_eq!(a["sim_time_s"], 90.0);
-    // The map is empty until the learning loop lands: nothing covered, all misclassified.
-    assert_eq!(a["partitions"], 0);
-    assert_eq!(a["error"], 1.0);
-    assert_eq!(a["coverage"], 0.0);
-    assert!(a["distance_m"].as_f64().expect("number") > 2.0, "{a:#}");
+    // The learned map's figures are consistent (loop_sim.rs checks what is learned).
+    let (error, coverage) = (
+        a["error"].as_f64().unwrap_or(-1.0),
+        a["coverage"].as_f64().unwrap_or(-1.0),
+    );
+    assert!(
+        (0.0..=1.0).contains(&error) && (0.0..=1.0).contains(&coverage),
+        "{a:#}"
+    );
+    assert!(
+        a["free_partitions"].as_u64() <= a["partitions"].as_u64(),
+        "{a:#}"
+    );
+    // Boundary following is slow: the robot still moves a metre in 90 s.
+    assert!(a["distance_m"].as_f64().expect("number") > 0.5, "{a:#}");
     assert_eq!(a["collisions"], 0);
     assert_eq!(a["escalated"], false);
 

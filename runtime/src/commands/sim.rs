@@ -91,6 +91,10 @@ pub struct BatchOptions {
     pub duration: Duration,
     /// How the explore actor selects its targets.
     pub explorer: Explorer,
+    /// Run the learning loop (what `cogmap sim` does); `false` (the
+    /// default) runs the reactive wander alone, the baseline the supervision
+    /// tests and the wander benchmark use.
+    pub learning: bool,
     /// Scheduled panics.
     pub inject_panic: Vec<Injection>,
     /// Show a progress bar (only drawn on a terminal).
@@ -196,6 +200,7 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
         Box::new(driver),
         FaultPlan::new(options.inject_panic.iter().cloned()),
         LoopOptions {
+            learning: options.learning,
             strategy: options.explorer.into(),
             resume: false,
         },
@@ -301,6 +306,7 @@ pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError>
     let options = BatchOptions {
         duration,
         explorer: args.explorer,
+        learning: true,
         inject_panic: args.inject_panic.clone(),
         progress: true,
     };
