@@ -418,12 +418,17 @@ impl MapUpdater {
     fn changed(&mut self) {
         self.graph = Arc::new(TopologicalGraph::build(&self.map, self.min_passage));
         self.revision += 1;
-        // Ids may have changed under the robot: the next frame re-locates it.
-        self.current = self
+        // If the partition holding the robot kept its id the robot is still
+        // in it; otherwise (a new partition, a new map) the next frame
+        // enters, and counts, the one that holds it now.
+        let holder = self
             .pose
             .and_then(|p| self.map.partition_at(p.x, p.y))
             .filter(|q| q.label == Label::Free)
             .map(|q| q.id);
+        if holder != self.current {
+            self.current = None;
+        }
     }
 
     /// Inserts a modelled obstacle: classified as an obstacle or the room's
