@@ -267,6 +267,58 @@ mod tests {
         let _ = std::fs::remove_dir_all(dir.parent().expect("parent"));
     }
 
+    fn small_map() -> MapState {
+        use cogmap_actors::map::{BoundaryKind, PartitionParams, Partitioning, RectilinearPolygon};
+        let mut p = Partitioning::new(PartitionParams::default());
+        let room = RectilinearPolygon::from_rect(&cogmap_config::Rect::from([0.0, 0.0, 1.0, 0.5]));
+        p.insert_obstacle(&room, BoundaryKind::Enclosure)
+            .expect("inserts");
+        MapState::capture(&p, &[])
+    }
+
+    #[test]
+    fn the_map_store_saves_atomically_and_a_reopened_store_resumes_it() {
+        let dir = temp_dir("map-store");
+        let store = FileMapStore::open(&dir, true).expect("no file yet: empty");
+        assert_eq!(store.load().expect("loads"), None);
+        let state = small_map();
+        store.save(&state).expect("saves");
+        assert_eq!(store.load().expect("loads"), Some(state.clone()));
+        assert!(dir.join(MAP_FILE).exists());
+        assert!(!dir.join(format!(".{MAP_FILE}.tmp")).exists());
+        // A restarted daemon resumes the file; a batch run starts afresh.
+        let resumed = FileMapStore::open(&dir, true).expect("opens");
+        assert_eq!(resumed.latest(), Some(state.clone()));
+        let fresh = FileMapStore::open(&dir, false).expect("opens");
+        assert_eq!(fresh.latest(), None);
+        // The exit hook writes the latest copy back.
+        std::fs::remove_file(dir.join(MAP_FILE)).expect("removed");
+        let session = SessionRecord {
+            reason: EndReason::Shutdown,
+            run_time_s: 1.0,
+            actor_restarts: BTreeMap::new(),
+            driver: DriverCounts::default(),
+        };
+        let mut hooks: Vec<Box<dyn PersistHook>> = vec![Box::new(MapHook(Arc::new(resumed)))];
+        persist_all(&dir, &mut hooks, &session).expect("persists");
+        let text = std::fs::read_to_string(dir.join(MAP_FILE)).expect("written");
+        assert_eq!(MapState::from_json(&text, "map").expect("parses"), state);
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn a_corrupt_map_file_is_refused_naming_it() {
+        let dir = temp_dir("map-corrupt");
+        std::fs::create_dir_all(&dir).expect("dir");
+        std::fs::write(dir.join(MAP_FILE), "[1, 2").expect("written");
+        let err = FileMapStore::open(&dir, true).unwrap_err();
+        assert!(matches!(err, PersistError::BadMap { .. }), "{err}");
+        assert!(err.to_string().contains(MAP_FILE), "{err}");
+        // Without resume the file is not read at all.
+        assert!(FileMapStore::open(&dir, false).is_ok());
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
     #[test]
     fn an_unwritable_dir_is_an_error_naming_it() {
         let file = temp_dir("blocker");

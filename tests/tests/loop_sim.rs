@@ -1,0 +1,139 @@
+//! The learning loop end to end (paper Fig. 5) over the real simulator, in
+//! paused time: sensor-poll, motion, map-update, explore and boundary-follow
+//! learn SOME map of `lab` from raw readings and odometry alone; the report
+//! is that map evaluated against the true world; the same seed gives the
+//! same run. And the daemon's map persistence: `map.json` written on
+//! shutdown, resumed by the next daemon, a corrupt one refused with its name.
+
+use std::time::Duration;
+
+use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
+use cogmap_actors::map::{MapState, PartitionParams};
+use cogmap_config::{Config, World};
+use cogmap_runtime::commands::sim::{run_batch, BatchOptions, BatchRun, Explorer};
+use cogmap_runtime::daemon;
+use cogmap_tests::scratch_dir;
+
+fn paused_config(tag: &str, seed: u64) -> Config {
+    let mut config = Config::default();
+    config.sim.real_time = false;
+    config.sim.seed = seed;
+    config.state.dir = scratch_dir(tag).join("state");
+    config
+}
+
+async fn learn(config: &Config, seconds: u64, explorer: Explorer) -> BatchRun {
+    let options = BatchOptions {
+        duration: Duration::from_secs(seconds),
+        explorer,
+        learning: true,
+        ..BatchOptions::default()
+    };
+    run_batch(config, &options).await.expect("the run starts")
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_loop_learns_a_map_of_the_lab_and_a_seed_repeats_it() {
+    let config = paused_config("loop-learn", 1);
+    let run = learn(&config, 1800, Explorer::Active).await;
+    let r = &run.report;
+    assert!(!r.escalated);
+    assert_eq!(r.actor_restarts, 0);
+    // Something was modelled and inserted: the map is no longer empty.
+    assert!(r.obstacles_modelled >= 1, "{r:?}");
+    assert!(r.partitions > 0 && r.free_partitions > 0, "{r:?}");
+    assert!(
+        r.free_partitions < r.partitions,
+        "some partition is occupied"
+    );
+    assert_eq!(r.partitions as usize, run.map.len());
+    // The learned map covers most of the room and beats an empty map (e = 1).
+    assert!(r.coverage > 0.5, "coverage {}", r.coverage);
+    assert!(r.error < 0.5, "error {}", r.error);
+    // Once partitions exist the explorer selects targets and U_m is recorded.
+    let curve = &r.utility_curve;
+    assert!(curve.len() >= 3, "{curve:?}");
+    assert!(curve.windows(2).all(|w| w[1][0] >= w[0][0]), "{curve:?}");
+    assert!(curve.iter().all(|p| p[1] > 0.0 && p[1] <= 2.0), "{curve:?}");
+    assert!(
+        curve.last().map(|p| p[1]) < curve.first().map(|p| p[1]),
+        "U_m falls while the map is explored: {curve:?}"
+    );
+    // The map was persisted where the config says.
+    let text = std::fs::read_to_string(config.state.dir.join("map.json")).expect("map.json");
+    let state = MapState::from_json(&text, "map.json").expect("a map state");
+    assert_eq!(state.partitions.len(), run.map.len());
+
+    // The same seed: the same map, the same report (wall time apart).
+    let again = learn(
+        &paused_config("loop-learn-again", 1),
+        1800,
+        Explorer::Active,
+    )
+    .await;
+    let mut a = run.report.clone();
+    let mut b = again.report.clone();
+    a.wall_time_s = 0.0;
+    b.wall_time_s = 0.0;
+    assert_eq!(a, b);
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_random_explorer_is_reported_and_runs_the_same_loop() {
+    let config = paused_config("loop-random", 1);
+    let run = learn(&config, 1800, Explorer::Random).await;
+    let r = &run.report;
+    assert_eq!(serde_json::to_value(r).expect("json")["explorer"], "random");
+    assert!(r.partitions > 0, "{r:?}");
+    assert!(!r.utility_curve.is_empty());
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_daemon_resumes_its_persisted_map_and_refuses_a_corrupt_one() {
+    let config = paused_config("loop-resume", 1);
+    std::fs::create_dir_all(&config.state.dir).expect("state dir");
+    // A map from an earlier life of the daemon: the ideal lab.
+    let world = World::resolve("lab").expect("built-in");
+    let (lab, _) =
+        ideal_map(&world, PartitionParams::default(), InsertionOrder::Given, 0).expect("ideal map");
+    let before = MapState::capture(&lab, &[]);
+    std::fs::write(config.state.dir.join("map.json"), before.to_json()).expect("written");
+
+    let summary = daemon::run(config.clone(), tokio::time::sleep(Duration::from_secs(20)))
+        .await
+        .expect("a clean run");
+    let after = summary.learning.map.expect("map-update ran");
+    let rects = |s: &MapState| {
+        s.partitions
+            .iter()
+            .map(|p| (p.id, p.rect, p.label))
+            .collect::<Vec<_>>()
+    };
+    // Nothing new was modelled in 20 s: the same partitions, and the robot
+    // was counted in the one it started in (the map was really in use).
+    assert_eq!(summary.learning.obstacles_modelled, 0);
+    assert_eq!(rects(&after), rects(&before));
+    let start = lab.partition_at(0.1, 0.1).expect("free").id;
+    let visits = after
+        .partitions
+        .iter()
+        .find(|p| p.id == start)
+        .map(|p| p.visits);
+    assert!(visits.is_some_and(|v| v > 0.0), "{visits:?}");
+    // …and written back on shutdown.
+    let text = std::fs::read_to_string(config.state.dir.join("map.json")).expect("map.json");
+    assert_eq!(
+        MapState::from_json(&text, "map.json").expect("parses"),
+        after
+    );
+    // Explore used the resumed graph: it selected targets at once.
+    assert!(!summary.learning.utility_curve.is_empty());
+
+    // A corrupt map file stops the daemon at start, naming the file (exit 2).
+    std::fs::write(config.state.dir.join("map.json"), "{ not json").expect("written");
+    let err = daemon::run(config.clone(), std::future::pending())
+        .await
+        .expect_err("refused");
+    assert_eq!(err.exit_code(), 2, "{err}");
+    assert!(err.to_string().contains("map.json"), "{err}");
+}
