@@ -573,6 +573,8 @@ pub async fn run(
         None => MapUpdater::new(params.partition, params.min_passage, detector),
     };
     // Readers can tell a resumed map from the last one they saw.
+    // Saved at once: the store (and map.json) always holds the map in use.
+    store.save(&core.state())?;
     let revision_base = snapshots.borrow().as_ref().map_or(0, |s| s.revision + 1);
     let publish = |core: &MapUpdater, base: u64| {
         let mut s = core.snapshot();

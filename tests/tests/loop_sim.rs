@@ -137,3 +137,70 @@ async fn the_daemon_resumes_its_persisted_map_and_refuses_a_corrupt_one() {
     assert_eq!(err.exit_code(), 2, "{err}");
     assert!(err.to_string().contains("map.json"), "{err}");
 }
+
+#[tokio::test(start_paused = true)]
+async fn a_restarted_map_update_continues_the_map_and_an_escalation_persists_it() {
+    use cogmap_actors::explore::Strategy;
+    use cogmap_runtime::daemon::LoopOptions;
+    use cogmap_runtime::fault::FaultPlan;
+    use cogmap_runtime::supervisor::End;
+
+    let mut config = paused_config("loop-escalate", 1);
+    config.supervisor.intensity_restarts = 2;
+    std::fs::create_dir_all(&config.state.dir).expect("state dir");
+    let world = World::resolve("lab").expect("built-in");
+    let (lab, _) =
+        ideal_map(&world, PartitionParams::default(), InsertionOrder::Given, 0).expect("ideal map");
+    let before = MapState::capture(&lab, &[]);
+    std::fs::write(config.state.dir.join("map.json"), before.to_json()).expect("written");
+
+    let model = config.robot_model().expect("model");
+    let (driver, _probe) = daemon::open_simulator(&config, &model).expect("simulator");
+    let faults = FaultPlan::new(
+        ["map-update@2.0", "map-update@4.0", "map-update@6.0"]
+            .iter()
+            .map(|s| s.parse().expect("an injection")),
+    );
+    let options = LoopOptions {
+        learning: true,
+        strategy: Strategy::Active,
+        resume: true,
+    };
+    let summary = daemon::supervise(
+        &config,
+        &model,
+        Box::new(driver),
+        faults,
+        options,
+        std::future::pending(),
+    )
+    .await
+    .expect("starts");
+    assert!(
+        matches!(&summary.end, End::Escalated { actor, .. } if actor == "map-update"),
+        "{:?}",
+        summary.end
+    );
+    // Two restarts, the third failure escalated.
+    assert_eq!(summary.restarts["map-update"], 2);
+    // Every generation resumed the same partitions; the last one's map,
+    // visit counters included, was persisted on escalation.
+    let after = summary.learning.map.expect("a map");
+    let shape = |s: &MapState| {
+        s.partitions
+            .iter()
+            .map(|p| (p.id, p.rect, p.label))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(shape(&after), shape(&before));
+    let text = std::fs::read_to_string(config.state.dir.join("map.json")).expect("map.json");
+    assert_eq!(
+        MapState::from_json(&text, "map.json").expect("parses"),
+        after
+    );
+    let start = lab.partition_at(0.1, 0.1).expect("free").id;
+    assert!(after
+        .partitions
+        .iter()
+        .any(|p| p.id == start && p.visits > 0.0));
+}
