@@ -61,37 +61,12 @@ impl ResponseScale {
     }
 }
 
-/// The model's nominal IR response at `distance` (its table, linearly
-/// interpolated; the noise floor beyond it). Per-sensor gains are not
-/// applied: the controller reacts to nominal levels.
-fn ir_response(ir: &IrModel, distance: f64) -> f64 {
-    let table = &ir.response;
-    let Some(first) = table.first() else {
-        return ir.noise_floor;
-    };
-    if distance <= first[0] {
-        return first[1];
-    }
-    for pair in table.windows(2) {
-        let ([d0, v0], [d1, v1]) = (pair[0], pair[1]);
-        if distance <= d1 {
-            let f = if d1 > d0 {
-                (distance - d0) / (d1 - d0)
-            } else {
-                1.0
-            };
-            return v0 + f * (v1 - v0);
-        }
-    }
-    ir.noise_floor
-}
-
 /// The IR activation scale of a model: the counts it reads at the react
 /// and contact ranges. A degenerate table (no rise towards contact) falls
 /// back to the noise floor and the largest value.
 fn ir_scale(ir: &IrModel, params: &MotionSection) -> ResponseScale {
-    let react = ir_response(ir, params.ir_react_range * ir.range_max);
-    let contact = ir_response(ir, params.ir_contact_range * ir.range_max);
+    let react = ir.response_at(params.ir_react_range * ir.range_max);
+    let contact = ir.response_at(params.ir_contact_range * ir.range_max);
     if react > 0.0 && contact > react {
         ResponseScale::IrCounts { react, contact }
     } else {
@@ -586,9 +561,9 @@ mod tests {
         };
         assert!((react - 125.0).abs() < 1e-9, "{react}");
         assert!((contact - 1000.0).abs() < 1e-9, "{contact}");
-        assert!((ir_response(&k.ir, 0.015) - 725.0).abs() < 1e-9);
-        assert_eq!(ir_response(&k.ir, 0.5), k.ir.noise_floor);
-        assert_eq!(ir_response(&k.ir, 0.001), 1023.0);
+        assert!((k.ir.response_at(0.015) - 725.0).abs() < 1e-9);
+        assert_eq!(k.ir.response_at(0.5), k.ir.noise_floor);
+        assert_eq!(k.ir.response_at(0.001), 1023.0);
     }
 
     #[test]

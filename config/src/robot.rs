@@ -124,6 +124,35 @@ pub struct IrModel {
     pub rays: u32,
 }
 
+impl IrModel {
+    /// The nominal reading at `distance` metres: the response table linearly
+    /// interpolated, its first value closer than the table, the noise floor
+    /// beyond the table or beyond `range_max`. No per-sensor gain, no noise.
+    pub fn response_at(&self, distance: f64) -> f64 {
+        if distance.is_nan() || distance > self.range_max {
+            return self.noise_floor;
+        }
+        let Some(first) = self.response.first() else {
+            return self.noise_floor;
+        };
+        if distance <= first[0] {
+            return first[1];
+        }
+        for pair in self.response.windows(2) {
+            let ([d0, v0], [d1, v1]) = (pair[0], pair[1]);
+            if distance <= d1 {
+                let f = if d1 > d0 {
+                    (distance - d0) / (d1 - d0)
+                } else {
+                    1.0
+                };
+                return v0 + f * (v1 - v0);
+            }
+        }
+        self.noise_floor
+    }
+}
+
 impl Default for IrModel {
     fn default() -> Self {
         // The published Khepera II calibration of DESIGN §7.

@@ -230,7 +230,7 @@ impl SensorSuite {
     /// the noise floor beyond `range_max`, above the table's last distance
     /// and for an empty table.
     pub fn ir_response(&self, distance: f64) -> f64 {
-        ir_response(&self.ir, distance)
+        self.ir.response_at(distance)
     }
 
     fn read_ir(&self, s: &RangeSensor, scene: &Scene, pose: Pose, rng: &mut impl Rng) -> f64 {
@@ -241,7 +241,7 @@ impl SensorSuite {
         for ray in &s.rays {
             let angle = axis + ray.offset;
             if let Some(hit) = scene.cast(origin, angle, self.ir.range_max) {
-                let e = (ir_response(&self.ir, hit.distance) - floor).max(0.0);
+                let e = (self.ir.response_at(hit.distance) - floor).max(0.0);
                 excess = excess.max(e * ray.weight * hit.incidence(angle).cos());
             }
         }
@@ -314,30 +314,4 @@ impl SensorSuite {
             })
             .collect()
     }
-}
-
-/// The IR table lookup (see [`SensorSuite::ir_response`]).
-fn ir_response(ir: &IrModel, distance: f64) -> f64 {
-    if distance.is_nan() || distance > ir.range_max {
-        return ir.noise_floor;
-    }
-    let table = &ir.response;
-    let Some(first) = table.first() else {
-        return ir.noise_floor;
-    };
-    if distance <= first[0] {
-        return first[1];
-    }
-    for w in table.windows(2) {
-        let ([d0, v0], [d1, v1]) = (w[0], w[1]);
-        if distance <= d1 {
-            let f = if d1 > d0 {
-                (distance - d0) / (d1 - d0)
-            } else {
-                1.0
-            };
-            return v0 + f * (v1 - v0);
-        }
-    }
-    ir.noise_floor
 }
