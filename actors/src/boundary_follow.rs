@@ -50,7 +50,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio_util::sync::CancellationToken;
 
 use crate::interpret::{InterpretError, Interpreter};
-use crate::map::lines::{align, fit_boundary, polygon_from_lines};
+use crate::map::lines::{align, corner, fit_boundary, polygon_from_lines};
 use crate::map::{AxisLine, LineAcceptance, Orientation, Point};
 use crate::msg::{
     AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, SensorFrame,
@@ -111,6 +111,12 @@ pub struct ModellerParams {
     pub approach_speed: f64,
     /// The side kept on the wall when the grid shows nothing at the start.
     pub default_side: WallSide,
+    /// A corner farther than this from where the robot ended the previous
+    /// edge is refused (metres): the new line belongs to another boundary
+    /// (the robot drifted from one obstacle to the next). The robot turns
+    /// within its following distance of a real corner: `reach` plus a body
+    /// diameter.
+    pub max_corner_distance: f64,
     /// Modelling gives up after this much frame time.
     pub max_duration: Duration,
     /// Modelling gives up after this many lines without closing.
@@ -136,6 +142,8 @@ impl ModellerParams {
             cell_size,
             reach: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
             approach_speed: model.drive.max_speed * motion.cruise_speed_fraction,
+            max_corner_distance: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius)
+                + 2.0 * model.body_radius,
             default_side: WallSide::Right,
             max_duration: Duration::from_secs(600),
             max_lines: 24,
@@ -205,6 +213,9 @@ pub struct ObstacleModeller {
     seen_boundary: bool,
     /// Travel since seeking started, metres.
     seek_travel: f64,
+    /// Where the robot was when the previous edge ended (odometry frame):
+    /// the next corner must lie near it.
+    edge_end: Option<Point>,
     /// Time of the first frame.
     started: Option<Duration>,
     /// Pose of the previous frame, for travel.
@@ -231,6 +242,7 @@ impl ObstacleModeller {
             windows: Vec::new(),
             seen_boundary: false,
             seek_travel: 0.0,
+            edge_end: None,
             started: None,
             last_pose: None,
         }
@@ -309,6 +321,7 @@ impl ObstacleModeller {
                 let off = normalize_angle(pose.theta - axis).abs();
                 if off > EDGE_END_TURN {
                     self.start_seeking();
+                    self.edge_end = Some((pose.x, pose.y));
                     Step::Continue {
                         goal: None,
                         reset_grid: true,
@@ -397,6 +410,7 @@ impl ObstacleModeller {
         self.windows.clear();
         self.seen_boundary = false;
         self.seek_travel = 0.0;
+        self.edge_end = None;
     }
 
     fn seek(&mut self, grid: &OccupancyGrid, pose: Pose) -> Step {
@@ -474,6 +488,17 @@ impl ObstacleModeller {
                     "two consecutive parallel edges at {:.3} and {:.3} m with no corner between",
                     last.offset, line.offset
                 ))));
+            }
+            if let (Ok(at), Some(end)) = (corner(&last, &line), self.edge_end) {
+                let distance = (at.0 - end.0).hypot(at.1 - end.1);
+                if distance > self.params.max_corner_distance {
+                    return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(
+                        format!(
+                            "corner ({:.3}, {:.3}) lies {distance:.3} m from where the edge ended: another boundary",
+                            at.0, at.1
+                        ),
+                    )));
+                }
             }
         }
         if let Some(first_again) = self.closing.take() {

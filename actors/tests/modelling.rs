@@ -12,7 +12,7 @@ use std::time::Duration;
 use cogmap_actors::boundary_follow::{ModellerParams, ObstacleModeller, Step};
 use cogmap_actors::interpret::Interpreter;
 use cogmap_actors::motion::ReactiveController;
-use cogmap_actors::msg::{ModellingOutcome, ObstacleModelled};
+use cogmap_actors::msg::{AbortReason, ModellingOutcome, ObstacleModelled};
 use cogmap_config::schema::{MapSection, MotionSection, NeuralSection, SimSection};
 use cogmap_config::{RobotModel, World};
 use cogmap_drivers::sim::Simulator;
@@ -175,4 +175,69 @@ fn khepera_models_a_block_met_head_on() {
 #[test]
 fn khepera_models_the_room_it_is_in() {
     check_khepera(ROOM_WORLD, &ROOM, 1..=3);
+}
+
+/// In the cluttered `lab` world (the table in the middle has a desk 16 cm
+/// to its right and a partition 6 cm above its corner) the robot may drift
+/// to a neighbouring obstacle and modelling may then abort, but it must
+/// never report a wrong outline.
+#[test]
+fn khepera_in_clutter_aborts_rather_than_reporting_a_wrong_outline() {
+    let table = [(0.40, 0.26), (0.56, 0.26), (0.56, 0.36), (0.40, 0.36)];
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../config/worlds/lab.toml"
+    ))
+    .expect("the lab world file");
+    let world = text.replace("start = [0.10, 0.10, 0.0]", "start = [0.45, 0.21, 0.0]");
+    let mut modelled_count = 0;
+    for seed in 1..=6 {
+        match model_episode("khepera", &world, seed, Duration::from_secs(300)) {
+            ModellingOutcome::Modelled(m) => {
+                let err = corner_error(&m, &table);
+                assert_eq!(m.polygon.vertices().len(), 4, "seed {seed}");
+                assert!(
+                    err <= KHEPERA_TOLERANCE,
+                    "seed {seed}: wrong outline, error {err:.3} m"
+                );
+                modelled_count += 1;
+            }
+            ModellingOutcome::Aborted(reason) => {
+                assert!(
+                    matches!(
+                        reason,
+                        AbortReason::BadOutline(_) | AbortReason::NoLine | AbortReason::LostContact
+                    ),
+                    "seed {seed}: {reason:?}"
+                );
+            }
+        }
+    }
+    // Measured: seeds 3 and 5 close the outline.
+    assert!(
+        modelled_count >= 2,
+        "only {modelled_count} of 6 seeds modelled the table"
+    );
+}
+
+/// The Nomad 200 inside a 5 × 4 m room, sonar grid of 13 cm cells: the
+/// outline is within 1.5 cells of the true corners (measured: 9–16 cm; the
+/// interpreted walls sit about a cell towards the robot).
+#[test]
+fn nomad_models_the_room_it_is_in() {
+    let room = r#"
+name = "nroom"
+bounds = [0.0, 0.0, 5.0, 4.0]
+start = [2.5, 0.6, 0.0]
+"#;
+    let truth = [(0.0, 0.0), (5.0, 0.0), (5.0, 4.0), (0.0, 4.0)];
+    for seed in 1..=2 {
+        let outcome = model_episode("nomad200", room, seed, Duration::from_secs(600));
+        let ModellingOutcome::Modelled(m) = outcome else {
+            panic!("seed {seed}: not modelled: {outcome:?}");
+        };
+        assert_eq!(m.polygon.vertices().len(), 4);
+        let err = corner_error(&m, &truth);
+        assert!(err <= 0.2, "seed {seed}: corner error {err:.3} m");
+    }
 }
