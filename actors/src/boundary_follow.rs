@@ -9,11 +9,13 @@
 //! reactive module, a request to reset the grid, or the final
 //! [`ModellingOutcome`]. The episode, in the paper's order:
 //!
-//! 1. **Approach / choose the side.** Standing still for a few frames lets
-//!    the grid integrate; the side with more boundary cells becomes the wall
-//!    side, and the reactive module is asked to follow the wall on it
-//!    ([`MotionGoal::FollowWall`]: it curves towards a wall it does not see,
-//!    so a robot near, not at, the obstacle also closes in).
+//! 1. **Approach / choose the side.** Standing still for
+//!    [`SETTLE_FRAMES`] frames lets the grid integrate; the side of the
+//!    boundary cell nearest to the robot becomes the wall side, and the
+//!    reactive module is asked to follow the wall on it
+//!    ([`MotionGoal::FollowWall`]). While the grid shows no boundary at all
+//!    the robot drives straight ahead (a held [`MotionGoal::Velocity`]) —
+//!    the obstacle that started the episode was seen, so it is near.
 //! 2. **Seek a line.** While the robot's heading stays within
 //!    [`STEADY_HEADING`] of an axis, the sampling window (`sampling_window`
 //!    cells along the heading, centred on the robot) is searched across,
@@ -26,7 +28,10 @@
 //!    than [`EDGE_END_TURN`] (the wall on that side disappeared, or one
 //!    appeared ahead, and the robot turned). The grid is reset and a new
 //!    line is sought. Each line is aligned (d_ε) with the map's lines and
-//!    this obstacle's; the corner is where consecutive lines meet.
+//!    this obstacle's; the corner is where consecutive lines meet, and a
+//!    corner far from where the robot ended the previous edge is refused
+//!    (the robot drifted to another obstacle: abort rather than a wrong
+//!    outline).
 //! 4. **Closing test.** A line that aligns with the *first* line passes the
 //!    first test; the next line must then align with the *second* one, and
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
@@ -157,7 +162,8 @@ impl ModellerParams {
 pub enum Step {
     /// Modelling goes on.
     Continue {
-        /// A new goal for the motion actor (only when it changes).
+        /// A new goal for the motion actor: when it changes, and with every
+        /// frame while a held velocity must be refreshed.
         goal: Option<MotionGoal>,
         /// Clear the local grid before the next frame: a new boundary starts.
         reset_grid: bool,
@@ -195,11 +201,13 @@ pub enum Phase {
 /// The pure boundary-follow state machine for one obstacle.
 #[derive(Debug, Clone)]
 pub struct ObstacleModeller {
+    /// Thresholds and budgets, fixed for the episode.
     params: ModellerParams,
     /// The map's lines when the episode started, for alignment.
     existing: Vec<AxisLine>,
     /// The wall side, once chosen.
     side: Option<WallSide>,
+    /// Where the episode is; decides what each frame is used for.
     phase: Phase,
     /// This obstacle's lines in tracing order.
     lines: Vec<AxisLine>,

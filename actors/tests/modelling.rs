@@ -241,3 +241,13 @@ start = [2.5, 0.6, 0.0]
         assert!(err <= 0.2, "seed {seed}: corner error {err:.3} m");
     }
 }
+
+#[test]
+fn a_seed_gives_the_same_outline_bit_for_bit() {
+    let first = model_episode("khepera", BLOCK_WORLD, 5, Duration::from_secs(200));
+    let again = model_episode("khepera", BLOCK_WORLD, 5, Duration::from_secs(200));
+    assert!(matches!(first, ModellingOutcome::Modelled(_)));
+    assert_eq!(first, again);
+    let other = model_episode("khepera", BLOCK_WORLD, 6, Duration::from_secs(200));
+    assert_ne!(first, other, "the seed must matter (sensor noise, slip)");
+}
