@@ -79,3 +79,81 @@ impl Interpreter {
         self.builder.clear();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cogmap_config::Pose;
+    use std::time::Duration;
+
+    fn khepera() -> RobotModel {
+        RobotModel::resolve("khepera").expect("preset")
+    }
+
+    /// A Khepera frame at `(x, 0.2)` heading +x with `readings`.
+    fn frame(x: f64, readings: Vec<f64>) -> SensorFrame {
+        SensorFrame {
+            t: Duration::ZERO,
+            odometry: Pose {
+                x,
+                y: 0.2,
+                theta: 0.0,
+            },
+            readings,
+            bumps: vec![false; 2],
+        }
+    }
+
+    /// The two forward IR sensors (2, 3: heading 0°) and the right-front one
+    /// (4: −45°) read contact (IR counts: high = near), the others nothing.
+    fn front_contact(model: &RobotModel) -> Vec<f64> {
+        let max = model.ir.max_value;
+        vec![0.0, 0.0, max, max, max, 0.0, 0.0, 0.0]
+    }
+
+    #[test]
+    fn integrates_frames_at_their_odometry_pose_and_resets() {
+        let model = khepera();
+        let mut interpreter = Interpreter::shipped(&model, 4.6).expect("shipped network");
+        assert_eq!(interpreter.grid().pose(), None);
+        let readings = front_contact(&model);
+        let once = interpreter
+            .on_frame(&frame(0.3, readings.clone()))
+            .expect("frame fits")
+            .probability_at(0.34, 0.2);
+        let twice = interpreter
+            .on_frame(&frame(0.3, readings))
+            .expect("frame fits")
+            .probability_at(0.34, 0.2);
+        assert_eq!(interpreter.grid().pose().map(|p| p.x), Some(0.3));
+        // Right in front of a front sensor that reads contact: evidence of
+        // occupancy, which a second identical frame strengthens (Bayes).
+        assert!(once > 0.5, "P = {once}");
+        assert!(twice > once, "P = {twice} after {once}");
+        interpreter.reset();
+        assert_eq!(interpreter.grid().pose(), None);
+        assert_eq!(interpreter.grid().probability_at(0.34, 0.2), 0.5);
+    }
+
+    #[test]
+    fn refuses_frames_that_do_not_fit_and_robots_without_a_network() {
+        let model = khepera();
+        let mut interpreter = Interpreter::shipped(&model, 4.6).expect("shipped network");
+        let err = interpreter
+            .on_frame(&frame(0.3, vec![0.0; 7]))
+            .expect_err("7 readings for 8 sensors");
+        assert!(matches!(
+            err,
+            InterpretError::Grid(GridError::ReadingCount {
+                expected: 8,
+                found: 7
+            })
+        ));
+        let mut nameless = model.clone();
+        nameless.name = "no-such-robot".into();
+        assert!(matches!(
+            Interpreter::shipped(&nameless, 4.6),
+            Err(InterpretError::NoShippedNetwork(name)) if name == "no-such-robot"
+        ));
+    }
+}
