@@ -119,9 +119,14 @@ pub struct ModellerParams {
     /// A corner farther than this from where the robot ended the previous
     /// edge is refused (metres): the new line belongs to another boundary
     /// (the robot drifted from one obstacle to the next). The robot turns
-    /// within its following distance of a real corner: `reach` plus a body
-    /// diameter.
+    /// within about its following distance of a real corner, a concave one
+    /// seen ahead a little farther: `reach` plus two body diameters.
     pub max_corner_distance: f64,
+    /// A new line parallel to the previous one and at most this far from
+    /// it (metres) continues the previous edge: a step that small is a
+    /// detail the map does not model (the paper's "small protuberances"),
+    /// or the same edge re-fitted after the heading wobbled. One body radius.
+    pub max_jog: f64,
     /// Modelling gives up after this much frame time.
     pub max_duration: Duration,
     /// Modelling gives up after this many lines without closing.
@@ -148,7 +153,8 @@ impl ModellerParams {
             reach: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
             approach_speed: model.drive.max_speed * motion.cruise_speed_fraction,
             max_corner_distance: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius)
-                + 2.0 * model.body_radius,
+                + 4.0 * model.body_radius,
+            max_jog: model.body_radius,
             default_side: WallSide::Right,
             max_duration: Duration::from_secs(600),
             max_lines: 24,
@@ -488,8 +494,10 @@ impl ObstacleModeller {
             .or_else(|| self.lines.last().map(|l| (*l, Some(self.lines.len() - 1))));
         if let Some((last, last_index)) = previous {
             if last.orientation == line.orientation {
-                if with == last_index {
-                    // The same edge again (the heading wobbled back): keep following it.
+                let step = (line.offset - last.offset).abs();
+                if with == last_index || step <= self.params.max_jog {
+                    // The same edge again (the heading wobbled back), or one
+                    // with a step too small to model: keep following it.
                     return Step::NOTHING;
                 }
                 return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(format!(
