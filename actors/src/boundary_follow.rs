@@ -9,11 +9,13 @@
 //! reactive module, a request to reset the grid, or the final
 //! [`ModellingOutcome`]. The episode, in the paper's order:
 //!
-//! 1. **Approach / choose the side.** Standing still for a few frames lets
-//!    the grid integrate; the side with more boundary cells becomes the wall
-//!    side, and the reactive module is asked to follow the wall on it
-//!    ([`MotionGoal::FollowWall`]: it curves towards a wall it does not see,
-//!    so a robot near, not at, the obstacle also closes in).
+//! 1. **Approach / choose the side.** Standing still for
+//!    [`SETTLE_FRAMES`] frames lets the grid integrate; the side of the
+//!    boundary cell nearest to the robot becomes the wall side, and the
+//!    reactive module is asked to follow the wall on it
+//!    ([`MotionGoal::FollowWall`]). While the grid shows no boundary at all
+//!    the robot drives straight ahead (a held [`MotionGoal::Velocity`]) —
+//!    the obstacle that started the episode was seen, so it is near.
 //! 2. **Seek a line.** While the robot's heading stays within
 //!    [`STEADY_HEADING`] of an axis, the sampling window (`sampling_window`
 //!    cells along the heading, centred on the robot) is searched across,
@@ -26,7 +28,10 @@
 //!    than [`EDGE_END_TURN`] (the wall on that side disappeared, or one
 //!    appeared ahead, and the robot turned). The grid is reset and a new
 //!    line is sought. Each line is aligned (d_ε) with the map's lines and
-//!    this obstacle's; the corner is where consecutive lines meet.
+//!    this obstacle's; the corner is where consecutive lines meet, and a
+//!    corner far from where the robot ended the previous edge is refused
+//!    (the robot drifted to another obstacle: abort rather than a wrong
+//!    outline).
 //! 4. **Closing test.** A line that aligns with the *first* line passes the
 //!    first test; the next line must then align with the *second* one, and
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
@@ -50,7 +55,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio_util::sync::CancellationToken;
 
 use crate::interpret::{InterpretError, Interpreter};
-use crate::map::lines::{align, fit_boundary, polygon_from_lines};
+use crate::map::lines::{align, corner, fit_boundary, polygon_from_lines};
 use crate::map::{AxisLine, LineAcceptance, Orientation, Point};
 use crate::msg::{
     AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, SensorFrame,
@@ -111,6 +116,17 @@ pub struct ModellerParams {
     pub approach_speed: f64,
     /// The side kept on the wall when the grid shows nothing at the start.
     pub default_side: WallSide,
+    /// A corner farther than this from where the robot ended the previous
+    /// edge is refused (metres): the new line belongs to another boundary
+    /// (the robot drifted from one obstacle to the next). The robot turns
+    /// within about its following distance of a real corner, a concave one
+    /// seen ahead a little farther: `reach` plus two body diameters.
+    pub max_corner_distance: f64,
+    /// A new line parallel to the previous one and at most this far from
+    /// it (metres) continues the previous edge: a step that small is a
+    /// detail the map does not model (the paper's "small protuberances"),
+    /// or the same edge re-fitted after the heading wobbled. One body radius.
+    pub max_jog: f64,
     /// Modelling gives up after this much frame time.
     pub max_duration: Duration,
     /// Modelling gives up after this many lines without closing.
@@ -136,6 +152,9 @@ impl ModellerParams {
             cell_size,
             reach: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
             approach_speed: model.drive.max_speed * motion.cruise_speed_fraction,
+            max_corner_distance: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius)
+                + 4.0 * model.body_radius,
+            max_jog: model.body_radius,
             default_side: WallSide::Right,
             max_duration: Duration::from_secs(600),
             max_lines: 24,
@@ -149,7 +168,8 @@ impl ModellerParams {
 pub enum Step {
     /// Modelling goes on.
     Continue {
-        /// A new goal for the motion actor (only when it changes).
+        /// A new goal for the motion actor: when it changes, and with every
+        /// frame while a held velocity must be refreshed.
         goal: Option<MotionGoal>,
         /// Clear the local grid before the next frame: a new boundary starts.
         reset_grid: bool,
@@ -187,11 +207,13 @@ pub enum Phase {
 /// The pure boundary-follow state machine for one obstacle.
 #[derive(Debug, Clone)]
 pub struct ObstacleModeller {
+    /// Thresholds and budgets, fixed for the episode.
     params: ModellerParams,
     /// The map's lines when the episode started, for alignment.
     existing: Vec<AxisLine>,
     /// The wall side, once chosen.
     side: Option<WallSide>,
+    /// Where the episode is; decides what each frame is used for.
     phase: Phase,
     /// This obstacle's lines in tracing order.
     lines: Vec<AxisLine>,
@@ -205,6 +227,9 @@ pub struct ObstacleModeller {
     seen_boundary: bool,
     /// Travel since seeking started, metres.
     seek_travel: f64,
+    /// Where the robot was when the previous edge ended (odometry frame):
+    /// the next corner must lie near it.
+    edge_end: Option<Point>,
     /// Time of the first frame.
     started: Option<Duration>,
     /// Pose of the previous frame, for travel.
@@ -231,6 +256,7 @@ impl ObstacleModeller {
             windows: Vec::new(),
             seen_boundary: false,
             seek_travel: 0.0,
+            edge_end: None,
             started: None,
             last_pose: None,
         }
@@ -309,6 +335,7 @@ impl ObstacleModeller {
                 let off = normalize_angle(pose.theta - axis).abs();
                 if off > EDGE_END_TURN {
                     self.start_seeking();
+                    self.edge_end = Some((pose.x, pose.y));
                     Step::Continue {
                         goal: None,
                         reset_grid: true,
@@ -397,6 +424,7 @@ impl ObstacleModeller {
         self.windows.clear();
         self.seen_boundary = false;
         self.seek_travel = 0.0;
+        self.edge_end = None;
     }
 
     fn seek(&mut self, grid: &OccupancyGrid, pose: Pose) -> Step {
@@ -466,14 +494,27 @@ impl ObstacleModeller {
             .or_else(|| self.lines.last().map(|l| (*l, Some(self.lines.len() - 1))));
         if let Some((last, last_index)) = previous {
             if last.orientation == line.orientation {
-                if with == last_index {
-                    // The same edge again (the heading wobbled back): keep following it.
+                let step = (line.offset - last.offset).abs();
+                if with == last_index || step <= self.params.max_jog {
+                    // The same edge again (the heading wobbled back), or one
+                    // with a step too small to model: keep following it.
                     return Step::NOTHING;
                 }
                 return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(format!(
                     "two consecutive parallel edges at {:.3} and {:.3} m with no corner between",
                     last.offset, line.offset
                 ))));
+            }
+            if let (Ok(at), Some(end)) = (corner(&last, &line), self.edge_end) {
+                let distance = (at.0 - end.0).hypot(at.1 - end.1);
+                if distance > self.params.max_corner_distance {
+                    return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(
+                        format!(
+                            "corner ({:.3}, {:.3}) lies {distance:.3} m from where the edge ended: another boundary",
+                            at.0, at.1
+                        ),
+                    )));
+                }
             }
         }
         if let Some(first_again) = self.closing.take() {
