@@ -111,7 +111,7 @@ impl IncoherencyParams {
     pub fn for_model(model: &RobotModel) -> Self {
         IncoherencyParams {
             ir: model.ir.clone(),
-            ir_near_counts: ir_response(&model.ir, 0.03),
+            ir_near_counts: model.ir.response_at(0.03),
             sonar_near_m: 1.0,
             sonar_min_m: model.sonar.range_min,
             margin: (2.0 * model.body_radius).max(0.04),
@@ -119,28 +119,6 @@ impl IncoherencyParams {
             cooldown: Duration::from_secs(10),
         }
     }
-}
-
-/// The nominal IR response at `distance` (table interpolated; the noise floor beyond).
-fn ir_response(ir: &IrModel, distance: f64) -> f64 {
-    let Some(first) = ir.response.first() else {
-        return ir.noise_floor;
-    };
-    if distance <= first[0] {
-        return first[1];
-    }
-    for pair in ir.response.windows(2) {
-        let ([d0, v0], [d1, v1]) = (pair[0], pair[1]);
-        if distance <= d1 {
-            let f = if d1 > d0 {
-                (distance - d0) / (d1 - d0)
-            } else {
-                1.0
-            };
-            return v0 + f * (v1 - v0);
-        }
-    }
-    ir.noise_floor
 }
 
 /// The distance at which the nominal IR response gives `counts` (the table
