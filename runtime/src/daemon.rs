@@ -8,12 +8,14 @@
 //! keep the simulator's ground-truth probe for its report.
 //!
 //! Channels (DESIGN §2): sensor-poll → `broadcast<SensorFrame>` → motion,
-//! map-update, explore; explore → bounded `mpsc<MotionGoal>` → motion;
-//! explore → `mpsc<MapFeedback>` → map-update (decay, failed crossings);
-//! boundary-follow (with interpretation inside it) → `mpsc<MotionGoal>` →
-//! motion and → `mpsc<ModellingOutcome>` → map-update; map-update →
-//! `watch<Option<MapSnapshot>>` → explore and boundary-follow; map-update → the supervisor's `mpsc<ModeCause>` (incoherency,
-//! modelled, aborted) → the mode `watch` read by map-update and explore.
+//! map-update, explore, boundary-follow; explore and boundary-follow →
+//! bounded `mpsc<MotionGoal>` → motion; explore → `mpsc<MapFeedback>` →
+//! map-update (decay, failed crossings); boundary-follow (interpretation
+//! runs inside it) → `mpsc<ModellingOutcome>` → map-update; map-update →
+//! `watch<Option<MapSnapshot>>` → explore and boundary-follow; map-update →
+//! the supervisor's `mpsc<ModeCause>` (incoherency, modelled, aborted) → the
+//! mode `watch` read by map-update, explore and boundary-follow. Without
+//! [`LoopOptions::learning`] only sensor-poll and motion run (the wander).
 //! The map is persisted through a [`FileMapStore`] under `state.dir`.
 
 use std::collections::BTreeMap;
@@ -57,7 +59,7 @@ pub const MAP_UPDATE: &str = "map-update";
 pub const EXPLORE: &str = "explore";
 /// The boundary-follow actor's name (interpretation runs inside it).
 pub const BOUNDARY_FOLLOW: &str = "boundary-follow";
-/// Every actor the daemon runs today, in start order.
+/// Every actor the daemon can run, in start order (the last three only with the learning loop).
 pub const ACTORS: &[&str] = &[SENSOR_POLL, MOTION, MAP_UPDATE, EXPLORE, BOUNDARY_FOLLOW];
 
 /// A modelling episode without an outcome this long after boundary-follow's

@@ -3,9 +3,10 @@
 //!
 //! [`ModeMachine`] is the pure transition function; the supervisor owns one,
 //! publishes the mode on a `watch` channel and logs every transition at info
-//! with its cause. Today only `Exploring` is reached (no actor reports an
-//! incoherency yet); the later interpret/boundary-follow/map-update actors
-//! send [`ModeCause`]s to the supervisor.
+//! with its cause. map-update sends the [`ModeCause`]s: `Incoherency` when
+//! readings show an obstacle the map does not explain, and
+//! `ObstacleModelled` / `ModellingAborted` when boundary-follow's outcome
+//! arrives (or when an episode overruns its budget).
 
 use cogmap_actors::msg::{Mode, ModeCause};
 
