@@ -78,8 +78,8 @@ pub struct SimArgs {
     /// Where to write the SVG picture.
     #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
-    /// Make an actor (sensor-poll, motion, map-update, explore) panic at a simulated time
-    /// (fault injection); repeatable.
+    /// Make an actor (sensor-poll, motion, map-update, explore,
+    /// boundary-follow) panic at a simulated time (fault injection); repeatable.
     #[arg(long = "inject-panic", value_name = "ACTOR@SIM_SECONDS")]
     pub inject_panic: Vec<Injection>,
 }
