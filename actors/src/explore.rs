@@ -14,6 +14,10 @@
 //!   of the latest snapshot and the decay is sent back as
 //!   [`MapFeedback::TargetSelected`]; a crossing that makes no progress
 //!   within a timeout is sent as [`MapFeedback::FailedCrossing`] (into D).
+//! - Two guards keep the counters meaningful: selections are at least
+//!   `min_selection_interval` apart (each one decays every counter), and a
+//!   target the robot never got into (a sliver, a failed crossing) is not
+//!   selected again for `unreached_tabu`.
 //!
 //! [`ExploreCore`] is the pure core (time is given, never read); [`run`] is
 //! the thin async shell.
@@ -62,6 +66,14 @@ pub struct ExploreParams {
     pub straight_timeout: Duration,
     /// How far ahead the straight run's goal lies, metres.
     pub straight_distance: f64,
+    /// At least this long between two selections: every selection decays
+    /// every counter, so selecting faster than the robot can visit would
+    /// drive the counters (and U_m) to nonsense.
+    pub min_selection_interval: Duration,
+    /// A target whose route ended (or failed) without the robot ever being
+    /// in it is not selected again for this long (a sliver the robot's
+    /// centre cannot reach, a passage the map got wrong).
+    pub unreached_tabu: Duration,
     /// Seeds the random directions and the random strategy.
     pub seed: u64,
 }
@@ -78,6 +90,8 @@ impl ExploreParams {
             progress_timeout: Duration::from_secs(20),
             straight_timeout: Duration::from_secs(4),
             straight_distance: 1000.0 * body_radius,
+            min_selection_interval: Duration::from_secs(2),
+            unreached_tabu: Duration::from_secs(120),
             seed,
         }
     }
@@ -111,6 +125,11 @@ enum Phase {
     /// P has no free partition yet and the straight run was blocked: the
     /// reactive module's wander (straight on, turning away from obstacles).
     Wandering,
+    /// A trip to `target` was interrupted: replan it at the next step.
+    Resume {
+        /// The target of the interrupted trip.
+        target: PartitionId,
+    },
     /// On the way to (and then around) a target.
     Travelling {
         /// The target partition.
@@ -125,6 +144,8 @@ enum Phase {
         last_progress: Duration,
         /// P's shape when planned: (partitions, next id); a change means replan.
         shape: (usize, u64),
+        /// Whether the robot has been in the target partition on this trip.
+        reached: bool,
     },
 }
 
@@ -136,6 +157,10 @@ pub struct ExploreCore {
     phase: Phase,
     /// U_m after each selection: `[t_s, U_m]`.
     curve: Vec<[f64; 2]>,
+    /// When the last selection was made.
+    last_selection: Option<Duration>,
+    /// Targets not to select again before the given time.
+    tabu: std::collections::BTreeMap<PartitionId, Duration>,
 }
 
 fn shape(p: &Partitioning) -> (usize, u64) {
@@ -177,6 +202,8 @@ impl ExploreCore {
             rng,
             phase: Phase::Idle,
             curve: Vec::new(),
+            last_selection: None,
+            tabu: std::collections::BTreeMap::new(),
         }
     }
 
@@ -185,9 +212,15 @@ impl ExploreCore {
         &self.curve
     }
 
-    /// Drops what is under way (the mode changed): the next step starts afresh.
+    /// The mode changed: what is under way stops. A trip to a target is
+    /// resumed (replanned from wherever the robot is then) rather than
+    /// replaced by a new selection: a modelling episode is an interruption,
+    /// and every selection decays every counter.
     pub fn reset(&mut self) {
-        self.phase = Phase::Idle;
+        self.phase = match std::mem::replace(&mut self.phase, Phase::Idle) {
+            Phase::Travelling { target, .. } | Phase::Resume { target } => Phase::Resume { target },
+            _ => Phase::Idle,
+        };
     }
 
     /// One step at time `t` with the robot at `pose` (odometry) and the latest map.
@@ -199,6 +232,7 @@ impl ExploreCore {
         }
         let mut out = Vec::new();
         let mut failed = false;
+        let mut unreached = None;
         if let Phase::Travelling {
             plan,
             route,
@@ -206,12 +240,19 @@ impl ExploreCore {
             last_progress,
             shape: planned,
             target,
+            reached,
         } = &mut self.phase
         {
             if *planned != shape(p) || p.get(*target).is_none() {
                 // P changed under the plan: its ids and passages may be gone.
                 self.phase = Phase::Idle;
             } else {
+                *reached |= p
+                    .partition_at(here.0, here.1)
+                    .is_some_and(|q| q.id == *target);
+                if !*reached {
+                    unreached = Some(*target);
+                }
                 while route
                     .front()
                     .is_some_and(|&w| dist(w, here) <= self.params.arrive_tolerance)
@@ -221,7 +262,7 @@ impl ExploreCore {
                     *last_progress = t;
                 }
                 match route.front() {
-                    None => self.phase = Phase::Idle,
+                    None => failed = true,
                     Some(&w) => {
                         let d = dist(w, here);
                         if d < *best - self.params.min_progress {
@@ -246,7 +287,18 @@ impl ExploreCore {
             }
         }
         if failed {
+            // Finished or given up; a target never entered is left alone a while.
+            if let Some(target) = unreached {
+                self.tabu.insert(target, t + self.params.unreached_tabu);
+            }
             self.phase = Phase::Idle;
+        }
+        if let Phase::Resume { target } = self.phase {
+            self.phase = Phase::Idle;
+            if let Some(goal) = self.travel_to(t, here, p, &map.graph, target) {
+                out.push(goal);
+                return out;
+            }
         }
         if matches!(
             self.phase,
@@ -294,6 +346,13 @@ impl ExploreCore {
     }
 
     fn select(&mut self, t: Duration, here: Point, map: &MapSnapshot) -> Vec<ExploreOutput> {
+        if self
+            .last_selection
+            .is_some_and(|last| t.saturating_sub(last) < self.params.min_selection_interval)
+        {
+            return Vec::new();
+        }
+        self.tabu.retain(|_, until| *until > t);
         let mut p: Partitioning = (*map.partitioning).clone();
         let graph = &map.graph;
         let from = start_partition(&p, here).ok();
@@ -301,7 +360,10 @@ impl ExploreCore {
         let components = graph.components();
         let component_of = |id: PartitionId| graph.index_of(id).map(|k| components[k]);
         let mine = from.and_then(component_of);
-        let eligible = |id: PartitionId| mine.is_none() || component_of(id) == mine;
+        let tabu = &self.tabu;
+        let eligible = |id: PartitionId| {
+            (mine.is_none() || component_of(id) == mine) && !tabu.contains_key(&id)
+        };
         let selection = match self.params.strategy {
             Strategy::Active => self.params.explorer.select_target(&mut p, &eligible),
             Strategy::Random => {
@@ -311,8 +373,11 @@ impl ExploreCore {
             }
         };
         let Some(selection) = selection else {
+            // Everything reachable is tabu: forget the tabu, try again next step.
+            self.tabu.clear();
             return Vec::new();
         };
+        self.last_selection = Some(t);
         self.curve.push([t.as_secs_f64(), selection.mean_utility]);
         let mut out = vec![
             ExploreOutput::Feedback(MapFeedback::TargetSelected {
@@ -320,15 +385,24 @@ impl ExploreCore {
             }),
             ExploreOutput::Selected(selection),
         ];
-        let Some(target_rect) = p.get(selection.target).map(|q| q.rect) else {
-            return out;
-        };
-        let planned = shortest_path(&p, graph, here, selection.target)
-            .ok()
-            .and_then(|plan| {
-                let w = waypoints(&p, here, &plan, self.params.clearance).ok()?;
-                Some((plan, w))
-            });
+        out.extend(self.travel_to(t, here, &p, graph, selection.target));
+        out
+    }
+
+    /// Plans the way to `target` and its coverage; the goal for motion.
+    fn travel_to(
+        &mut self,
+        t: Duration,
+        here: Point,
+        p: &Partitioning,
+        graph: &crate::map::TopologicalGraph,
+        target: PartitionId,
+    ) -> Option<ExploreOutput> {
+        let target_rect = p.get(target)?.rect;
+        let planned = shortest_path(p, graph, here, target).ok().and_then(|plan| {
+            let w = waypoints(p, here, &plan, self.params.clearance).ok()?;
+            Some((plan, w))
+        });
         let (plan, mut route) = match planned {
             Some((plan, w)) => (Some(plan), w),
             None => {
@@ -340,16 +414,16 @@ impl ExploreCore {
         };
         let entry = route.last().copied().unwrap_or(here);
         route.extend(coverage_route(&target_rect, entry, self.params.clearance));
-        out.push(ExploreOutput::Goal(MotionGoal::Waypoints(route.clone())));
         self.phase = Phase::Travelling {
-            target: selection.target,
+            target,
             plan,
-            route: route.into(),
+            route: route.clone().into(),
             best: f64::INFINITY,
             last_progress: t,
-            shape: shape(&p),
+            shape: shape(p),
+            reached: false,
         };
-        out
+        Some(ExploreOutput::Goal(MotionGoal::Waypoints(route)))
     }
 }
 
@@ -381,6 +455,10 @@ pub enum ExploreError {
     Closed(&'static str),
 }
 
+/// How long after a frame explore looks at the map and the mode (well
+/// under a sensor period).
+const SETTLE: Duration = Duration::from_millis(5);
+
 /// The explore actor: steps the core on every frame while exploring.
 pub async fn run(
     params: ExploreParams,
@@ -408,6 +486,11 @@ pub async fn run(
             }
             frame = frames.recv() => match frame {
                 Ok(frame) => {
+                    // Let map-update (visit counting, incoherency) and the
+                    // supervisor (mode) finish with this frame first: what
+                    // explore then sees does not depend on which task the
+                    // runtime happened to poll first, so a seed gives one run.
+                    tokio::time::sleep(SETTLE).await;
                     if *mode.borrow() != Mode::Exploring {
                         continue;
                     }

@@ -397,15 +397,20 @@ impl MapUpdater {
         self.graph = Arc::new(TopologicalGraph::build(&self.map, self.min_passage));
         self.revision += 1;
         // If the partition holding the robot kept its id the robot is still
-        // in it; otherwise (a new partition, a new map) the next frame
-        // enters, and counts, the one that holds it now.
+        // in it; otherwise (a new partition, a new map) it has just entered
+        // the one that holds it now: counted here at once, so the count
+        // does not depend on whether this change or the next frame came first.
         let holder = self
             .pose
             .and_then(|p| self.map.partition_at(p.x, p.y))
             .filter(|q| q.label == Label::Free)
             .map(|q| q.id);
         if holder != self.current {
-            self.current = None;
+            if let Some(id) = holder {
+                // The id was just found in the map: the visit cannot fail.
+                let _ = self.map.record_visit(id);
+            }
+            self.current = holder;
         }
     }
 

@@ -186,9 +186,16 @@ fn a_crossing_without_progress_is_reported_as_failed() {
         guard += 1;
         assert!(guard < 5);
         core.reset();
-        t += 1.0;
+        t += 3.0;
         out = core.step(at(t), start, &snap);
     }
+    let failed_target = out
+        .iter()
+        .find_map(|o| match o {
+            ExploreOutput::Selected(s) => Some(s.target),
+            _ => None,
+        })
+        .expect("a selection");
     // The robot never moves: after the timeout the first crossing is failed.
     let mut failed = None;
     for k in 1..400 {
@@ -197,17 +204,62 @@ fn a_crossing_without_progress_is_reported_as_failed() {
             ExploreOutput::Feedback(f @ MapFeedback::FailedCrossing { .. }) => Some(*f),
             _ => None,
         }) {
-            failed = Some((k, fb));
+            let reselected = out.iter().find_map(|o| match o {
+                ExploreOutput::Selected(sel) => Some(sel.target),
+                _ => None,
+            });
+            failed = Some((k, fb, reselected));
             break;
         }
     }
-    let (k, fb) = failed.expect("a failed crossing");
+    let (k, fb, reselected) = failed.expect("a failed crossing");
     assert!(0.1 * k as f64 > 20.0, "not before the 20 s timeout: {k}");
     let MapFeedback::FailedCrossing { from: a, to: b } = fb else {
         unreachable!()
     };
     assert_eq!(a, from);
     assert!(snap.graph.has_arc(a, b), "the crossing was a planned arc");
+    // The next selection (made in the same step) leaves the unreached
+    // target alone, though its counter is still 0.
+    let next = reselected.expect("selects again");
+    assert_ne!(next, failed_target);
+}
+
+#[test]
+fn a_reset_resumes_the_trip_and_selections_are_rate_limited() {
+    let snap = snapshot(&lab());
+    let mut core = ExploreCore::new(params(Strategy::Active, 1));
+    let start = Pose::new(0.1, 0.1, 0.0);
+    let selected =
+        |out: &[ExploreOutput]| out.iter().any(|o| matches!(o, ExploreOutput::Selected(_)));
+    let out = core.step(at(0.0), start, &snap);
+    assert!(selected(&out));
+    let [MotionGoal::Waypoints(first)] = goals(&out)[..] else {
+        panic!("a route: {out:?}")
+    };
+    let target_end = *first.last().expect("non-empty");
+    // A modelling episode interrupts the trip: afterwards the same target
+    // is replanned from where the robot is, without a new selection.
+    core.reset();
+    let moved = Pose::new(0.12, 0.1, 0.0);
+    let out = core.step(at(0.5), moved, &snap);
+    assert!(!selected(&out), "{out:?}");
+    let [MotionGoal::Waypoints(resumed)] = goals(&out)[..] else {
+        panic!("a replanned route: {out:?}")
+    };
+    assert_eq!(resumed.last(), Some(&target_end));
+    assert!(axis_parallel((0.12, 0.1), resumed), "{resumed:?}");
+    // Drive the route at once: arriving at 1.0 s does not select before 2 s.
+    let mut t = 0.6;
+    for &(x, y) in resumed {
+        let out = core.step(at(t), Pose::new(x, y, 0.0), &snap);
+        assert!(!selected(&out), "at {t}: {out:?}");
+        t += 0.01;
+    }
+    let end = Pose::new(target_end.0, target_end.1, 0.0);
+    assert!(!selected(&core.step(at(1.9), end, &snap)));
+    assert!(selected(&core.step(at(2.1), end, &snap)));
+    assert_eq!(core.utility_curve().len(), 2);
 }
 
 /// Drives the waypoints exactly (1 cm steps at 10 cm/s, nothing in range),

@@ -134,13 +134,20 @@ fn a_bad_outline_leaves_the_map_unchanged() {
 #[test]
 fn a_visit_is_counted_on_entering_a_partition_not_while_staying() {
     let mut u = updater();
-    u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
+    // The robot stands at (0.8, 0.3) when the room is inserted.
+    u.on_frame(&frame(0.0, Pose::new(0.8, 0.3, 0.0), [FLOOR; 8]), false);
     u.on_modelled(&modelled(ROOM)).expect("inserts");
+    let visits = |u: &MapUpdater, id| u.map().get(id).expect("exists").visits;
+    let room = u.map().partition_at(0.8, 0.3).expect("free").id;
+    assert_eq!(
+        visits(&u, room),
+        1.0,
+        "the new partition around the robot is entered"
+    );
     u.on_modelled(&modelled(TABLE)).expect("inserts");
     let left = u.map().partition_at(0.2, 0.3).expect("free").id;
     let right = u.map().partition_at(0.8, 0.3).expect("free").id;
     assert_ne!(left, right);
-    let visits = |u: &MapUpdater, id| u.map().get(id).expect("exists").visits;
     let v0 = visits(&u, left);
     let e = u.on_frame(&frame(1.0, Pose::new(0.2, 0.3, 0.0), [FLOOR; 8]), false);
     assert_eq!(e.visited, Some(left));
@@ -152,13 +159,14 @@ fn a_visit_is_counted_on_entering_a_partition_not_while_staying() {
         );
     }
     assert_eq!(visits(&u, left), v0 + 1.0, "staying is one visit");
+    let v_right = visits(&u, right);
     let e = u.on_frame(&frame(9.0, Pose::new(0.8, 0.3, 0.0), [FLOOR; 8]), false);
     assert_eq!(e.visited, Some(right));
-    assert_eq!(visits(&u, right), 1.0);
+    assert_eq!(visits(&u, right), v_right + 1.0);
     // Decay from explore's selection.
     u.on_feedback(MapFeedback::TargetSelected { lambda: 0.5 })
         .expect("applies");
-    assert_eq!(visits(&u, right), 0.5);
+    assert_eq!(visits(&u, right), 0.5 * (v_right + 1.0));
 }
 
 #[test]
