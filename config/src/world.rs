@@ -52,6 +52,11 @@ impl World {
     }
 }
 
+/// Largest side of a world's bounds, metres. Indoor worlds are far smaller;
+/// the limit keeps areas and the simulator's index finite (bounds of 1e308 m
+/// would make every area, and so the error `e`, infinite or NaN).
+pub const MAX_WORLD_SIDE: f64 = 10_000.0;
+
 fn finite(values: &[f64]) -> bool {
     values.iter().all(|v| v.is_finite())
 }
@@ -79,6 +84,15 @@ impl World {
             format!(
                 "must have positive size (x0 < x1, y0 < y1), got {}",
                 show(&b)
+            ),
+        )?;
+        ensure(
+            b.width() <= MAX_WORLD_SIDE && b.height() <= MAX_WORLD_SIDE,
+            "bounds",
+            format!(
+                "sides of at most {MAX_WORLD_SIDE} m expected, got {} × {} m",
+                b.width(),
+                b.height()
             ),
         )?;
         for (i, obstacle) in self.obstacles.iter().enumerate() {
@@ -248,6 +262,22 @@ mod tests {
         );
         let (line, _, key, _) = invalid(&src);
         assert_eq!((line, key.as_str()), (2, "bounds"));
+    }
+
+    #[test]
+    fn huge_bounds_are_refused() {
+        let src = GOOD.replace(
+            "bounds = [0.0, 0.0, 1.0, 0.6]",
+            "bounds = [-1e308, 0.0, 1e308, 0.6]",
+        );
+        let (line, _, key, message) = invalid(&src);
+        assert_eq!((line, key.as_str()), (2, "bounds"));
+        assert!(message.contains("at most 10000 m"), "{message}");
+        let ok = GOOD.replace(
+            "bounds = [0.0, 0.0, 1.0, 0.6]",
+            "bounds = [0.0, 0.0, 10000.0, 0.6]",
+        );
+        assert!(World::from_toml_str(&ok, "w.toml").is_ok());
     }
 
     #[test]

@@ -155,6 +155,19 @@ fn bad_worlds_exit_2_with_the_file_named() {
 
     let out = run(&["ideal", "--world", "lab", "--order", "sideways"]);
     assert_eq!(out.status.code(), Some(2));
+
+    // An unknown name is blamed on the flag that gave it, not on a config key.
+    let out = run(&["ideal", "--world", "atlantis"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--world") && err.contains("atlantis") && !err.contains("sim.world"),
+        "{err}"
+    );
+    let out = run(&["ideal", "--world", "lab", "--robot", "r2d2"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--robot") && err.contains("r2d2"), "{err}");
 }
 
 #[test]
