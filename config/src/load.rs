@@ -51,6 +51,14 @@ fn de_error(src: &str, origin: &str, e: &toml::de::Error) -> ConfigError {
     }
 }
 
+/// An error about the value of the dotted `key` of the TOML text `src`
+/// (from `origin`), placed at that value's line and column (1:1 when the
+/// text does not write the key). For checks made outside this crate, such as
+/// a tracing filter or a network file that the config names.
+pub fn invalid_at(src: &str, origin: &str, key: &str, message: impl Into<String>) -> ConfigError {
+    field_error(src, origin, FieldError::new(key, message))
+}
+
 /// A validation error of `src`, placed at the value of its (dotted) key.
 pub(crate) fn field_error(src: &str, origin: &str, err: FieldError) -> ConfigError {
     let span = SpanIndex::new(src).value_span(&err.key);

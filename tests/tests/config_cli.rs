@@ -263,3 +263,57 @@ fn worlds_lists_the_built_in_worlds_with_sizes() {
     assert!(line("corridor").contains("12 obstacles"));
     assert!(line("khepera-rooms").contains("obstacles"));
 }
+
+#[test]
+fn what_the_daemon_would_load_later_is_checked_too() {
+    // A tracing filter that does not parse: the daemon would fail at start.
+    let (path, stderr) = rejected("filter", "c.toml", "[log]\nfilter = \"cogmap=[\"\n");
+    assert!(
+        stderr.contains(&format!("{path}:2:10: log.filter:")) && stderr.contains("tracing filter"),
+        "{stderr}"
+    );
+    // A network file that is missing, corrupt, or for another robot.
+    let (path, stderr) = rejected(
+        "network-missing",
+        "c.toml",
+        "[neural]\nnetwork = \"nowhere.json\"\n",
+    );
+    assert!(
+        stderr.contains(&format!("{path}:2:11: neural.network:"))
+            && stderr.contains("nowhere.json"),
+        "{stderr}"
+    );
+    let dir = scratch("network-corrupt");
+    std::fs::write(dir.join("net.json"), "{ not json").expect("write");
+    let path = dir.join("c.toml");
+    std::fs::write(&path, "[neural]\nnetwork = \"net.json\"\n").expect("write");
+    let out = run(&["check-config", &path.display().to_string()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("neural.network") && stderr.contains("not a cogmap network file"),
+        "{stderr}"
+    );
+    let (_, stderr) = rejected(
+        "network-other-robot",
+        "c.toml",
+        &format!(
+            "[robot]\nmodel = \"nomad200\"\n[sim]\nworld = \"office\"\n[neural]\nnetwork = {:?}\n",
+            repo_file("config/networks/khepera.json")
+        ),
+    );
+    assert!(
+        stderr.contains(":6:11: neural.network:") && stderr.contains("trained for robot `khepera`"),
+        "{stderr}"
+    );
+    // The Khepera protocol cannot drive a synchro-drive robot with sonars.
+    let (path, stderr) = rejected(
+        "serial-nomad",
+        "c.toml",
+        "[driver]\nkind = \"khepera-serial\"\n[robot]\nmodel = \"nomad200\"\n",
+    );
+    assert!(
+        stderr.contains(&format!("{path}:4:9: robot.model:")) && stderr.contains("khepera-serial"),
+        "{stderr}"
+    );
+}

@@ -2,16 +2,26 @@
 //! way the daemon would (every section, the robot model and world it names,
 //! the robot's room at the start pose) and reports the outcome.
 //!
+//! Beyond what [`Config::load`] checks, it also tries what the daemon would
+//! only find out later: that `log.filter` is a valid tracing filter, that the
+//! sensor-interpretation network (`neural.network`, else the shipped one)
+//! loads for the robot, and that a `khepera-serial` driver gets a robot the
+//! Khepera protocol can serve.
+//!
 //! Success prints a one-line summary and exits 0; any problem is a
 //! [`CommandError::Config`] naming file, line, column and key (exit 2).
 
 use std::path::PathBuf;
 
+use cogmap_config::load::invalid_at;
 use cogmap_config::schema::DriverKind;
 use cogmap_config::{Config, RobotModel, SensorKind, World};
+use cogmap_drivers::khepera::driver::WheelGeometry;
+use tracing_subscriber::EnvFilter;
 
 use crate::commands::worlds::metres;
 use crate::error::CommandError;
+use crate::training::resolve_network;
 
 /// Arguments of `cogmap check-config`.
 #[derive(Debug, clap::Args)]
@@ -25,6 +35,29 @@ pub fn execute(args: &CheckConfigArgs) -> Result<(), CommandError> {
     let config = Config::load(&args.file)?;
     let robot = config.robot_model()?;
     let world = config.world()?;
+    let origin = args.file.display().to_string();
+    // `Config::load` has read the file; reading it again only fails if it
+    // vanished in between, and then there is no text to place errors in.
+    let src = std::fs::read_to_string(&args.file).unwrap_or_default();
+    let at =
+        |key: &str, message: String| CommandError::Config(invalid_at(&src, &origin, key, message));
+    if let Err(e) = EnvFilter::try_new(&config.log.filter) {
+        return Err(at(
+            "log.filter",
+            format!("{:?} is not a tracing filter: {e}", config.log.filter),
+        ));
+    }
+    if let Err(e) = resolve_network(&config, &robot, None) {
+        return Err(at("neural.network", e.to_string()));
+    }
+    if config.driver.kind == DriverKind::KheperaSerial {
+        if let Err(e) = WheelGeometry::of(&robot) {
+            return Err(at(
+                "robot.model",
+                format!("not usable over khepera-serial: {e}"),
+            ));
+        }
+    }
     println!(
         "{}",
         summary(&args.file.display().to_string(), &config, &robot, &world)
