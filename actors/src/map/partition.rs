@@ -203,7 +203,9 @@ impl Partitioning {
 
     /// Rebuilds a partitioning from persisted parts (see [`super::MapState`]).
     /// Checks that ids are unique and below `next_id`, rectangles are finite
-    /// with positive area and do not overlap.
+    /// with positive area and do not overlap, and that they tile the universe
+    /// (each inside it, their areas summing to its area): a state that breaks
+    /// the tiling would break every later split, merge and evaluation.
     pub fn from_parts(
         params: PartitionParams,
         universe: Option<Rect>,
@@ -212,6 +214,27 @@ impl Partitioning {
         next_id: u64,
         negative: NegativeExperiences,
     ) -> Result<Self, MapError> {
+        if !params.universe_margin.is_finite() || params.universe_margin < 0.0 {
+            return Err(MapError::State(format!(
+                "universe margin {} is not a finite non-negative number",
+                params.universe_margin
+            )));
+        }
+        let universe_area = match universe {
+            None if partitions.is_empty() => 0.0,
+            None => {
+                return Err(MapError::State(
+                    "partitions without a universe to tile".into(),
+                ))
+            }
+            Some(u) => {
+                let finite = [u.x0, u.y0, u.x1, u.y1].iter().all(|v| v.is_finite());
+                if !finite || u.x0 >= u.x1 || u.y0 >= u.y1 || !u.area().is_finite() {
+                    return Err(MapError::State(format!("bad universe {u:?}")));
+                }
+                u.area()
+            }
+        };
         let mut p = Partitioning::new(params);
         p.universe = universe;
         p.enclosed = enclosed;
@@ -243,6 +266,14 @@ impl Partitioning {
                     part.id
                 )));
             }
+            if let Some(u) = universe {
+                if !u.contains_rect(&r) {
+                    return Err(MapError::State(format!(
+                        "partition {} {r:?} reaches outside the universe {u:?}",
+                        part.id
+                    )));
+                }
+            }
             p.insert_part(part);
         }
         // Overlaps: sweep in x so that only partitions whose x-ranges meet are compared.
@@ -259,6 +290,13 @@ impl Partitioning {
                     a.id, b.id
                 )));
             }
+        }
+        // Inside the universe and not overlapping: they tile it iff the areas add up.
+        let covered: f64 = p.parts.values().map(|part| part.rect.area()).sum();
+        if (covered - universe_area).abs() > 1e-9 * universe_area.max(1.0) {
+            return Err(MapError::State(format!(
+                "the partitions cover {covered} m² of a universe of {universe_area} m²"
+            )));
         }
         p.negative = negative;
         Ok(p)

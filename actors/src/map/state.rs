@@ -159,13 +159,35 @@ mod tests {
             label: Label::Free,
             visits: 0.0,
         };
-        overlapping.partitions = vec![part(0, [0.0, 0.0, 2.0, 1.0]), part(1, [1.5, 0.5, 3.0, 2.0])];
-        overlapping.next_id = 2;
+        overlapping.universe = Some(Rect::from([0.0, 0.0, 3.0, 2.0]));
+        overlapping.partitions = vec![
+            part(0, [0.0, 0.0, 2.0, 1.0]),
+            part(1, [1.5, 0.5, 3.0, 2.0]),
+            part(2, [0.0, 1.0, 2.0, 2.0]),
+        ];
+        overlapping.next_id = 3;
         assert!(matches!(overlapping.restore(), Err(MapError::State(m)) if m.contains("overlap")));
         overlapping.partitions[1].rect = Rect::from([2.0, 0.0, 3.0, 2.0]);
         assert!(overlapping.restore().is_ok());
-        overlapping.next_id = 1;
+        overlapping.next_id = 2;
         assert!(matches!(overlapping.restore(), Err(MapError::State(m)) if m.contains("next_id")));
+        overlapping.next_id = 3;
+
+        // The partitions must tile the universe: no gap, nothing outside it.
+        let mut gap = overlapping.clone();
+        gap.partitions.pop();
+        assert!(matches!(gap.restore(), Err(MapError::State(m)) if m.contains("cover")));
+        let mut outside = overlapping.clone();
+        outside.partitions[2].rect = Rect::from([0.0, 1.0, 2.0, 2.5]);
+        assert!(
+            matches!(outside.restore(), Err(MapError::State(m)) if m.contains("outside the universe"))
+        );
+        let mut no_universe = overlapping.clone();
+        no_universe.universe = None;
+        assert!(matches!(no_universe.restore(), Err(MapError::State(m)) if m.contains("universe")));
+        let mut margin = overlapping.clone();
+        margin.universe_margin = -1.0;
+        assert!(matches!(margin.restore(), Err(MapError::State(m)) if m.contains("margin")));
         let err = MapState::from_json("{\"version\": 1,", "snap.json").unwrap_err();
         assert!(matches!(err, MapError::State(m) if m.starts_with("snap.json:1:")));
     }
