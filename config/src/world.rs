@@ -90,7 +90,7 @@ impl World {
             b.width() <= MAX_WORLD_SIDE && b.height() <= MAX_WORLD_SIDE,
             "bounds",
             format!(
-                "sides of at most {MAX_WORLD_SIDE} m expected, got {} × {} m",
+                "sides of at most {MAX_WORLD_SIDE} m expected, got {:e} × {:e} m",
                 b.width(),
                 b.height()
             ),
