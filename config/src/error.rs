@@ -13,6 +13,7 @@ pub enum ConfigError {
     Io {
         /// The path as it was tried (relative ones already joined to their base).
         path: PathBuf,
+        /// The operating-system error.
         #[source]
         source: std::io::Error,
     },

@@ -12,9 +12,13 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(from = "[f64; 4]", into = "[f64; 4]")]
 pub struct Rect {
+    /// Left edge, metres.
     pub x0: f64,
+    /// Bottom edge, metres.
     pub y0: f64,
+    /// Right edge, metres (> x0 for a non-empty rectangle).
     pub x1: f64,
+    /// Top edge, metres (> y0 for a non-empty rectangle).
     pub y1: f64,
 }
 
@@ -41,18 +45,22 @@ impl Rect {
         }
     }
 
+    /// Extent along x, metres (negative if inverted).
     pub fn width(&self) -> f64 {
         self.x1 - self.x0
     }
 
+    /// Extent along y, metres (negative if inverted).
     pub fn height(&self) -> f64 {
         self.y1 - self.y0
     }
 
+    /// Area in m²; 0 for an empty or inverted rectangle.
     pub fn area(&self) -> f64 {
         self.width().max(0.0) * self.height().max(0.0)
     }
 
+    /// The centre point.
     pub fn center(&self) -> (f64, f64) {
         (0.5 * (self.x0 + self.x1), 0.5 * (self.y0 + self.y1))
     }
@@ -114,8 +122,11 @@ impl Rect {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(from = "[f64; 3]", into = "[f64; 3]")]
 pub struct Pose {
+    /// Position along the world x axis, metres.
     pub x: f64,
+    /// Position along the world y axis, metres.
     pub y: f64,
+    /// Heading, radians counter-clockwise from the world x axis.
     pub theta: f64,
 }
 
@@ -132,6 +143,7 @@ impl From<Pose> for [f64; 3] {
 }
 
 impl Pose {
+    /// A pose at `(x, y)` facing `theta`.
     pub fn new(x: f64, y: f64, theta: f64) -> Self {
         Pose { x, y, theta }
     }
@@ -149,6 +161,7 @@ impl Pose {
         (c * dx + s * dy, -s * dx + c * dy)
     }
 
+    /// Euclidean distance between the two positions (headings ignored).
     pub fn distance_to(&self, other: &Pose) -> f64 {
         (self.x - other.x).hypot(self.y - other.y)
     }

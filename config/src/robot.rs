@@ -20,6 +20,7 @@ pub struct RobotModel {
     /// Radius of the round body, metres. Collisions and the topological
     /// graph's minimum door width use it.
     pub body_radius: f64,
+    /// How the robot moves: kinematics, wheel geometry and limits.
     pub drive: Drive,
     /// The response model shared by the IR sensors (used when any sensor has `kind = "ir"`).
     #[serde(default)]
@@ -48,6 +49,7 @@ pub enum DriveKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Drive {
+    /// Differential (Khepera) or synchro (Nomad 200): decides the kinematics used.
     pub kind: DriveKind,
     /// Distance between the wheels' contact points, metres (differential).
     #[serde(default)]
@@ -83,9 +85,11 @@ pub enum SensorKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorSpec {
+    /// IR, sonar or bump: decides the sensor model and the unit of its reading.
     pub kind: SensorKind,
     /// Position on the body, metres, x forward and y left.
     pub x: f64,
+    /// See `x`.
     pub y: f64,
     /// Direction the sensor faces, degrees counter-clockwise from forward.
     pub heading_deg: f64,

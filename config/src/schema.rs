@@ -22,16 +22,27 @@ pub use crate::sections::neural::NeuralSection;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
+    /// `[robot]`: which robot model (preset or file).
     pub robot: RobotSection,
+    /// `[driver]`: simulator or Khepera serial link.
     pub driver: DriverSection,
+    /// `[sim]`: world, seed, time mode and odometry errors of the simulator.
     pub sim: SimSection,
+    /// `[rates]`: how often the actors run.
     pub rates: RatesSection,
+    /// `[supervisor]`: restart policies, backoff and intensity.
     pub supervisor: SupervisorSection,
+    /// `[state]`: where the map is persisted.
     pub state: StateSection,
+    /// `[log]`: output format and filter.
     pub log: LogSection,
+    /// `[motion]`: the reactive controller.
     pub motion: MotionSection,
+    /// `[neural]`: the network, the local grid and training.
     pub neural: NeuralSection,
+    /// `[map]`: partitioning, lines and the graph.
     pub map: MapSection,
+    /// `[explore]`: the counter-based explorer.
     pub explore: ExploreSection,
     /// The directory that relative robot and world paths are resolved
     /// against: the config file's directory when loaded from a file, `None`
@@ -67,9 +78,11 @@ pub enum DriverKind {
     KheperaSerial,
 }
 
+/// `[driver]`: which robot interface the daemon talks to.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DriverSection {
+    /// `sim` or `khepera-serial`.
     pub kind: DriverKind,
     /// Serial device of a `khepera-serial` driver.
     pub port: String,
@@ -102,6 +115,7 @@ pub struct SimSection {
     pub real_time: bool,
     /// Physics integration step, milliseconds.
     pub step_ms: u64,
+    /// `[sim.odometry]`: the systematic and random odometry errors (E_d, E_b, slip).
     pub odometry: OdometryErrors,
 }
 
@@ -171,6 +185,7 @@ pub enum RestartPolicy {
     Temporary,
 }
 
+/// `[supervisor]`: how failed actors are restarted and when to give up (DESIGN §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupervisorSection {
@@ -180,6 +195,7 @@ pub struct SupervisorSection {
     pub backoff_max_ms: u64,
     /// More than this many restarts of one actor within `intensity_period_s` escalates.
     pub intensity_restarts: u32,
+    /// The window of the intensity limit, seconds.
     pub intensity_period_s: f64,
     /// Restart policy per actor name; actors not listed are `permanent`.
     pub policy: BTreeMap<String, RestartPolicy>,
@@ -201,6 +217,7 @@ impl Default for SupervisorSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StateSection {
+    /// Directory of the persisted map; created when missing.
     pub dir: PathBuf,
 }
 
@@ -212,17 +229,22 @@ impl Default for StateSection {
     }
 }
 
+/// How log events are written on stderr.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum LogFormat {
+    /// One human-readable line per event.
     #[default]
     Pretty,
+    /// One JSON object per event, with the span fields, for machines.
     Json,
 }
 
+/// `[log]`: tracing output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LogSection {
+    /// `pretty` or `json`.
     pub format: LogFormat,
     /// A `tracing` filter (`info`, `cogmap=debug,warn`); `RUST_LOG` overrides it.
     pub filter: String,

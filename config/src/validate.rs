@@ -6,11 +6,14 @@
 /// `odometry.slip`, `sensor[3].aperture_deg`) and what is wrong with it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FieldError {
+    /// Dotted key relative to the section; the loader prefixes the section and finds its span.
     pub key: String,
+    /// What is wrong, for a person.
     pub message: String,
 }
 
 impl FieldError {
+    /// An error at `key` saying `message`.
     pub fn new(key: impl Into<String>, message: impl Into<String>) -> Self {
         FieldError {
             key: key.into(),

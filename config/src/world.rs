@@ -37,6 +37,7 @@ pub struct World {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Obstacle {
+    /// `[x0, y0, x1, y1]`, metres; inside or touching the bounds.
     pub rect: Rect,
 }
 

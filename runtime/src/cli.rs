@@ -6,12 +6,14 @@ use crate::commands;
 
 /// cogmap: learns a variable-resolution cognitive map of an indoor environment.
 #[derive(Debug, Parser)]
-#[command(name = "cogmap", version, about)]
+#[command(name = "cogmap", version)]
 pub struct Cli {
+    /// The subcommand; none runs the daemon on the embedded default, as `cargo run` does.
     #[command(subcommand)]
     pub command: Option<Command>,
 }
 
+/// The subcommands of DESIGN §5.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// The daemon: runs until SIGINT/SIGTERM, then stops the robot, persists the map and exits 0.

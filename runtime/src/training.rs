@@ -36,7 +36,12 @@ pub enum PatternError {
     NoWorld,
     /// The robot found no free pose in a world after many tries.
     #[error("world `{world}`: found no pose where a robot of radius {radius} m fits")]
-    NoFreePose { world: String, radius: f64 },
+    NoFreePose {
+        /// The world's name.
+        world: String,
+        /// The robot's body radius, metres.
+        radius: f64,
+    },
 }
 
 /// Why the sensor-interpretation network could not be loaded.
@@ -45,7 +50,9 @@ pub enum NetworkLoadError {
     /// The file could not be read.
     #[error("{path}: {source}")]
     Io {
+        /// The path as tried.
         path: PathBuf,
+        /// The operating-system error.
         #[source]
         source: std::io::Error,
     },
@@ -54,6 +61,7 @@ pub enum NetworkLoadError {
     Refused {
         /// The file, or `<shipped network for ROBOT>`.
         origin: String,
+        /// Why the file was refused.
         #[source]
         source: NetworkFileError,
     },
@@ -287,6 +295,7 @@ pub struct Evaluation {
     pub accuracy: f64,
     /// The same for the inverse sensor model.
     pub baseline_cross_entropy: f64,
+    /// Share of patterns the inverse sensor model classifies right at 0.5.
     pub baseline_accuracy: f64,
     /// Mean |y − o| of the network per cell (`j·n + i`); 0 where no pattern fell.
     pub cell_mean_error: Vec<f64>,

@@ -30,23 +30,39 @@ use super::network::INPUTS;
 pub enum GridError {
     /// The network needs three range sensors of one kind per cell.
     #[error("robot `{robot}` has {found} range sensors of one kind (ir or sonar); the network needs at least 3")]
-    TooFewSensors { robot: String, found: usize },
+    TooFewSensors {
+        /// The robot model.
+        robot: String,
+        /// Its largest number of range sensors of one kind.
+        found: usize,
+    },
     /// The grid must have cells of positive size.
     #[error("robot `{robot}`: local_grid needs cells >= 1 and cell_size > 0 (got {cells} cells of {cell_size} m)")]
     BadGrid {
+        /// The robot model.
         robot: String,
+        /// Cells per side as configured.
         cells: u32,
+        /// Cell side as configured, metres.
         cell_size: f64,
     },
     /// The readings given do not match the model's range sensors.
     #[error("expected {expected} range readings, got {found}")]
-    ReadingCount { expected: usize, found: usize },
+    ReadingCount {
+        /// The model's number of range sensors.
+        expected: usize,
+        /// The number of readings given.
+        found: usize,
+    },
     /// An odometry pose is NaN or infinite.
     #[error("the odometry pose is not finite")]
     NonFinitePose,
     /// A reading (or a probability) is NaN or infinite (it would poison the integrated grid).
     #[error("range reading {index} is not a finite number")]
-    NonFiniteReading { index: usize },
+    NonFiniteReading {
+        /// Index of the reading among the range readings.
+        index: usize,
+    },
 }
 
 /// `[lo, hi]` per input kind: x ↦ clamp((x − lo)/(hi − lo), 0, 1).
@@ -99,6 +115,7 @@ impl InputNormalization {
 pub struct SensorGeometry {
     /// Position on the body, metres (x forward, y left).
     pub x: f64,
+    /// See `x`.
     pub y: f64,
     /// Direction faced, radians counter-clockwise from forward.
     pub heading: f64,
@@ -117,9 +134,11 @@ pub struct CellEncoding {
     pub nearest_slot: usize,
     /// θ, radians, and d, metres (raw).
     pub theta: f64,
+    /// d: distance from the robot centre to the cell centre, metres.
     pub distance: f64,
     /// θ and d normalized.
     pub theta_input: f64,
+    /// d normalized to [0, 1].
     pub distance_input: f64,
 }
 

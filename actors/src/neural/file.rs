@@ -33,10 +33,20 @@ pub enum NetworkFileError {
     Corrupt(String),
     /// A network file of another format version.
     #[error("network file format version {found} is not supported (this build reads version {expected})")]
-    WrongVersion { found: u64, expected: u32 },
+    WrongVersion {
+        /// The version in the file.
+        found: u64,
+        /// [`FORMAT_VERSION`].
+        expected: u32,
+    },
     /// A network trained for another robot model.
     #[error("the network was trained for robot `{found}`, but the robot is `{expected}`")]
-    WrongRobot { found: String, expected: String },
+    WrongRobot {
+        /// The robot model named in the file.
+        found: String,
+        /// The robot model in use.
+        expected: String,
+    },
     /// Well-formed JSON whose weights do not form a usable network.
     #[error("inconsistent network: {0}")]
     Inconsistent(String),

@@ -83,16 +83,22 @@ pub enum TrainEvent {
     },
     /// One η cycle finished.
     Cycle {
+        /// Hidden layer sizes being trained.
         hidden: Vec<usize>,
+        /// Cycle number (from 0) within this architecture.
         cycle: usize,
         /// Mean cross-entropy on the validation set after the cycle.
         validation_error: f64,
     },
     /// A grown architecture was tried; `accepted` says whether it was kept.
     Candidate {
+        /// Hidden layer sizes before growing.
         from: Vec<usize>,
+        /// Hidden layer sizes of the candidate.
         to: Vec<usize>,
+        /// Mean cross-entropy of the trained candidate on the validation set.
         validation_error: f64,
+        /// Whether the candidate was kept (it lowered the error significantly).
         accepted: bool,
     },
 }

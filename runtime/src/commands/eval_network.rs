@@ -45,10 +45,13 @@ pub struct EvalNetworkArgs {
 /// The JSON report.
 #[derive(Debug, Serialize)]
 pub struct EvalReport {
+    /// The robot model evaluated (the network must be trained for it).
     pub robot: String,
     /// The network's origin (file or `<shipped network for ROBOT>`).
     pub network: String,
+    /// The test worlds the patterns come from (never training worlds).
     pub test_worlds: Vec<String>,
+    /// Number of test patterns.
     pub patterns: usize,
     /// Share of test patterns whose cell is occupied.
     pub occupied_fraction: f64,
@@ -56,9 +59,13 @@ pub struct EvalReport {
     pub cross_entropy: f64,
     /// Share classified right at 0.5.
     pub accuracy: f64,
+    /// Mean cross-entropy of the hand-made inverse sensor model on the same patterns.
     pub baseline_cross_entropy: f64,
+    /// Share the inverse sensor model classifies right at 0.5.
     pub baseline_accuracy: f64,
+    /// Total number of hidden units.
     pub hidden_units: usize,
+    /// Number of hidden layers.
     pub hidden_layers: usize,
     /// Hidden layer sizes.
     pub hidden: Vec<usize>,
