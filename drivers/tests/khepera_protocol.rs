@@ -151,7 +151,12 @@ proptest! {
     fn near_miss_lines_never_panic(letter in "[A-Za-z]",
                                    fields in prop::collection::vec("-?[0-9]{0,12}|[a-z .]{0,6}", 0..10)) {
         let line = if fields.is_empty() { letter } else { format!("{letter},{}", fields.join(",")) };
-        let _ = Command::parse(&line);
-        let _ = Reply::parse(&line);
+        // Never a panic; and whatever is accepted means what its own encoding means.
+        if let Ok(cmd) = Command::parse(&line) {
+            prop_assert_eq!(Command::parse(&cmd.encode()), Ok(cmd));
+        }
+        if let Ok(reply) = Reply::parse(&line) {
+            prop_assert_eq!(Reply::parse(&reply.encode()), Ok(reply));
+        }
     }
 }
