@@ -248,6 +248,14 @@ fn non_negative(value: f64, key: &str, what: &str) -> Result<(), FieldError> {
 /// rounding in hand-written positions and catches millimetres typed as metres.
 const SENSOR_RIM_SLACK: f64 = 1.05;
 
+/// Most rays one IR or sonar reading may sample: every frame casts
+/// `rays × sensors` rays, so an absurd count would stall the simulator.
+pub const MAX_RAYS: u32 = 64;
+
+/// Most cells per side of the local grid: the grid holds `cells²` log-odds
+/// and one network activation per cell each frame.
+pub const MAX_GRID_CELLS: u32 = 256;
+
 impl RobotModel {
     /// Checks the model: a positive body, drive parameters consistent with
     /// the drive kind, a monotone IR response, sane sonar figures, sensors on
@@ -296,9 +304,12 @@ impl RobotModel {
             )?;
         }
         ensure(
-            self.local_grid.cells >= 2,
+            (2..=MAX_GRID_CELLS).contains(&self.local_grid.cells),
             "local_grid.cells",
-            format!("must be at least 2, got {}", self.local_grid.cells),
+            format!(
+                "must be in [2, {MAX_GRID_CELLS}], got {}",
+                self.local_grid.cells
+            ),
         )?;
         positive(
             self.local_grid.cell_size,
@@ -404,7 +415,11 @@ impl RobotModel {
         non_negative(ir.noise_rel, "ir.noise_rel", "the relative noise")?;
         non_negative(ir.noise_abs, "ir.noise_abs", "the absolute noise")?;
         positive(ir.range_max, "ir.range_max", "the range")?;
-        ensure(ir.rays >= 1, "ir.rays", "must be at least 1")
+        ensure(
+            (1..=MAX_RAYS).contains(&ir.rays),
+            "ir.rays",
+            format!("must be in [1, {MAX_RAYS}], got {}", ir.rays),
+        )
     }
 
     fn validate_sonar(&self) -> Result<(), FieldError> {
@@ -430,7 +445,11 @@ impl RobotModel {
             "sonar.phantom_probability",
             format!("is a probability, in [0, 1]; got {}", s.phantom_probability),
         )?;
-        ensure(s.rays >= 1, "sonar.rays", "must be at least 1")
+        ensure(
+            (1..=MAX_RAYS).contains(&s.rays),
+            "sonar.rays",
+            format!("must be in [1, {MAX_RAYS}], got {}", s.rays),
+        )
     }
 
     /// The kind of range sensor the neural interpretation reads: the sonars

@@ -394,8 +394,14 @@ fn robot_file_errors_name_the_key() {
 
     let (_, key, _) = robot_error(|s| s.replace("rays = 5", "rays = 0"));
     assert_eq!(key, "ir.rays");
+    let (_, key, message) = robot_error(|s| s.replace("rays = 5", "rays = 100000000"));
+    assert_eq!(key, "ir.rays");
+    assert!(message.contains("[1, 64]"), "{message}");
     let (_, key, _) = robot_error(|s| s.replace("cells = 14", "cells = 1"));
     assert_eq!(key, "local_grid.cells");
+    let (_, key, message) = robot_error(|s| s.replace("cells = 14", "cells = 100000"));
+    assert_eq!(key, "local_grid.cells");
+    assert!(message.contains("[2, 256]"), "{message}");
     let (_, key, _) = robot_error(|s| s.replace("cell_size = 0.01", "cell_size = -0.01"));
     assert_eq!(key, "local_grid.cell_size");
     let (_, key, message) =

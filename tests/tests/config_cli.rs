@@ -238,7 +238,7 @@ fn robot_file_errors_name_file_line_and_key() {
         + 1;
     assert!(
         stderr.contains(&format!(
-            "{}:{line}:9: local_grid.cells: must be at least 2",
+            "{}:{line}:9: local_grid.cells: must be in [2, 256], got",
             robot_path.display()
         )),
         "{stderr}"
