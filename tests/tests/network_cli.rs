@@ -190,4 +190,34 @@ fn bad_training_arguments_exit_2() {
     assert!(stderr.contains("training.samples"), "stderr: {stderr}");
     let output = run(&["eval-network", "--patterns", "0"]);
     assert_eq!(output.status.code(), Some(2));
+    // Absurd counts are refused up front, not a failed allocation (a panic).
+    let huge = u64::MAX.to_string();
+    let output = run(&["train", "--samples", &huge, "--out", "/dev/null"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "stderr: {stderr}");
+    assert!(
+        stderr.contains("training.samples: must be in [10, 2000000]"),
+        "stderr: {stderr}"
+    );
+    let output = run(&["eval-network", "--patterns", &huge]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "stderr: {stderr}");
+    assert!(
+        stderr.contains("--patterns must be in [1, 2000000]"),
+        "stderr: {stderr}"
+    );
+    // An output path in a missing directory is refused before training starts.
+    let output = run(&[
+        "train",
+        "--samples",
+        "100",
+        "--out",
+        "/nonexistent-dir/net.json",
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "stderr: {stderr}");
+    assert!(
+        stderr.contains("/nonexistent-dir") && !stderr.contains("epoch"),
+        "stderr: {stderr}"
+    );
 }

@@ -40,6 +40,11 @@ impl Default for NeuralSection {
     }
 }
 
+/// Most patterns `cogmap train` or `cogmap eval-network` may generate (about
+/// 100 bytes each in memory): twenty times the default training set, and a
+/// bound that keeps a mistyped count an error rather than an allocation failure.
+pub const MAX_PATTERNS: usize = 2_000_000;
+
 /// How `cogmap train` generates data and trains the network.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -113,14 +118,14 @@ impl TrainingParams {
     /// Checks every value; keys are relative to `[neural]` (`training.eta_max`).
     pub fn validate(&self) -> Result<(), FieldError> {
         ensure(
-            self.samples >= 10,
+            (10..=MAX_PATTERNS).contains(&self.samples),
             "training.samples",
-            "must be at least 10",
+            format!("must be in [10, {MAX_PATTERNS}], got {}", self.samples),
         )?;
         ensure(
-            self.test_patterns >= 1,
+            (1..=MAX_PATTERNS).contains(&self.test_patterns),
             "training.test_patterns",
-            "must be at least 1",
+            format!("must be in [1, {MAX_PATTERNS}], got {}", self.test_patterns),
         )?;
         ensure(
             self.cells_per_pose >= 1,

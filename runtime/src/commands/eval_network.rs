@@ -11,6 +11,7 @@ use cogmap_actors::neural::encoding::GridLayout;
 use cogmap_actors::neural::grid::GridInterpreter;
 use cogmap_actors::neural::inverse_model::{InverseModelParams, InverseSensorModel};
 use cogmap_actors::neural::picture::error_svg;
+use cogmap_config::sections::neural::MAX_PATTERNS;
 use cogmap_drivers::sim::scene::Scene;
 use cogmap_drivers::sim::sensors::SensorSuite;
 use rand::SeedableRng;
@@ -101,8 +102,10 @@ pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
     let count = args
         .patterns
         .unwrap_or(config.neural.training.test_patterns);
-    if count == 0 {
-        return Err(CommandError::Input("--patterns must be at least 1".into()));
+    if !(1..=MAX_PATTERNS).contains(&count) {
+        return Err(CommandError::Input(format!(
+            "--patterns must be in [1, {MAX_PATTERNS}], got {count}"
+        )));
     }
     let worlds = worlds_for(&model, true)?;
     let test_worlds: Vec<String> = worlds.iter().map(|w| w.name.clone()).collect();

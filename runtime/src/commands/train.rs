@@ -73,6 +73,19 @@ pub fn execute(args: &TrainArgs) -> Result<(), CommandError> {
     params
         .validate()
         .map_err(|e| CommandError::Input(format!("--samples / neural.{}: {}", e.key, e.message)))?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}-network.json", model.name)));
+    // Refuse an output path in a missing directory now, not after training.
+    let out_dir = out.parent().filter(|d| !d.as_os_str().is_empty());
+    if let Some(dir) = out_dir.filter(|d| !d.is_dir()) {
+        return Err(CommandError::Input(format!(
+            "--out {}: the directory {} does not exist",
+            out.display(),
+            dir.display()
+        )));
+    }
     let worlds = worlds_for(&model, false)?;
     let world_names: Vec<_> = worlds.iter().map(|w| w.name.clone()).collect();
     info!(robot = %model.name, worlds = ?world_names, samples = params.samples, seed = args.seed, "generating training patterns");
@@ -150,10 +163,6 @@ pub fn execute(args: &TrainArgs) -> Result<(), CommandError> {
         samples: params.samples,
         final_error: outcome.validation_error,
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("{}-network.json", model.name)));
     std::fs::write(&out, trained.to_json())
         .map_err(|e| CommandError::Runtime(format!("{}: {e}", out.display())))?;
     info!(path = %out.display(), hidden = ?trained.network.hidden(), final_error = trained.final_error, "network written");
