@@ -22,12 +22,12 @@ pub enum SensorPollError {
     Driver(#[from] HandleError),
 }
 
-/// The period of a rate in Hz. The config loader has already refused
-/// non-positive rates; a bad value here falls back to 10 Hz rather than
-/// dividing by zero.
+/// The period of a rate in Hz. The config loader has already refused rates
+/// out of range; a bad value here (non-positive, or so small that the period
+/// overflows a `Duration`) falls back to 10 Hz rather than panicking.
 pub fn poll_period(rate_hz: f64) -> Duration {
     if rate_hz.is_finite() && rate_hz > 0.0 {
-        Duration::from_secs_f64(1.0 / rate_hz)
+        Duration::try_from_secs_f64(1.0 / rate_hz).unwrap_or(Duration::from_millis(100))
     } else {
         Duration::from_millis(100)
     }
@@ -70,6 +70,7 @@ mod tests {
         assert_eq!(poll_period(10.0), Duration::from_millis(100));
         assert_eq!(poll_period(0.0), Duration::from_millis(100));
         assert_eq!(poll_period(50.0), Duration::from_millis(20));
+        assert_eq!(poll_period(1e-300), Duration::from_millis(100));
     }
 
     /// A stand-in for the driver actor that answers every read with a frame

@@ -276,6 +276,24 @@ pub const BAUD_RATES: &[u32] = &[9600, 19200, 38400, 57600, 115200];
 /// The levels a `tracing` filter directive may end in.
 const LOG_LEVELS: &[&str] = &["trace", "debug", "info", "warn", "error", "off"];
 
+/// The range of actor rates, Hz. Below it a period overflows a `Duration`
+/// (1e-300 Hz panicked) and the deadman waits minutes; above it the period
+/// is shorter than any driver can answer.
+pub const RATE_RANGE_HZ: (f64, f64) = (0.1, 1000.0);
+
+/// Longest physics step, ms: a coarser step is no simulation of motion.
+pub const MAX_STEP_MS: u64 = 1000;
+
+/// `Err` unless `value` (already known positive) lies in [`RATE_RANGE_HZ`].
+fn rate(value: f64, key: &str) -> Result<(), FieldError> {
+    let (lo, hi) = RATE_RANGE_HZ;
+    ensure(
+        (lo..=hi).contains(&value),
+        key,
+        format!("must be in [{lo}, {hi}] Hz, got {value}"),
+    )
+}
+
 fn positive(value: f64, key: &str) -> Result<(), FieldError> {
     ensure(
         value.is_finite() && value > 0.0,
@@ -333,6 +351,8 @@ impl Config {
         self.validate_sim()?;
         positive(self.rates.sensor_poll_hz, "rates.sensor_poll_hz")?;
         positive(self.rates.motion_hz, "rates.motion_hz")?;
+        rate(self.rates.sensor_poll_hz, "rates.sensor_poll_hz")?;
+        rate(self.rates.motion_hz, "rates.motion_hz")?;
         self.validate_supervisor()?;
         ensure(
             !self.state.dir.as_os_str().is_empty(),
@@ -378,6 +398,11 @@ impl Config {
             "must name a built-in world or a world file",
         )?;
         ensure(s.step_ms > 0, "sim.step_ms", "must be positive")?;
+        ensure(
+            s.step_ms <= MAX_STEP_MS,
+            "sim.step_ms",
+            format!("must be at most {MAX_STEP_MS} ms, got {}", s.step_ms),
+        )?;
         let o = &s.odometry;
         // Ratios far from 1 are not odometry errors but a wrong robot model.
         ensure(

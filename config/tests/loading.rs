@@ -210,6 +210,30 @@ fn out_of_range_values_name_their_line_column_and_key() {
         ),
         ("[sim]\nstep_ms = 0\n", (2, 11), "sim.step_ms", "positive"),
         (
+            "[sim]\nstep_ms = 5000\n",
+            (2, 11),
+            "sim.step_ms",
+            "at most 1000",
+        ),
+        (
+            "[rates]\nsensor_poll_hz = 1e-300\n",
+            (2, 18),
+            "rates.sensor_poll_hz",
+            "[0.1, 1000]",
+        ),
+        (
+            "[rates]\nmotion_hz = 1e6\n",
+            (2, 13),
+            "rates.motion_hz",
+            "[0.1, 1000]",
+        ),
+        (
+            "[neural.training]\nsamples = 1000000000\n",
+            (2, 11),
+            "neural.training.samples",
+            "[10, 2000000]",
+        ),
+        (
             "[log]\nfilter = \"cogmap=loud\"\n",
             (2, 10),
             "log.filter",

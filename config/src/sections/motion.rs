@@ -115,14 +115,21 @@ impl MotionSection {
         positive(self.avoid_slow_gain, "avoid_slow_gain")?;
         fraction(self.escape_activation, "escape_activation")?;
         positive(self.escape_duration_s, "escape_duration_s")?;
+        // Bounded so that `now + escape` and `period × deadman_periods`
+        // stay representable (1e300 panicked in `Duration`).
+        ensure(
+            self.escape_duration_s <= 60.0,
+            "escape_duration_s",
+            format!("must be at most 60 s, got {}", self.escape_duration_s),
+        )?;
         positive(self.heading_gain, "heading_gain")?;
         positive(self.waypoint_tolerance_radii, "waypoint_tolerance_radii")?;
         fraction(self.wall_follow_activation, "wall_follow_activation")?;
         ensure(
-            self.deadman_periods.is_finite() && self.deadman_periods >= 1.0,
+            self.deadman_periods.is_finite() && (1.0..=1000.0).contains(&self.deadman_periods),
             "deadman_periods",
             format!(
-                "must be at least 1 control period, got {}",
+                "must be in [1, 1000] control periods, got {}",
                 self.deadman_periods
             ),
         )
@@ -155,6 +162,16 @@ mod tests {
             ..MotionSection::default()
         };
         assert_eq!(s.validate().unwrap_err().key, "deadman_periods");
+        let s = MotionSection {
+            deadman_periods: 1e300,
+            ..MotionSection::default()
+        };
+        assert_eq!(s.validate().unwrap_err().key, "deadman_periods");
+        let s = MotionSection {
+            escape_duration_s: 1e300,
+            ..MotionSection::default()
+        };
+        assert_eq!(s.validate().unwrap_err().key, "escape_duration_s");
     }
 
     #[test]
