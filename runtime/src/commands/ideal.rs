@@ -39,25 +39,25 @@ pub enum StrategyArg {
 #[derive(Debug, clap::Args)]
 pub struct IdealArgs {
     /// A built-in world (`lab`, `office`, `corridor`) or a world file.
-    #[arg(long)]
+    #[arg(long, value_name = "NAME|FILE")]
     pub world: String,
     /// Insertion order of the outlines.
     #[arg(long, value_enum, default_value = "given")]
     pub order: OrderArg,
     /// Seed of the random order.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
     /// Partitioning strategy.
     #[arg(long, value_enum, default_value = "paper")]
     pub strategy: StrategyArg,
     /// The robot whose diameter decides which passages become graph arcs.
-    #[arg(long, default_value = "khepera")]
+    #[arg(long, value_name = "NAME|FILE", default_value = "khepera")]
     pub robot: String,
     /// Write the JSON report here.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
     /// Write an SVG picture here.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
 }
 

@@ -17,13 +17,13 @@ pub struct RenderArgs {
     /// A persisted map state (JSON).
     pub snapshot: PathBuf,
     /// Write the SVG picture here.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub svg: PathBuf,
     /// Draw this world's true obstacles too (a built-in name or a world file).
-    #[arg(long)]
+    #[arg(long, value_name = "NAME|FILE")]
     pub world: Option<String>,
     /// The robot whose diameter decides which passages are graph arcs.
-    #[arg(long, default_value = "khepera")]
+    #[arg(long, value_name = "NAME|FILE", default_value = "khepera")]
     pub robot: String,
 }
 
