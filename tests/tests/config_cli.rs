@@ -306,6 +306,23 @@ fn what_the_daemon_would_load_later_is_checked_too() {
         stderr.contains(":6:11: neural.network:") && stderr.contains("trained for robot `khepera`"),
         "{stderr}"
     );
+    // A state directory that is a file would fail only at shutdown.
+    let dir = scratch("state-file");
+    std::fs::write(dir.join("not-a-dir"), "").expect("write");
+    let path = dir.join("c.toml");
+    let state = dir.join("not-a-dir");
+    std::fs::write(
+        &path,
+        format!("[state]\ndir = {:?}\n", state.display().to_string()),
+    )
+    .expect("write");
+    let out = run(&["check-config", &path.display().to_string()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(":2:7: state.dir:") && stderr.contains("not a directory"),
+        "{stderr}"
+    );
     // The Khepera protocol cannot drive a synchro-drive robot with sonars.
     let (path, stderr) = rejected(
         "serial-nomad",

@@ -5,8 +5,8 @@
 //! Beyond what [`Config::load`] checks, it also tries what the daemon would
 //! only find out later: that `log.filter` is a valid tracing filter, that the
 //! sensor-interpretation network (`neural.network`, else the shipped one)
-//! loads for the robot, and that a `khepera-serial` driver gets a robot the
-//! Khepera protocol can serve.
+//! loads for the robot, that `state.dir` is not a file, and that a
+//! `khepera-serial` driver gets a robot the Khepera protocol can serve.
 //!
 //! Success prints a one-line summary and exits 0; any problem is a
 //! [`CommandError::Config`] naming file, line, column and key (exit 2).
@@ -49,6 +49,16 @@ pub fn execute(args: &CheckConfigArgs) -> Result<(), CommandError> {
     }
     if let Err(e) = resolve_network(&config, &robot, None) {
         return Err(at("neural.network", e.to_string()));
+    }
+    // The daemon persists there only at shutdown: find a file in the way now.
+    if config.state.dir.exists() && !config.state.dir.is_dir() {
+        return Err(at(
+            "state.dir",
+            format!(
+                "{} exists and is not a directory",
+                config.state.dir.display()
+            ),
+        ));
     }
     if config.driver.kind == DriverKind::KheperaSerial {
         if let Err(e) = WheelGeometry::of(&robot) {
