@@ -37,6 +37,7 @@ impl Orientation {
 /// An axis-parallel segment: `at` is the constant coordinate (y of a
 /// horizontal segment, x of a vertical one), `[from, to]` the extent along it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AxisSegment {
     /// Which axis the segment runs along.
     pub orientation: Orientation,

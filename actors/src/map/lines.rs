@@ -262,6 +262,7 @@ pub fn fit_boundary(points: &[Point], sigma: f64) -> Result<BoundaryFit, MapErro
 
 /// A boundary line snapped to an axis: the map's model of one obstacle edge.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AxisLine {
     /// Horizontal (constant y) or vertical (constant x): the world is orthogonal.
     pub orientation: Orientation,

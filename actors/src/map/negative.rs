@@ -17,6 +17,7 @@ use super::partition::PartitionId;
 
 /// One negative experience: crossing between `a` and `b` along `boundary` fails.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct NegativeExperience {
     /// The smaller id of the pair.
     pub a: PartitionId,

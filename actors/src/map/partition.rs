@@ -66,6 +66,7 @@ pub enum Label {
 
 /// One rectangle of P.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Partition {
     /// Stable identity (see the module's rule), what D and the explorer refer to.
     pub id: PartitionId,

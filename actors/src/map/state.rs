@@ -188,6 +188,12 @@ mod tests {
         let mut margin = overlapping.clone();
         margin.universe_margin = -1.0;
         assert!(matches!(margin.restore(), Err(MapError::State(m)) if m.contains("margin")));
+        // Unknown fields are refused inside the partitions too, not ignored.
+        let text = MapState::capture(&overlapping.restore().unwrap().0, &[])
+            .to_json()
+            .replacen("\"visits\"", "\"colour\": 1, \"visits\"", 1);
+        let err = MapState::from_json(&text, "snap.json").unwrap_err();
+        assert!(matches!(err, MapError::State(m) if m.contains("unknown field `colour`")));
         let err = MapState::from_json("{\"version\": 1,", "snap.json").unwrap_err();
         assert!(matches!(err, MapError::State(m) if m.starts_with("snap.json:1:")));
     }
