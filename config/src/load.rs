@@ -29,7 +29,15 @@ fn missing_field(message: &str) -> Option<&str> {
 fn de_error(src: &str, origin: &str, e: &toml::de::Error) -> ConfigError {
     let offset = e.span().map(|s| s.start);
     let (line, column) = offset.map_or((1, 1), |o| line_col(src, o));
-    let message = e.message().trim_end().to_string();
+    let mut message = e.message().trim_end().to_string();
+    // toml says only "duplicate key"; the span holds the key's own text.
+    if message == "duplicate key" {
+        if let Some(token) = e.span().and_then(|s| src.get(s)).map(str::trim) {
+            if !token.is_empty() {
+                message = format!("duplicate key `{token}`");
+            }
+        }
+    }
     let index = SpanIndex::new(src);
     let mut key = offset.and_then(|o| index.key_at(o)).unwrap_or_default();
     if let Some(field) = missing_field(&message) {

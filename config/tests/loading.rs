@@ -290,6 +290,10 @@ fn a_syntax_error_names_line_and_column() {
     let (line, column, key, message) = invalid("[sim]\nseed = 1x\n");
     assert_eq!((line, column, key.as_str()), (2, 8, "sim.seed"));
     assert!(message.contains("quoted"), "{message}");
+    // A key written twice is named, at its second occurrence.
+    let (line, column, _, message) = invalid("[sim]\nworld = \"lab\"\nworld = \"office\"\n");
+    assert_eq!((line, column), (3, 1));
+    assert_eq!(message, "duplicate key `world`");
 }
 
 #[test]
