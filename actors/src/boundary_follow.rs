@@ -31,7 +31,11 @@
 //!    this obstacle's; the corner is where consecutive lines meet, and a
 //!    corner far from where the robot ended the previous edge is refused
 //!    (the robot drifted to another obstacle: abort rather than a wrong
-//!    outline).
+//!    outline). A new line parallel to the previous one continues it when
+//!    within `max_jog` (a detail too small to model), is joined to it by a
+//!    bridging edge through where the robot turned when within `max_bridge`
+//!    (a short edge rounded without a steady heading: a thin obstacle's
+//!    end), and aborts the episode beyond.
 //! 4. **Closing test.** A line that aligns with the *first* line passes the
 //!    first test; the next line must then align with the *second* one, and
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
@@ -127,6 +131,13 @@ pub struct ModellerParams {
     /// detail the map does not model (the paper's "small protuberances"),
     /// or the same edge re-fitted after the heading wobbled. One body radius.
     pub max_jog: f64,
+    /// A new line parallel to the previous one and farther than `max_jog`
+    /// but at most this far (metres) means a short edge between them was
+    /// rounded without a steady heading (a thin obstacle's end, a small
+    /// step): it is bridged by a perpendicular line through where the robot
+    /// turned, accurate to about the following distance. Farther parallel
+    /// lines abort (the robot likely drifted to another boundary). `reach`.
+    pub max_bridge: f64,
     /// Modelling gives up after this much frame time.
     pub max_duration: Duration,
     /// Modelling gives up after this many lines without closing.
@@ -155,6 +166,7 @@ impl ModellerParams {
             max_corner_distance: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius)
                 + 4.0 * model.body_radius,
             max_jog: model.body_radius,
+            max_bridge: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
             default_side: WallSide::Right,
             max_duration: Duration::from_secs(600),
             max_lines: 24,
@@ -481,12 +493,49 @@ impl ObstacleModeller {
         self.on_line(line, axis)
     }
 
-    /// An accepted line: align it, apply the closing test, follow it to its end.
+    /// An accepted line: follow it to its end, and add it to the outline —
+    /// after a bridging edge if it is parallel to the previous one.
     fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
-        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
-        let (line, with) = align(line, &known, self.params.d_epsilon);
         self.phase = Phase::Following { axis };
         self.windows.clear();
+        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
+        let (aligned, with) = align(line, &known, self.params.d_epsilon);
+        if let (Some(last), None) = (self.lines.last().copied(), self.closing) {
+            let step = (aligned.offset - last.offset).abs();
+            if last.orientation == aligned.orientation {
+                if with == Some(self.lines.len() - 1) || step <= self.params.max_jog {
+                    // The same edge again (the heading wobbled back), or one
+                    // with a step too small to model: keep following it.
+                    return Step::NOTHING;
+                }
+                if let (true, Some(end)) = (step <= self.params.max_bridge, self.edge_end) {
+                    // A short edge (a step, or the end of a thin obstacle) was
+                    // rounded without a steady heading: bridge it where the
+                    // robot turned.
+                    let (orientation, offset) = match last.orientation {
+                        Orientation::Horizontal => (Orientation::Vertical, end.0),
+                        Orientation::Vertical => (Orientation::Horizontal, end.1),
+                    };
+                    let bridge = AxisLine {
+                        orientation,
+                        offset,
+                        from: last.offset.min(aligned.offset),
+                        to: last.offset.max(aligned.offset),
+                    };
+                    if let done @ Step::Done(_) = self.add_line(bridge) {
+                        return done;
+                    }
+                }
+            }
+        }
+        self.add_line(line)
+    }
+
+    /// Aligns a line (d_ε), checks it against the previous one, applies the
+    /// closing test and appends it.
+    fn add_line(&mut self, line: AxisLine) -> Step {
+        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
+        let (line, with) = align(line, &known, self.params.d_epsilon);
         // The previous edge: the line that passed the first closing test, if any.
         let previous = self
             .closing
@@ -494,10 +543,7 @@ impl ObstacleModeller {
             .or_else(|| self.lines.last().map(|l| (*l, Some(self.lines.len() - 1))));
         if let Some((last, last_index)) = previous {
             if last.orientation == line.orientation {
-                let step = (line.offset - last.offset).abs();
-                if with == last_index || step <= self.params.max_jog {
-                    // The same edge again (the heading wobbled back), or one
-                    // with a step too small to model: keep following it.
+                if with == last_index {
                     return Step::NOTHING;
                 }
                 return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(format!(
@@ -997,6 +1043,53 @@ mod tests {
             }
         );
         assert_eq!(modeller.phase(), &Phase::Seeking);
+    }
+
+    fn horizontal(y: f64) -> AxisLine {
+        AxisLine {
+            orientation: Orientation::Horizontal,
+            offset: y,
+            from: 0.4,
+            to: 0.5,
+        }
+    }
+
+    #[test]
+    fn parallel_lines_continue_bridge_or_abort_by_their_step() {
+        let with_first_line = || {
+            let mut m = ObstacleModeller::new(params(), vec![]);
+            m.lines.push(horizontal(0.40));
+            // The robot turned away from the first edge here.
+            m.edge_end = Some((0.63, 0.37));
+            m
+        };
+        let p = params();
+        assert!(p.max_jog < 0.04 && 0.04 <= p.max_bridge && p.max_bridge < 0.10);
+
+        // 2 cm: within a body radius, the same edge.
+        let mut m = with_first_line();
+        assert_eq!(m.on_line(horizontal(0.42), 0.0), Step::NOTHING);
+        assert_eq!(m.lines(), &[horizontal(0.40)]);
+
+        // 4 cm (a thin obstacle's far side): bridged where the robot turned.
+        let mut m = with_first_line();
+        assert_eq!(
+            m.on_line(horizontal(0.44), std::f64::consts::PI),
+            Step::NOTHING
+        );
+        let lines = m.lines();
+        assert_eq!(lines.len(), 3);
+        assert_eq!(lines[1].orientation, Orientation::Vertical);
+        assert_eq!(lines[1].offset, 0.63);
+        assert_eq!((lines[1].from, lines[1].to), (0.40, 0.44));
+        assert_eq!(lines[2], horizontal(0.44));
+
+        // 10 cm: another boundary, refused.
+        let mut m = with_first_line();
+        assert!(matches!(
+            m.on_line(horizontal(0.50), std::f64::consts::PI),
+            Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(_)))
+        ));
     }
 
     #[test]
