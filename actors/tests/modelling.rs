@@ -129,7 +129,9 @@ start = [0.25, 0.06, 0.0]
 "#;
 
 /// The Khepera's outlines must have their corners within this of the truth
-/// (two grid cells; measured: at most 1.2 cm over seeds 1–12).
+/// (two grid cells; measured over seeds 1–12 of the four block/room starts
+/// below: at most 1.14 cm block, 0.65 cm block on the right, 1.44 cm block
+/// met head on, 0.55 cm room).
 const KHEPERA_TOLERANCE: f64 = 0.02;
 
 /// Models `world` with the Khepera for each seed and checks the outline.
