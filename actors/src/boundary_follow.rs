@@ -145,6 +145,10 @@ pub struct ModellerParams {
     /// Travel (metres) while seeking a line, without accepting one, before
     /// giving up: `NoLine` if boundary cells were seen, `LostContact` if not.
     pub max_seek_travel: f64,
+    /// Travel (metres) while seeking with no boundary point in the window
+    /// before giving up with `LostContact`: the reactive module left the
+    /// boundary. Four grid widths, at most 20 body radii.
+    pub max_unseen_travel: f64,
 }
 
 impl ModellerParams {
@@ -171,6 +175,7 @@ impl ModellerParams {
             max_duration: Duration::from_secs(600),
             max_lines: 24,
             max_seek_travel: 20.0 * extent,
+            max_unseen_travel: (4.0 * extent).min(20.0 * model.body_radius),
         }
     }
 }
@@ -239,6 +244,8 @@ pub struct ObstacleModeller {
     seen_boundary: bool,
     /// Travel since seeking started, metres.
     seek_travel: f64,
+    /// Travel since a boundary point was last in the window while seeking, metres.
+    unseen_travel: f64,
     /// Where the robot was when the previous edge ended (odometry frame):
     /// the next corner must lie near it.
     edge_end: Option<Point>,
@@ -268,6 +275,7 @@ impl ObstacleModeller {
             windows: Vec::new(),
             seen_boundary: false,
             seek_travel: 0.0,
+            unseen_travel: 0.0,
             edge_end: None,
             started: None,
             last_pose: None,
@@ -341,6 +349,7 @@ impl ObstacleModeller {
             Phase::Approaching { travel } => self.approach(travel + moved, grid),
             Phase::Seeking => {
                 self.seek_travel += moved;
+                self.unseen_travel += moved;
                 self.seek(grid, pose)
             }
             Phase::Following { axis } => {
@@ -436,10 +445,14 @@ impl ObstacleModeller {
         self.windows.clear();
         self.seen_boundary = false;
         self.seek_travel = 0.0;
+        self.unseen_travel = 0.0;
         self.edge_end = None;
     }
 
     fn seek(&mut self, grid: &OccupancyGrid, pose: Pose) -> Step {
+        if self.unseen_travel > self.params.max_unseen_travel {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::LostContact));
+        }
         if self.seek_travel > self.params.max_seek_travel {
             let reason = if self.seen_boundary {
                 AbortReason::NoLine
@@ -459,7 +472,10 @@ impl ObstacleModeller {
         }
         let side = self.side.unwrap_or(self.params.default_side);
         let points = self.window_points(grid, pose, axis, side);
-        self.seen_boundary |= !points.is_empty();
+        if !points.is_empty() {
+            self.seen_boundary = true;
+            self.unseen_travel = 0.0;
+        }
         self.windows.push((axis, points));
         if self.windows.len() > FIT_FRAMES {
             self.windows.remove(0);
@@ -891,6 +907,33 @@ mod tests {
         assert_eq!(
             last,
             Step::Done(ModellingOutcome::Aborted(AbortReason::LostContact))
+        );
+    }
+
+    #[test]
+    fn losing_the_boundary_while_seeking_aborts_with_lost_contact() {
+        let p = params();
+        let budget = p.max_unseen_travel;
+        let mut modeller = ObstacleModeller::new(p, vec![]);
+        let mut scene = Scene::new();
+        for _ in 0..=SETTLE_FRAMES {
+            scene.step(&mut modeller, pose(0.45, 0.35, 0.0), in_block);
+        }
+        assert_eq!(modeller.phase(), &Phase::Seeking);
+        // Driving straight away from the block (−y): nothing in the window.
+        let mut travelled = 0.0;
+        let outcome = loop {
+            travelled += 0.005;
+            let at = pose(0.45, 0.35 - travelled, -90.0);
+            if let Step::Done(o) = scene.step(&mut modeller, at, in_block) {
+                break o;
+            }
+            assert!(travelled < 2.0 * budget, "no abort after {travelled} m");
+        };
+        assert_eq!(outcome, ModellingOutcome::Aborted(AbortReason::LostContact));
+        assert!(
+            travelled > budget,
+            "aborted after {travelled} m, budget {budget} m"
         );
     }
 
