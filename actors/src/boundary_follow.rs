@@ -60,7 +60,7 @@ use tokio_util::sync::CancellationToken;
 
 use crate::interpret::{InterpretError, Interpreter};
 use crate::map::lines::{align, corner, fit_boundary, polygon_from_lines};
-use crate::map::{AxisLine, LineAcceptance, Orientation, Point};
+use crate::map::{AxisLine, LineAcceptance, Orientation, Point, RectilinearPolygon};
 use crate::msg::{
     AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, SensorFrame,
     VelocityCmd, WallSide,
@@ -246,6 +246,10 @@ pub struct ObstacleModeller {
     seek_travel: f64,
     /// Travel since a boundary point was last in the window while seeking, metres.
     unseen_travel: f64,
+    /// The robot's odometry path since the side was chosen, one point per
+    /// cell of travel: a closed outline must have it all on one side, near
+    /// its boundary (the robot followed it), or it chains other boundaries.
+    path: Vec<Point>,
     /// Where the robot was when the previous edge ended (odometry frame):
     /// the next corner must lie near it.
     edge_end: Option<Point>,
@@ -276,6 +280,7 @@ impl ObstacleModeller {
             seen_boundary: false,
             seek_travel: 0.0,
             unseen_travel: 0.0,
+            path: Vec::new(),
             edge_end: None,
             started: None,
             last_pose: None,
@@ -344,6 +349,14 @@ impl ObstacleModeller {
             .map_or(0.0, |p| (pose.x - p.x).hypot(pose.y - p.y));
         self.last_pose = Some(pose);
 
+        if matches!(self.phase, Phase::Seeking | Phase::Following { .. })
+            && self
+                .path
+                .last()
+                .is_none_or(|&(x, y)| (pose.x - x).hypot(pose.y - y) >= self.params.cell_size)
+        {
+            self.path.push((pose.x, pose.y));
+        }
         match self.phase.clone() {
             Phase::Settling(seen) => self.settle(seen, grid),
             Phase::Approaching { travel } => self.approach(travel + moved, grid),
@@ -509,6 +522,47 @@ impl ObstacleModeller {
         self.on_line(line, axis)
     }
 
+    /// Whether the robot's path fits a closed outline: every point within
+    /// `max_corner_distance` of its boundary, and all on one side of it
+    /// (outside an obstacle, inside an enclosure) but for points within a
+    /// cell of the boundary, where the lines' own error decides the side.
+    fn path_fits(&self, polygon: &RectilinearPolygon) -> Result<(), String> {
+        let distance_to_boundary = |(x, y): Point| {
+            polygon
+                .edges()
+                .map(|e| {
+                    let ((x0, y0), (x1, y1)) = e.endpoints();
+                    let cx = x.clamp(x0.min(x1), x0.max(x1));
+                    let cy = y.clamp(y0.min(y1), y0.max(y1));
+                    (x - cx).hypot(y - cy)
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (mut inside, mut outside) = (0usize, 0usize);
+        for &p in &self.path {
+            let d = distance_to_boundary(p);
+            if d > self.params.max_corner_distance {
+                return Err(format!(
+                    "the robot passed ({:.3}, {:.3}), {d:.3} m from the outline it traced",
+                    p.0, p.1
+                ));
+            }
+            if d > self.params.cell_size {
+                if polygon.contains(p.0, p.1) {
+                    inside += 1;
+                } else {
+                    outside += 1;
+                }
+            }
+        }
+        if inside > 0 && outside > 0 {
+            return Err(format!(
+                "the robot's path crosses the outline ({inside} points inside, {outside} outside): it chains other boundaries"
+            ));
+        }
+        Ok(())
+    }
+
     /// An accepted line: follow it to its end, and add it to the outline —
     /// after a bridging edge if it is parallel to the previous one.
     fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
@@ -582,10 +636,15 @@ impl ObstacleModeller {
         if let Some(first_again) = self.closing.take() {
             if with == Some(1) {
                 return match polygon_from_lines(&self.lines) {
-                    Ok(polygon) => Step::Done(ModellingOutcome::Modelled(ObstacleModelled {
-                        polygon,
-                        lines: self.lines.clone(),
-                    })),
+                    Ok(polygon) => match self.path_fits(&polygon) {
+                        Ok(()) => Step::Done(ModellingOutcome::Modelled(ObstacleModelled {
+                            polygon,
+                            lines: self.lines.clone(),
+                        })),
+                        Err(why) => {
+                            Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(why)))
+                        }
+                    },
                     Err(e) => Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(
                         e.to_string(),
                     ))),
@@ -1133,6 +1192,30 @@ mod tests {
             m.on_line(horizontal(0.50), std::f64::consts::PI),
             Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(_)))
         ));
+    }
+
+    #[test]
+    fn an_outline_must_have_the_robots_path_on_one_side_near_it() {
+        let block =
+            RectilinearPolygon::new(vec![(0.40, 0.40), (0.60, 0.40), (0.60, 0.55), (0.40, 0.55)])
+                .expect("a rectangle");
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        // Around the block, 5 cm off: fits.
+        m.path = vec![
+            (0.45, 0.35),
+            (0.65, 0.35),
+            (0.65, 0.60),
+            (0.35, 0.60),
+            (0.35, 0.45),
+        ];
+        assert_eq!(m.path_fits(&block), Ok(()));
+        // A stretch inside the outline: the trace chained two boundaries.
+        m.path.push((0.50, 0.47));
+        assert!(m.path_fits(&block).is_err());
+        // Far from the outline: not a boundary the robot followed.
+        m.path = vec![(0.45, 0.35), (0.95, 0.35)];
+        let err = m.path_fits(&block).expect_err("0.95 is 0.35 m off");
+        assert!(err.contains("from the outline"), "{err}");
     }
 
     #[test]
