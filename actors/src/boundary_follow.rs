@@ -39,8 +39,11 @@
 //! 4. **Closing test.** A line that aligns with the *first* line passes the
 //!    first test; the next line must then align with the *second* one, and
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
-//!    trace goes on. Budgets on time, lines and travel without a line give
-//!    [`ModellingOutcome::Aborted`].
+//!    trace goes on. The closed outline is accepted only if the robot's own
+//!    odometry path lies on one side of it and near its boundary (it was
+//!    following that boundary; an outline chained across several obstacles
+//!    fails this). Budgets on time, lines, travel without a line and travel
+//!    without any boundary in the window give [`ModellingOutcome::Aborted`].
 //!
 //! The same loop models an obstacle (robot outside) and an enclosing wall
 //! (robot inside); map-update tells them apart with `BoundaryKind::classify`.
