@@ -1,1 +1,1349 @@
-//! The boundary-follow actor: approaches an obstacle, follows its boundary, fits lines and corners until the outline closes (paper §III-B, §III-C).
+//! The boundary-follow actor (paper §III-B, §III-C, Fig. 5 step 5): models
+//! one obstacle by following its boundary, fitting one straight line per
+//! edge, until the outline closes.
+//!
+//! [`ObstacleModeller`] is the pure core. It is fed every [`SensorFrame`]
+//! (raw readings and encoder odometry only — never ground truth) together
+//! with the local grid the [`crate::interpret::Interpreter`] integrated from
+//! that same frame, and answers with a [`Step`]: a new [`MotionGoal`] for the
+//! reactive module, a request to reset the grid, or the final
+//! [`ModellingOutcome`]. The episode, in the paper's order:
+//!
+//! 1. **Approach / choose the side.** Standing still for
+//!    [`SETTLE_FRAMES`] frames lets the grid integrate; the side of the
+//!    boundary cell nearest to the robot becomes the wall side, and the
+//!    reactive module is asked to follow the wall on it
+//!    ([`MotionGoal::FollowWall`]). While the grid shows no boundary at all
+//!    the robot drives straight ahead (a held [`MotionGoal::Velocity`]) —
+//!    the obstacle that started the episode was seen, so it is near.
+//! 2. **Seek a line.** While the robot's heading stays within
+//!    [`STEADY_HEADING`] of an axis, the sampling window (`sampling_window`
+//!    cells along the heading, centred on the robot) is searched across,
+//!    towards the wall side, for the boundary cell closest to the robot
+//!    (P > 1 − ε); those points of the last [`FIT_FRAMES`] frames are fitted
+//!    with the χ² method and tested with [`LineAcceptance`].
+//! 3. **Follow to the edge's end on raw sensors.** Once a line is accepted
+//!    the grid is no longer read; the reactive module keeps following the
+//!    wall, and the edge ends when the heading leaves the line's axis by more
+//!    than [`EDGE_END_TURN`] (the wall on that side disappeared, or one
+//!    appeared ahead, and the robot turned). The grid is reset and a new
+//!    line is sought. Each line is aligned (d_ε) with the map's lines and
+//!    this obstacle's; the corner is where consecutive lines meet, and a
+//!    corner far from where the robot ended the previous edge is refused
+//!    (the robot drifted to another obstacle: abort rather than a wrong
+//!    outline). A new line parallel to the previous one continues it when
+//!    within `max_jog` (a detail too small to model), is joined to it by a
+//!    bridging edge through where the robot turned when within `max_bridge`
+//!    (a short edge rounded without a steady heading: a thin obstacle's
+//!    end), and aborts the episode beyond.
+//! 4. **Closing test.** A line that aligns with the *first* line passes the
+//!    first test; the next line must then align with the *second* one, and
+//!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
+//!    trace goes on. The closed outline is accepted only if the robot's own
+//!    odometry path lies on one side of it and near its boundary (it was
+//!    following that boundary; an outline chained across several obstacles
+//!    fails this). Budgets on time, lines, travel without a line and travel
+//!    without any boundary in the window give [`ModellingOutcome::Aborted`].
+//!
+//! The same loop models an obstacle (robot outside) and an enclosing wall
+//! (robot inside); map-update tells them apart with `BoundaryKind::classify`.
+//!
+//! [`run`] is the thin async shell: it runs only while the mode is
+//! [`Mode::ModellingObstacle`], owns an [`crate::interpret::Interpreter`] (see
+//! that module for why interpret is not a separate actor), and sends goals to
+//! motion and the outcome to the supervisor/map-update.
+
+use std::time::Duration;
+
+use cogmap_config::geom::normalize_angle;
+use cogmap_config::schema::{MapSection, MotionSection};
+use cogmap_config::{Pose, RobotModel};
+use tokio::sync::{broadcast, mpsc, watch};
+use tokio_util::sync::CancellationToken;
+
+use crate::interpret::{InterpretError, Interpreter};
+use crate::map::lines::{align, corner, fit_boundary, polygon_from_lines};
+use crate::map::{AxisLine, LineAcceptance, Orientation, Point, RectilinearPolygon};
+use crate::msg::{
+    AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, SensorFrame,
+    VelocityCmd, WallSide,
+};
+use crate::neural::grid::OccupancyGrid;
+
+/// Boundary points are only taken while the heading is within this angle of
+/// an axis (radians): the world is orthogonal, so a robot following an edge
+/// runs parallel to an axis, and one turning around a corner sees two edges.
+pub const STEADY_HEADING: f64 = 15.0 * std::f64::consts::PI / 180.0;
+
+/// The edge is over when the heading has left the line's axis by more than
+/// this (radians): the reactive module turned the robot around a corner.
+/// Large enough that wall-following oscillations along one edge do not count.
+pub const EDGE_END_TURN: f64 = 50.0 * std::f64::consts::PI / 180.0;
+
+/// How many recent frames' sampling windows are fitted together: one window
+/// alone holds `sampling_window` points; a few frames of motion spread them
+/// along the edge and outvote one badly integrated frame.
+pub const FIT_FRAMES: usize = 4;
+
+/// Frames standing still at the start, for the grid to integrate before the
+/// wall side is chosen.
+pub const SETTLE_FRAMES: usize = 5;
+
+/// How far across the sampling window is searched, in body radii (capped by
+/// half the local grid): far enough for the distance wall following keeps,
+/// not so far that a second, farther boundary (a room wall behind the
+/// obstacle, for the Nomad's 3.6 m grid) is taken for this one.
+pub const REACH_BODY_RADII: f64 = 4.0;
+
+/// March step across the sampling window, as a fraction of a grid cell:
+/// finer than a cell so the first boundary cell is found at its near edge.
+const MARCH_STEP_CELLS: f64 = 0.25;
+
+/// What the modeller needs to know, from the robot model and `[map]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModellerParams {
+    /// A grid cell is a boundary cell when P(occ) > 1 − epsilon (`[map] epsilon`).
+    pub epsilon: f64,
+    /// Cells along the heading searched for boundary points (`[map] sampling_window`).
+    pub sampling_window: usize,
+    /// σ of one boundary point in the χ² fit, metres (`[map] point_sigma`).
+    pub point_sigma: f64,
+    /// When a fit becomes a line (`[map]` min_line_points, min_goodness, max_slope).
+    pub acceptance: LineAcceptance,
+    /// Lines closer than this are merged (`[map] d_epsilon`).
+    pub d_epsilon: f64,
+    /// Side of a local-grid cell, metres (robot model).
+    pub cell_size: f64,
+    /// How far across from the robot's centre the window is searched
+    /// ([`REACH_BODY_RADII`], at most half the local grid: nothing beyond it
+    /// is interpreted).
+    pub reach: f64,
+    /// Forward speed while approaching an obstacle not yet in the grid, m/s
+    /// (the `[motion]` cruise speed).
+    pub approach_speed: f64,
+    /// The side kept on the wall when the grid shows nothing at the start.
+    pub default_side: WallSide,
+    /// A corner farther than this from where the robot ended the previous
+    /// edge is refused (metres): the new line belongs to another boundary
+    /// (the robot drifted from one obstacle to the next). The robot turns
+    /// within about its following distance of a real corner, a concave one
+    /// seen ahead a little farther: `reach` plus two body diameters.
+    pub max_corner_distance: f64,
+    /// A new line parallel to the previous one and at most this far from
+    /// it (metres) continues the previous edge: a step that small is a
+    /// detail the map does not model (the paper's "small protuberances"),
+    /// or the same edge re-fitted after the heading wobbled. One body radius.
+    pub max_jog: f64,
+    /// A new line parallel to the previous one and farther than `max_jog`
+    /// but at most this far (metres) means a short edge between them was
+    /// rounded without a steady heading (a thin obstacle's end, a small
+    /// step): it is bridged by a perpendicular line through where the robot
+    /// turned, accurate to about the following distance. Farther parallel
+    /// lines abort (the robot likely drifted to another boundary). `reach`.
+    pub max_bridge: f64,
+    /// Modelling gives up after this much frame time.
+    pub max_duration: Duration,
+    /// Modelling gives up after this many lines without closing.
+    pub max_lines: usize,
+    /// Travel (metres) while seeking a line, without accepting one, before
+    /// giving up: `NoLine` if boundary cells were seen, `LostContact` if not.
+    pub max_seek_travel: f64,
+    /// Travel (metres) while seeking with no boundary point in the window
+    /// before giving up with `LostContact`: the reactive module left the
+    /// boundary. Four grid widths, at most 20 body radii.
+    pub max_unseen_travel: f64,
+}
+
+impl ModellerParams {
+    /// The parameters for `model` with the `[map]` and `[motion]` sections.
+    /// Budgets (no config key exists for them): 10 minutes, 24 lines, and 20
+    /// grid widths of travel in search of one line.
+    pub fn new(model: &RobotModel, map: &MapSection, motion: &MotionSection) -> ModellerParams {
+        let cell_size = model.local_grid.cell_size;
+        let extent = model.local_grid.cells as f64 * cell_size;
+        ModellerParams {
+            epsilon: map.epsilon,
+            sampling_window: map.sampling_window,
+            point_sigma: map.point_sigma,
+            acceptance: LineAcceptance::from_config(map),
+            d_epsilon: map.d_epsilon,
+            cell_size,
+            reach: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
+            approach_speed: model.drive.max_speed * motion.cruise_speed_fraction,
+            max_corner_distance: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius)
+                + 4.0 * model.body_radius,
+            max_jog: model.body_radius,
+            max_bridge: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
+            default_side: WallSide::Right,
+            max_duration: Duration::from_secs(600),
+            max_lines: 24,
+            max_seek_travel: 20.0 * extent,
+            max_unseen_travel: (4.0 * extent).min(20.0 * model.body_radius),
+        }
+    }
+}
+
+/// What the caller should do after a frame.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step {
+    /// Modelling goes on.
+    Continue {
+        /// A new goal for the motion actor: when it changes, and with every
+        /// frame while a held velocity must be refreshed.
+        goal: Option<MotionGoal>,
+        /// Clear the local grid before the next frame: a new boundary starts.
+        reset_grid: bool,
+    },
+    /// The episode is over.
+    Done(ModellingOutcome),
+}
+
+impl Step {
+    const NOTHING: Step = Step::Continue {
+        goal: None,
+        reset_grid: false,
+    };
+}
+
+/// Where the modeller is in the episode.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phase {
+    /// Standing still while the grid integrates; the count of frames seen.
+    Settling(usize),
+    /// Driving straight ahead until the grid shows a boundary.
+    Approaching {
+        /// Travel so far, metres (budget: `max_seek_travel`).
+        travel: f64,
+    },
+    /// Seeking the line of the current edge.
+    Seeking,
+    /// A line was accepted; following it on raw sensors to its end.
+    Following {
+        /// The axis direction (a multiple of π/2) the robot runs along.
+        axis: f64,
+    },
+}
+
+/// The pure boundary-follow state machine for one obstacle.
+#[derive(Debug, Clone)]
+pub struct ObstacleModeller {
+    /// Thresholds and budgets, fixed for the episode.
+    params: ModellerParams,
+    /// The map's lines when the episode started, for alignment.
+    existing: Vec<AxisLine>,
+    /// The wall side, once chosen.
+    side: Option<WallSide>,
+    /// Where the episode is; decides what each frame is used for.
+    phase: Phase,
+    /// This obstacle's lines in tracing order.
+    lines: Vec<AxisLine>,
+    /// A line that aligned with the first one: the first closing test passed
+    /// and the next line decides.
+    closing: Option<AxisLine>,
+    /// Boundary points of the last frames while seeking, with the axis they
+    /// were taken along (odometry frame).
+    windows: Vec<(f64, Vec<Point>)>,
+    /// Whether any boundary point was seen since seeking started.
+    seen_boundary: bool,
+    /// Travel since seeking started, metres.
+    seek_travel: f64,
+    /// Travel since a boundary point was last in the window while seeking, metres.
+    unseen_travel: f64,
+    /// The robot's odometry path since the side was chosen, one point per
+    /// cell of travel: a closed outline must have it all on one side, near
+    /// its boundary (the robot followed it), or it chains other boundaries.
+    path: Vec<Point>,
+    /// Where the robot was when the previous edge ended (odometry frame):
+    /// the next corner must lie near it.
+    edge_end: Option<Point>,
+    /// Time of the first frame.
+    started: Option<Duration>,
+    /// Pose of the previous frame, for travel.
+    last_pose: Option<Pose>,
+}
+
+/// The axis direction (multiple of π/2) nearest to `theta`, and how far off it is.
+fn nearest_axis(theta: f64) -> (f64, f64) {
+    let quarter = std::f64::consts::FRAC_PI_2;
+    let axis = normalize_angle((theta / quarter).round() * quarter);
+    (axis, normalize_angle(theta - axis))
+}
+
+impl ObstacleModeller {
+    /// A modeller for a new episode; `existing` are the map's lines so far.
+    pub fn new(params: ModellerParams, existing: Vec<AxisLine>) -> ObstacleModeller {
+        ObstacleModeller {
+            params,
+            existing,
+            side: None,
+            phase: Phase::Settling(0),
+            lines: Vec::new(),
+            closing: None,
+            windows: Vec::new(),
+            seen_boundary: false,
+            seek_travel: 0.0,
+            unseen_travel: 0.0,
+            path: Vec::new(),
+            edge_end: None,
+            started: None,
+            last_pose: None,
+        }
+    }
+
+    /// The phase, for logs and tests.
+    pub fn phase(&self) -> &Phase {
+        &self.phase
+    }
+
+    /// The lines accepted so far, in tracing order.
+    pub fn lines(&self) -> &[AxisLine] {
+        &self.lines
+    }
+
+    /// The wall side, once chosen.
+    pub fn side(&self) -> Option<WallSide> {
+        self.side
+    }
+
+    /// Boundary points of the sampling window: for each of `sampling_window`
+    /// positions along `axis` (cell spacing, centred on the robot), the
+    /// nearest point across towards `side` with P > 1 − ε, within `reach`.
+    pub fn window_points(
+        &self,
+        grid: &OccupancyGrid,
+        pose: Pose,
+        axis: f64,
+        side: WallSide,
+    ) -> Vec<Point> {
+        let (ay, ax) = axis.sin_cos();
+        // Across: the axis turned by −90° (right) or +90° (left).
+        let (cx, cy) = match side {
+            WallSide::Right => (ay, -ax),
+            WallSide::Left => (-ay, ax),
+        };
+        let cell = self.params.cell_size;
+        let w = self.params.sampling_window.max(1);
+        let step = cell * MARCH_STEP_CELLS;
+        let steps = (self.params.reach / step).floor() as usize;
+        let mut points = Vec::with_capacity(w);
+        for k in 0..w {
+            let along = (k as f64 - (w as f64 - 1.0) / 2.0) * cell;
+            let (ox, oy) = (pose.x + along * ax, pose.y + along * ay);
+            let hit = (1..=steps).map(|s| s as f64 * step).find_map(|d| {
+                let (x, y) = (ox + d * cx, oy + d * cy);
+                (grid.probability_at(x, y) > 1.0 - self.params.epsilon).then_some((x, y))
+            });
+            if let Some(p) = hit {
+                points.push(p);
+            }
+        }
+        points
+    }
+
+    /// One frame and the grid integrated from it.
+    pub fn on_frame(&mut self, frame: &SensorFrame, grid: &OccupancyGrid) -> Step {
+        let pose = frame.odometry;
+        let started = *self.started.get_or_insert(frame.t);
+        if frame.t.saturating_sub(started) > self.params.max_duration {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
+        }
+        let moved = self
+            .last_pose
+            .map_or(0.0, |p| (pose.x - p.x).hypot(pose.y - p.y));
+        self.last_pose = Some(pose);
+
+        if matches!(self.phase, Phase::Seeking | Phase::Following { .. })
+            && self
+                .path
+                .last()
+                .is_none_or(|&(x, y)| (pose.x - x).hypot(pose.y - y) >= self.params.cell_size)
+        {
+            self.path.push((pose.x, pose.y));
+        }
+        match self.phase.clone() {
+            Phase::Settling(seen) => self.settle(seen, grid),
+            Phase::Approaching { travel } => self.approach(travel + moved, grid),
+            Phase::Seeking => {
+                self.seek_travel += moved;
+                self.unseen_travel += moved;
+                self.seek(grid, pose)
+            }
+            Phase::Following { axis } => {
+                let off = normalize_angle(pose.theta - axis).abs();
+                if off > EDGE_END_TURN {
+                    self.start_seeking();
+                    self.edge_end = Some((pose.x, pose.y));
+                    Step::Continue {
+                        goal: None,
+                        reset_grid: true,
+                    }
+                } else {
+                    Step::NOTHING
+                }
+            }
+        }
+    }
+
+    fn settle(&mut self, seen: usize, grid: &OccupancyGrid) -> Step {
+        if seen == 0 {
+            return self.stay(Phase::Settling(1), Some(MotionGoal::Stop));
+        }
+        if seen < SETTLE_FRAMES {
+            return self.stay(Phase::Settling(seen + 1), None);
+        }
+        self.approach(0.0, grid)
+    }
+
+    /// Chooses the side once the grid shows a boundary; until then drives
+    /// straight ahead (the obstacle that started the episode was seen, so
+    /// it is near), within the seek-travel budget.
+    fn approach(&mut self, travel: f64, grid: &OccupancyGrid) -> Step {
+        if let Some(side) = self.nearest_boundary_side(grid) {
+            self.side = Some(side);
+            self.start_seeking();
+            return Step::Continue {
+                goal: Some(MotionGoal::FollowWall { side }),
+                reset_grid: false,
+            };
+        }
+        if travel > self.params.max_seek_travel {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::LostContact));
+        }
+        self.phase = Phase::Approaching { travel };
+        // A held velocity must be refreshed: send it with every frame.
+        Step::Continue {
+            goal: Some(MotionGoal::Velocity(VelocityCmd {
+                v: self.params.approach_speed,
+                omega: 0.0,
+            })),
+            reset_grid: false,
+        }
+    }
+
+    /// The side of the boundary cell (P > 1 − ε) nearest to the robot in the
+    /// integrated grid, if any: that is the boundary to follow. One straight
+    /// ahead gives the default side (the reactive module turns away from
+    /// the wall side, which puts it there).
+    pub fn nearest_boundary_side(&self, grid: &OccupancyGrid) -> Option<WallSide> {
+        let n = grid.n();
+        let cell = grid.cell_size();
+        let half = n as f64 / 2.0;
+        let probs = grid.robot_frame();
+        let (_, lateral) = probs
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| **p > 1.0 - self.params.epsilon)
+            .map(|(k, _)| {
+                let bx = ((k % n) as f64 + 0.5 - half) * cell;
+                let by = ((k / n) as f64 + 0.5 - half) * cell;
+                (bx.hypot(by), by)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))?;
+        Some(if lateral.abs() < cell {
+            self.params.default_side
+        } else if lateral > 0.0 {
+            WallSide::Left
+        } else {
+            WallSide::Right
+        })
+    }
+
+    fn stay(&mut self, phase: Phase, goal: Option<MotionGoal>) -> Step {
+        self.phase = phase;
+        Step::Continue {
+            goal,
+            reset_grid: false,
+        }
+    }
+
+    fn start_seeking(&mut self) {
+        self.phase = Phase::Seeking;
+        self.windows.clear();
+        self.seen_boundary = false;
+        self.seek_travel = 0.0;
+        self.unseen_travel = 0.0;
+        self.edge_end = None;
+    }
+
+    fn seek(&mut self, grid: &OccupancyGrid, pose: Pose) -> Step {
+        if self.unseen_travel > self.params.max_unseen_travel {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::LostContact));
+        }
+        if self.seek_travel > self.params.max_seek_travel {
+            let reason = if self.seen_boundary {
+                AbortReason::NoLine
+            } else {
+                AbortReason::LostContact
+            };
+            return Step::Done(ModellingOutcome::Aborted(reason));
+        }
+        let (axis, off) = nearest_axis(pose.theta);
+        if off.abs() > STEADY_HEADING {
+            // Turning: points now would mix two edges.
+            self.windows.clear();
+            return Step::NOTHING;
+        }
+        if self.windows.last().is_some_and(|(a, _)| *a != axis) {
+            self.windows.clear();
+        }
+        let side = self.side.unwrap_or(self.params.default_side);
+        let points = self.window_points(grid, pose, axis, side);
+        if !points.is_empty() {
+            self.seen_boundary = true;
+            self.unseen_travel = 0.0;
+        }
+        self.windows.push((axis, points));
+        if self.windows.len() > FIT_FRAMES {
+            self.windows.remove(0);
+        }
+        // A line needs the robot to have run along the edge for half a
+        // window's length: grids integrated while standing still, or just
+        // after a turn, have seen the edge from one place only.
+        let min_travel = self.params.sampling_window as f64 * self.params.cell_size / 2.0;
+        if self.windows.len() < FIT_FRAMES || self.seek_travel < min_travel {
+            return Step::NOTHING;
+        }
+        let points: Vec<Point> = self
+            .windows
+            .iter()
+            .flat_map(|(_, p)| p.iter().copied())
+            .collect();
+        let Ok(fit) = fit_boundary(&points, self.params.point_sigma) else {
+            return Step::NOTHING;
+        };
+        let expected = if axis.sin().abs() < 0.5 {
+            Orientation::Horizontal
+        } else {
+            Orientation::Vertical
+        };
+        if fit.orientation != expected {
+            return Step::NOTHING;
+        }
+        let Ok(line) = self.params.acceptance.accept(&fit) else {
+            return Step::NOTHING;
+        };
+        self.on_line(line, axis)
+    }
+
+    /// Whether the robot's path fits a closed outline: every point within
+    /// `max_corner_distance` of its boundary, and all on one side of it
+    /// (outside an obstacle, inside an enclosure) but for points within a
+    /// cell of the boundary, where the lines' own error decides the side.
+    fn path_fits(&self, polygon: &RectilinearPolygon) -> Result<(), String> {
+        let distance_to_boundary = |(x, y): Point| {
+            polygon
+                .edges()
+                .map(|e| {
+                    let ((x0, y0), (x1, y1)) = e.endpoints();
+                    let cx = x.clamp(x0.min(x1), x0.max(x1));
+                    let cy = y.clamp(y0.min(y1), y0.max(y1));
+                    (x - cx).hypot(y - cy)
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (mut inside, mut outside) = (0usize, 0usize);
+        for &p in &self.path {
+            let d = distance_to_boundary(p);
+            if d > self.params.max_corner_distance {
+                return Err(format!(
+                    "the robot passed ({:.3}, {:.3}), {d:.3} m from the outline it traced",
+                    p.0, p.1
+                ));
+            }
+            if d > self.params.cell_size {
+                if polygon.contains(p.0, p.1) {
+                    inside += 1;
+                } else {
+                    outside += 1;
+                }
+            }
+        }
+        if inside > 0 && outside > 0 {
+            return Err(format!(
+                "the robot's path crosses the outline ({inside} points inside, {outside} outside): it chains other boundaries"
+            ));
+        }
+        Ok(())
+    }
+
+    /// An accepted line: follow it to its end, and add it to the outline —
+    /// after a bridging edge if it is parallel to the previous one.
+    fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
+        self.phase = Phase::Following { axis };
+        self.windows.clear();
+        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
+        let (aligned, with) = align(line, &known, self.params.d_epsilon);
+        if let (Some(last), None) = (self.lines.last().copied(), self.closing) {
+            let step = (aligned.offset - last.offset).abs();
+            if last.orientation == aligned.orientation {
+                if with == Some(self.lines.len() - 1) || step <= self.params.max_jog {
+                    // The same edge again (the heading wobbled back), or one
+                    // with a step too small to model: keep following it.
+                    return Step::NOTHING;
+                }
+                if let (true, Some(end)) = (step <= self.params.max_bridge, self.edge_end) {
+                    // A short edge (a step, or the end of a thin obstacle) was
+                    // rounded without a steady heading: bridge it where the
+                    // robot turned.
+                    let (orientation, offset) = match last.orientation {
+                        Orientation::Horizontal => (Orientation::Vertical, end.0),
+                        Orientation::Vertical => (Orientation::Horizontal, end.1),
+                    };
+                    let bridge = AxisLine {
+                        orientation,
+                        offset,
+                        from: last.offset.min(aligned.offset),
+                        to: last.offset.max(aligned.offset),
+                    };
+                    if let done @ Step::Done(_) = self.add_line(bridge) {
+                        return done;
+                    }
+                }
+            }
+        }
+        self.add_line(line)
+    }
+
+    /// Aligns a line (d_ε), checks it against the previous one, applies the
+    /// closing test and appends it.
+    fn add_line(&mut self, line: AxisLine) -> Step {
+        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
+        let (line, with) = align(line, &known, self.params.d_epsilon);
+        // The previous edge: the line that passed the first closing test, if any.
+        let previous = self
+            .closing
+            .map(|l| (l, Some(0)))
+            .or_else(|| self.lines.last().map(|l| (*l, Some(self.lines.len() - 1))));
+        if let Some((last, last_index)) = previous {
+            if last.orientation == line.orientation {
+                if with == last_index {
+                    return Step::NOTHING;
+                }
+                return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(format!(
+                    "two consecutive parallel edges at {:.3} and {:.3} m with no corner between",
+                    last.offset, line.offset
+                ))));
+            }
+            if let (Ok(at), Some(end)) = (corner(&last, &line), self.edge_end) {
+                let distance = (at.0 - end.0).hypot(at.1 - end.1);
+                if distance > self.params.max_corner_distance {
+                    return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(
+                        format!(
+                            "corner ({:.3}, {:.3}) lies {distance:.3} m from where the edge ended: another boundary",
+                            at.0, at.1
+                        ),
+                    )));
+                }
+            }
+        }
+        if let Some(first_again) = self.closing.take() {
+            if with == Some(1) {
+                return match polygon_from_lines(&self.lines) {
+                    Ok(polygon) => match self.path_fits(&polygon) {
+                        Ok(()) => Step::Done(ModellingOutcome::Modelled(ObstacleModelled {
+                            polygon,
+                            lines: self.lines.clone(),
+                        })),
+                        Err(why) => {
+                            Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(why)))
+                        }
+                    },
+                    Err(e) => Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(
+                        e.to_string(),
+                    ))),
+                };
+            }
+            // The first test passed by coincidence (a collinear edge): trace on.
+            self.lines.push(first_again);
+        }
+        if self.lines.len() >= 4 && with == Some(0) {
+            self.closing = Some(line);
+            return Step::NOTHING;
+        }
+        self.lines.push(line);
+        if self.lines.len() > self.params.max_lines {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
+        }
+        Step::NOTHING
+    }
+}
+
+/// Why the boundary-follow actor ended.
+#[derive(Debug, thiserror::Error)]
+pub enum BoundaryFollowError {
+    /// The frame broadcast closed: sensor-poll's sender is gone for good.
+    #[error("the sensor frame channel closed")]
+    FramesClosed,
+    /// The mode watch closed: the supervisor is gone.
+    #[error("the mode channel closed")]
+    ModeClosed,
+    /// The motion actor's goal channel closed.
+    #[error("the motion goal channel closed")]
+    GoalsClosed,
+    /// Nobody receives modelling outcomes any more.
+    #[error("the modelling outcome channel closed")]
+    OutcomesClosed,
+    /// A frame the interpreter cannot use (wrong reading count, NaN pose).
+    #[error("interpret: {0}")]
+    Interpret(#[from] InterpretError),
+}
+
+/// The channel ends of the boundary-follow actor; the supervisor keeps the
+/// originals and hands each generation clones / fresh subscriptions.
+#[derive(Debug)]
+pub struct BoundaryFollowEndpoints {
+    /// Sensor frames from sensor-poll.
+    pub frames: broadcast::Receiver<SensorFrame>,
+    /// The supervisor's mode: the actor works only while `ModellingObstacle`.
+    pub mode: watch::Receiver<Mode>,
+    /// The latest map from map-update (None before the first one), for line alignment.
+    pub map: watch::Receiver<Option<MapSnapshot>>,
+    /// Goals to the motion actor.
+    pub goals: mpsc::Sender<MotionGoal>,
+    /// The end of each episode, to map-update / the supervisor.
+    pub outcomes: mpsc::Sender<ModellingOutcome>,
+}
+
+/// The boundary-follow actor's shell. Idle while exploring; on each switch
+/// to [`Mode::ModellingObstacle`] it starts a fresh episode (grid reset, the
+/// map's lines for alignment), feeds every frame to `interpreter` and the
+/// modeller, forwards goals, and sends exactly one outcome per finished
+/// episode. If the mode leaves modelling first, the episode is dropped
+/// without an outcome (the supervisor already moved on). Returns when
+/// `cancel` fires or a channel closes.
+pub async fn run(
+    params: ModellerParams,
+    mut interpreter: Interpreter,
+    endpoints: BoundaryFollowEndpoints,
+    cancel: CancellationToken,
+) -> Result<(), BoundaryFollowError> {
+    let BoundaryFollowEndpoints {
+        frames,
+        mut mode,
+        map,
+        goals,
+        outcomes,
+    } = endpoints;
+    let mut frames = frames.resubscribe();
+    tracing::info!("boundary-follow started");
+    loop {
+        // Idle until the supervisor asks for modelling.
+        tokio::select! {
+            biased;
+            _ = cancel.cancelled() => return Ok(()),
+            waited = mode.wait_for(|m| *m == Mode::ModellingObstacle) => {
+                waited.map_err(|_| BoundaryFollowError::ModeClosed)?;
+            }
+        }
+        let existing = map
+            .borrow()
+            .as_ref()
+            .map(|s| s.lines.as_ref().clone())
+            .unwrap_or_default();
+        tracing::info!(known_lines = existing.len(), "modelling an obstacle");
+        interpreter.reset();
+        let mut modeller = ObstacleModeller::new(params.clone(), existing);
+        // Frames from before the switch are not this episode's.
+        frames = frames.resubscribe();
+        let mut finished = false;
+        while !finished {
+            tokio::select! {
+                biased;
+                _ = cancel.cancelled() => return Ok(()),
+                changed = mode.changed() => {
+                    changed.map_err(|_| BoundaryFollowError::ModeClosed)?;
+                    if *mode.borrow() != Mode::ModellingObstacle {
+                        tracing::info!("modelling interrupted by a mode change");
+                        break;
+                    }
+                }
+                frame = frames.recv() => match frame {
+                    Ok(frame) => {
+                        let grid = interpreter.on_frame(&frame)?;
+                        match modeller.on_frame(&frame, grid) {
+                            Step::Continue { goal, reset_grid } => {
+                                if reset_grid {
+                                    interpreter.reset();
+                                }
+                                if let Some(goal) = goal {
+                                    goals.send(goal).await.map_err(|_| BoundaryFollowError::GoalsClosed)?;
+                                }
+                            }
+                            Step::Done(outcome) => {
+                                tracing::info!(?outcome, lines = modeller.lines().len(), "modelling finished");
+                                outcomes.send(outcome).await.map_err(|_| BoundaryFollowError::OutcomesClosed)?;
+                                finished = true;
+                            }
+                        }
+                    }
+                    Err(broadcast::error::RecvError::Lagged(missed)) => {
+                        tracing::debug!(missed, "boundary-follow lagged behind the sensor frames");
+                    }
+                    Err(broadcast::error::RecvError::Closed) => return Err(BoundaryFollowError::FramesClosed),
+                },
+            }
+        }
+        if finished {
+            // Wait for the supervisor to leave modelling before a new episode can start.
+            tokio::select! {
+                biased;
+                _ = cancel.cancelled() => return Ok(()),
+                waited = mode.wait_for(|m| *m != Mode::ModellingObstacle) => {
+                    waited.map_err(|_| BoundaryFollowError::ModeClosed)?;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::geom::Orientation;
+
+    fn khepera() -> RobotModel {
+        RobotModel::resolve("khepera").expect("preset")
+    }
+
+    fn params() -> ModellerParams {
+        ModellerParams::new(
+            &khepera(),
+            &MapSection::default(),
+            &MotionSection::default(),
+        )
+    }
+
+    /// The obstacle of the hand-made scenes: x 0.40–0.60, y 0.40–0.55.
+    fn in_block(x: f64, y: f64) -> bool {
+        (0.40..0.60).contains(&x) && (0.40..0.55).contains(&y)
+    }
+
+    /// A hand-made world: a perfect interpretation of `solid` integrated
+    /// into the grid at `pose`, and a frame (no readings: the modeller reads
+    /// only the grid and the odometry) stamped `t`.
+    struct Scene {
+        grid: OccupancyGrid,
+        t: Duration,
+    }
+
+    impl Scene {
+        fn new() -> Scene {
+            let model = khepera();
+            Scene {
+                grid: OccupancyGrid::new(
+                    model.local_grid.cells as usize,
+                    model.local_grid.cell_size,
+                    4.6,
+                ),
+                t: Duration::ZERO,
+            }
+        }
+
+        fn frame(&mut self, pose: Pose, solid: fn(f64, f64) -> bool) -> SensorFrame {
+            let n = self.grid.n();
+            let cell = self.grid.cell_size();
+            let half = n as f64 / 2.0;
+            let probabilities: Vec<f64> = (0..n * n)
+                .map(|k| {
+                    let bx = ((k % n) as f64 + 0.5 - half) * cell;
+                    let by = ((k / n) as f64 + 0.5 - half) * cell;
+                    let (x, y) = pose.transform_point(bx, by);
+                    if solid(x, y) {
+                        0.99
+                    } else {
+                        0.01
+                    }
+                })
+                .collect();
+            self.grid.update(pose, &probabilities).expect("grid update");
+            self.t += Duration::from_millis(100);
+            SensorFrame {
+                t: self.t,
+                odometry: pose,
+                readings: vec![],
+                bumps: vec![],
+            }
+        }
+
+        fn step(
+            &mut self,
+            modeller: &mut ObstacleModeller,
+            pose: Pose,
+            solid: fn(f64, f64) -> bool,
+        ) -> Step {
+            let frame = self.frame(pose, solid);
+            let step = modeller.on_frame(&frame, &self.grid);
+            if let Step::Continue {
+                reset_grid: true, ..
+            } = step
+            {
+                self.grid.clear();
+            }
+            step
+        }
+    }
+
+    fn pose(x: f64, y: f64, theta_deg: f64) -> Pose {
+        Pose {
+            x,
+            y,
+            theta: theta_deg.to_radians(),
+        }
+    }
+
+    #[test]
+    fn settles_then_follows_the_wall_on_the_side_it_is_seen() {
+        let mut modeller = ObstacleModeller::new(params(), vec![]);
+        let mut scene = Scene::new();
+        // The block's bottom edge 5 cm to the left of a robot heading +x.
+        let at = pose(0.45, 0.35, 0.0);
+        assert_eq!(
+            scene.step(&mut modeller, at, in_block),
+            Step::Continue {
+                goal: Some(MotionGoal::Stop),
+                reset_grid: false
+            }
+        );
+        for _ in 1..SETTLE_FRAMES {
+            assert_eq!(scene.step(&mut modeller, at, in_block), Step::NOTHING);
+        }
+        assert_eq!(
+            scene.step(&mut modeller, at, in_block),
+            Step::Continue {
+                goal: Some(MotionGoal::FollowWall {
+                    side: WallSide::Left
+                }),
+                reset_grid: false
+            }
+        );
+        assert_eq!(modeller.side(), Some(WallSide::Left));
+        assert_eq!(modeller.phase(), &Phase::Seeking);
+
+        // Heading −x instead, the same edge is on the right.
+        let mut modeller = ObstacleModeller::new(params(), vec![]);
+        let mut scene = Scene::new();
+        for _ in 0..=SETTLE_FRAMES {
+            scene.step(&mut modeller, pose(0.45, 0.35, 180.0), in_block);
+        }
+        assert_eq!(modeller.side(), Some(WallSide::Right));
+    }
+
+    #[test]
+    fn approaches_when_nothing_is_seen_and_gives_up_on_a_budget() {
+        let mut p = params();
+        p.max_seek_travel = 0.1;
+        let speed = p.approach_speed;
+        let mut modeller = ObstacleModeller::new(p, vec![]);
+        let mut scene = Scene::new();
+        let nothing = |_: f64, _: f64| false;
+        for _ in 0..SETTLE_FRAMES {
+            scene.step(&mut modeller, pose(0.1, 0.1, 0.0), nothing);
+        }
+        // Straight ahead at the cruise speed, refreshed with every frame.
+        for k in 0..10 {
+            let step = scene.step(
+                &mut modeller,
+                pose(0.1 + 0.01 * k as f64, 0.1, 0.0),
+                nothing,
+            );
+            assert_eq!(
+                step,
+                Step::Continue {
+                    goal: Some(MotionGoal::Velocity(VelocityCmd {
+                        v: speed,
+                        omega: 0.0
+                    })),
+                    reset_grid: false
+                }
+            );
+        }
+        assert!(matches!(modeller.phase(), Phase::Approaching { .. }));
+        let mut last = Step::NOTHING;
+        for k in 10..14 {
+            last = scene.step(
+                &mut modeller,
+                pose(0.1 + 0.01 * k as f64, 0.1, 0.0),
+                nothing,
+            );
+        }
+        assert_eq!(
+            last,
+            Step::Done(ModellingOutcome::Aborted(AbortReason::LostContact))
+        );
+    }
+
+    #[test]
+    fn losing_the_boundary_while_seeking_aborts_with_lost_contact() {
+        let p = params();
+        let budget = p.max_unseen_travel;
+        let mut modeller = ObstacleModeller::new(p, vec![]);
+        let mut scene = Scene::new();
+        for _ in 0..=SETTLE_FRAMES {
+            scene.step(&mut modeller, pose(0.45, 0.35, 0.0), in_block);
+        }
+        assert_eq!(modeller.phase(), &Phase::Seeking);
+        // Driving straight away from the block (−y): nothing in the window.
+        let mut travelled = 0.0;
+        let outcome = loop {
+            travelled += 0.005;
+            let at = pose(0.45, 0.35 - travelled, -90.0);
+            if let Step::Done(o) = scene.step(&mut modeller, at, in_block) {
+                break o;
+            }
+            assert!(travelled < 2.0 * budget, "no abort after {travelled} m");
+        };
+        assert_eq!(outcome, ModellingOutcome::Aborted(AbortReason::LostContact));
+        assert!(
+            travelled > budget,
+            "aborted after {travelled} m, budget {budget} m"
+        );
+    }
+
+    #[test]
+    fn time_budget_aborts() {
+        let mut p = params();
+        p.max_duration = Duration::from_millis(250);
+        let mut modeller = ObstacleModeller::new(p, vec![]);
+        let mut scene = Scene::new();
+        let steps: Vec<Step> = (0..4)
+            .map(|_| scene.step(&mut modeller, pose(0.45, 0.35, 0.0), in_block))
+            .collect();
+        assert_eq!(
+            steps[3],
+            Step::Done(ModellingOutcome::Aborted(AbortReason::Budget))
+        );
+        assert!(steps[..3]
+            .iter()
+            .all(|s| matches!(s, Step::Continue { .. })));
+    }
+
+    /// One straight leg of a hand-made trace: heading (degrees), start, end.
+    type Leg = (f64, (f64, f64), (f64, f64));
+
+    /// Drives a hand-made, noise-free trace (obstacle on the left, 5 cm off)
+    /// along `legs` of (heading, from, to), turning on the spot between them.
+    fn trace(
+        modeller: &mut ObstacleModeller,
+        scene: &mut Scene,
+        legs: &[Leg],
+    ) -> Option<ModellingOutcome> {
+        let mut heading: Option<f64> = None;
+        for &(theta, (x0, y0), (x1, y1)) in legs {
+            if let Some(h) = heading {
+                // Turn on the spot in 10° steps.
+                let turn = normalize_angle((theta - h).to_radians()).to_degrees();
+                for k in 1..=9 {
+                    let a = h + turn * k as f64 / 9.0;
+                    if let Step::Done(o) = scene.step(modeller, pose(x0, y0, a), in_block) {
+                        return Some(o);
+                    }
+                }
+            }
+            heading = Some(theta);
+            let steps = ((x1 - x0).hypot(y1 - y0) / 0.005).round() as usize;
+            for k in 0..=steps {
+                let f = k as f64 / steps as f64;
+                let at = pose(x0 + f * (x1 - x0), y0 + f * (y1 - y0), theta);
+                if let Step::Done(o) = scene.step(modeller, at, in_block) {
+                    return Some(o);
+                }
+            }
+        }
+        None
+    }
+
+    /// Counter-clockwise around the block, 5 cm off its edges.
+    const AROUND: [Leg; 4] = [
+        (0.0, (0.38, 0.35), (0.65, 0.35)),
+        (90.0, (0.65, 0.35), (0.65, 0.60)),
+        (180.0, (0.65, 0.60), (0.35, 0.60)),
+        (270.0, (0.35, 0.60), (0.35, 0.35)),
+    ];
+
+    #[test]
+    fn closes_the_outline_after_meeting_the_first_and_second_lines_again() {
+        let mut modeller = ObstacleModeller::new(params(), vec![]);
+        let mut scene = Scene::new();
+        let once = trace(&mut modeller, &mut scene, &AROUND);
+        assert_eq!(once, None, "one lap alone must not close the outline");
+        assert_eq!(modeller.lines().len(), 4);
+        // Back along the first edge: passes the first test, still open.
+        let first_again = trace(&mut modeller, &mut scene, &AROUND[..1]);
+        assert_eq!(first_again, None);
+        let Some(ModellingOutcome::Modelled(modelled)) =
+            trace(&mut modeller, &mut scene, &AROUND[1..2])
+        else {
+            panic!("not closed after meeting the second line");
+        };
+        let orientations: Vec<Orientation> = modelled.lines.iter().map(|l| l.orientation).collect();
+        assert_eq!(
+            orientations,
+            [
+                Orientation::Horizontal,
+                Orientation::Vertical,
+                Orientation::Horizontal,
+                Orientation::Vertical
+            ]
+        );
+        let truth = [(0.60, 0.40), (0.60, 0.55), (0.40, 0.55), (0.40, 0.40)];
+        assert_eq!(modelled.polygon.vertices().len(), 4);
+        for (corner, want) in modelled.polygon.vertices().iter().zip(truth) {
+            // The march finds the first occupied cell at its near edge, to a
+            // quarter cell (2.5 mm) — with a perfect grid.
+            assert!(
+                (corner.0 - want.0).abs() <= 0.003 && (corner.1 - want.1).abs() <= 0.003,
+                "corner {corner:?} vs {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn new_lines_align_with_the_maps_lines_within_d_epsilon() {
+        // The map already has the block's bottom edge 2 cm lower (< d_ε = 3 cm)
+        // and a vertical line far from any edge.
+        let known = vec![
+            AxisLine {
+                orientation: Orientation::Horizontal,
+                offset: 0.38,
+                from: 0.0,
+                to: 1.0,
+            },
+            AxisLine {
+                orientation: Orientation::Vertical,
+                offset: 0.9,
+                from: 0.0,
+                to: 1.0,
+            },
+        ];
+        let mut modeller = ObstacleModeller::new(params(), known);
+        let mut scene = Scene::new();
+        trace(&mut modeller, &mut scene, &AROUND[..2]);
+        let lines = modeller.lines();
+        assert_eq!(lines.len(), 2);
+        assert_eq!(lines[0].offset, 0.38, "aligned with the map's line");
+        assert!(
+            (lines[1].offset - 0.60).abs() <= 0.003,
+            "kept: {}",
+            lines[1].offset
+        );
+    }
+
+    #[test]
+    fn following_ends_when_the_heading_leaves_the_line() {
+        let mut modeller = ObstacleModeller::new(params(), vec![]);
+        let mut scene = Scene::new();
+        trace(&mut modeller, &mut scene, &AROUND[..1]);
+        assert_eq!(modeller.phase(), &Phase::Following { axis: 0.0 });
+        // Wobbling 30° off the line is still the same edge…
+        assert_eq!(
+            scene.step(&mut modeller, pose(0.65, 0.35, 30.0), in_block),
+            Step::NOTHING
+        );
+        // …turning past 50° ends it: the grid is reset for the next edge.
+        assert_eq!(
+            scene.step(&mut modeller, pose(0.65, 0.35, 60.0), in_block),
+            Step::Continue {
+                goal: None,
+                reset_grid: true
+            }
+        );
+        assert_eq!(modeller.phase(), &Phase::Seeking);
+    }
+
+    fn horizontal(y: f64) -> AxisLine {
+        AxisLine {
+            orientation: Orientation::Horizontal,
+            offset: y,
+            from: 0.4,
+            to: 0.5,
+        }
+    }
+
+    #[test]
+    fn parallel_lines_continue_bridge_or_abort_by_their_step() {
+        let with_first_line = || {
+            let mut m = ObstacleModeller::new(params(), vec![]);
+            m.lines.push(horizontal(0.40));
+            // The robot turned away from the first edge here.
+            m.edge_end = Some((0.63, 0.37));
+            m
+        };
+        let p = params();
+        assert!(p.max_jog < 0.04 && 0.04 <= p.max_bridge && p.max_bridge < 0.10);
+
+        // 2 cm: within a body radius, the same edge.
+        let mut m = with_first_line();
+        assert_eq!(m.on_line(horizontal(0.42), 0.0), Step::NOTHING);
+        assert_eq!(m.lines(), &[horizontal(0.40)]);
+
+        // 4 cm (a thin obstacle's far side): bridged where the robot turned.
+        let mut m = with_first_line();
+        assert_eq!(
+            m.on_line(horizontal(0.44), std::f64::consts::PI),
+            Step::NOTHING
+        );
+        let lines = m.lines();
+        assert_eq!(lines.len(), 3);
+        assert_eq!(lines[1].orientation, Orientation::Vertical);
+        assert_eq!(lines[1].offset, 0.63);
+        assert_eq!((lines[1].from, lines[1].to), (0.40, 0.44));
+        assert_eq!(lines[2], horizontal(0.44));
+
+        // 10 cm: another boundary, refused.
+        let mut m = with_first_line();
+        assert!(matches!(
+            m.on_line(horizontal(0.50), std::f64::consts::PI),
+            Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(_)))
+        ));
+    }
+
+    #[test]
+    fn an_outline_must_have_the_robots_path_on_one_side_near_it() {
+        let block =
+            RectilinearPolygon::new(vec![(0.40, 0.40), (0.60, 0.40), (0.60, 0.55), (0.40, 0.55)])
+                .expect("a rectangle");
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        // Around the block, 5 cm off: fits.
+        m.path = vec![
+            (0.45, 0.35),
+            (0.65, 0.35),
+            (0.65, 0.60),
+            (0.35, 0.60),
+            (0.35, 0.45),
+        ];
+        assert_eq!(m.path_fits(&block), Ok(()));
+        // A stretch inside the outline: the trace chained two boundaries.
+        m.path.push((0.50, 0.47));
+        assert!(m.path_fits(&block).is_err());
+        // Far from the outline: not a boundary the robot followed.
+        m.path = vec![(0.45, 0.35), (0.95, 0.35)];
+        let err = m.path_fits(&block).expect_err("0.95 is 0.35 m off");
+        assert!(err.contains("from the outline"), "{err}");
+    }
+
+    #[test]
+    fn nearest_axis_rounds_to_quarter_turns() {
+        let (axis, off) = nearest_axis(100f64.to_radians());
+        assert!((axis - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!((off - 10f64.to_radians()).abs() < 1e-12);
+        let (axis, _) = nearest_axis(-170f64.to_radians());
+        assert!((axis.abs() - std::f64::consts::PI).abs() < 1e-12);
+    }
+
+    /// The shell's channel ends, with the supervisor's sides.
+    struct Harness {
+        frames: broadcast::Sender<SensorFrame>,
+        mode: watch::Sender<Mode>,
+        goals: mpsc::Receiver<MotionGoal>,
+        outcomes: mpsc::Receiver<ModellingOutcome>,
+        cancel: CancellationToken,
+        actor: tokio::task::JoinHandle<Result<(), BoundaryFollowError>>,
+    }
+
+    fn start_shell(p: ModellerParams) -> Harness {
+        let model = khepera();
+        let interpreter = Interpreter::shipped(&model, 4.6).expect("shipped network");
+        let (frames, frames_rx) = broadcast::channel(16);
+        let (mode, mode_rx) = watch::channel(Mode::Exploring);
+        let (_map, map_rx) = watch::channel(None);
+        let (goals_tx, goals) = mpsc::channel(16);
+        let (outcomes_tx, outcomes) = mpsc::channel(4);
+        let cancel = CancellationToken::new();
+        let actor = tokio::spawn(run(
+            p,
+            interpreter,
+            BoundaryFollowEndpoints {
+                frames: frames_rx,
+                mode: mode_rx,
+                map: map_rx,
+                goals: goals_tx,
+                outcomes: outcomes_tx,
+            },
+            cancel.clone(),
+        ));
+        Harness {
+            frames,
+            mode,
+            goals,
+            outcomes,
+            cancel,
+            actor,
+        }
+    }
+
+    /// A Khepera frame seeing nothing (8 IR readings at the noise floor).
+    fn quiet_frame(t_ms: u64) -> SensorFrame {
+        SensorFrame {
+            t: Duration::from_millis(t_ms),
+            odometry: pose(0.1, 0.1, 0.0),
+            readings: vec![0.0; 8],
+            bumps: vec![false; 2],
+        }
+    }
+
+    /// Sends a frame and lets the actor run.
+    async fn feed(h: &Harness, t_ms: u64) {
+        h.frames
+            .send(quiet_frame(t_ms))
+            .expect("the actor subscribes");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn shell_works_only_while_modelling_and_reports_one_outcome() {
+        let mut p = params();
+        p.max_duration = Duration::from_millis(1000);
+        let mut h = start_shell(p);
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        // Exploring: frames are ignored.
+        feed(&h, 0).await;
+        assert!(h.goals.try_recv().is_err());
+        h.mode.send(Mode::ModellingObstacle).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        feed(&h, 100).await;
+        assert_eq!(h.goals.try_recv().ok(), Some(MotionGoal::Stop));
+        // Frames up to 1.1 s after the episode's first one exceed the budget.
+        for k in 2..=12 {
+            feed(&h, 100 * k).await;
+        }
+        assert_eq!(
+            h.outcomes.try_recv().ok(),
+            Some(ModellingOutcome::Aborted(AbortReason::Budget))
+        );
+        // Still in modelling mode: no second episode, no second outcome.
+        for k in 13..=30 {
+            feed(&h, 100 * k).await;
+        }
+        assert!(h.outcomes.try_recv().is_err());
+        // Back to exploring, then modelling again: a fresh episode starts.
+        h.mode.send(Mode::Exploring).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        while h.goals.try_recv().is_ok() {}
+        h.mode.send(Mode::ModellingObstacle).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        feed(&h, 5000).await;
+        assert_eq!(h.goals.try_recv().ok(), Some(MotionGoal::Stop));
+        // Interrupted by the supervisor: no outcome.
+        h.mode.send(Mode::Exploring).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        assert!(h.outcomes.try_recv().is_err());
+        h.cancel.cancel();
+        let result = h.actor.await.expect("no panic");
+        assert!(result.is_ok(), "{result:?}");
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn shell_fails_on_frames_that_do_not_fit_the_grid() {
+        let h = start_shell(params());
+        h.mode.send(Mode::ModellingObstacle).expect("mode");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        let mut bad = quiet_frame(0);
+        bad.readings.pop();
+        h.frames.send(bad).expect("the actor subscribes");
+        let result = h.actor.await.expect("no panic");
+        assert!(
+            matches!(result, Err(BoundaryFollowError::Interpret(_))),
+            "{result:?}"
+        );
+    }
+}
