@@ -31,12 +31,19 @@
 //!    this obstacle's; the corner is where consecutive lines meet, and a
 //!    corner far from where the robot ended the previous edge is refused
 //!    (the robot drifted to another obstacle: abort rather than a wrong
-//!    outline).
+//!    outline). A new line parallel to the previous one continues it when
+//!    within `max_jog` (a detail too small to model), is joined to it by a
+//!    bridging edge through where the robot turned when within `max_bridge`
+//!    (a short edge rounded without a steady heading: a thin obstacle's
+//!    end), and aborts the episode beyond.
 //! 4. **Closing test.** A line that aligns with the *first* line passes the
 //!    first test; the next line must then align with the *second* one, and
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
-//!    trace goes on. Budgets on time, lines and travel without a line give
-//!    [`ModellingOutcome::Aborted`].
+//!    trace goes on. The closed outline is accepted only if the robot's own
+//!    odometry path lies on one side of it and near its boundary (it was
+//!    following that boundary; an outline chained across several obstacles
+//!    fails this). Budgets on time, lines, travel without a line and travel
+//!    without any boundary in the window give [`ModellingOutcome::Aborted`].
 //!
 //! The same loop models an obstacle (robot outside) and an enclosing wall
 //! (robot inside); map-update tells them apart with `BoundaryKind::classify`.
@@ -56,7 +63,7 @@ use tokio_util::sync::CancellationToken;
 
 use crate::interpret::{InterpretError, Interpreter};
 use crate::map::lines::{align, corner, fit_boundary, polygon_from_lines};
-use crate::map::{AxisLine, LineAcceptance, Orientation, Point};
+use crate::map::{AxisLine, LineAcceptance, Orientation, Point, RectilinearPolygon};
 use crate::msg::{
     AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, SensorFrame,
     VelocityCmd, WallSide,
@@ -127,6 +134,13 @@ pub struct ModellerParams {
     /// detail the map does not model (the paper's "small protuberances"),
     /// or the same edge re-fitted after the heading wobbled. One body radius.
     pub max_jog: f64,
+    /// A new line parallel to the previous one and farther than `max_jog`
+    /// but at most this far (metres) means a short edge between them was
+    /// rounded without a steady heading (a thin obstacle's end, a small
+    /// step): it is bridged by a perpendicular line through where the robot
+    /// turned, accurate to about the following distance. Farther parallel
+    /// lines abort (the robot likely drifted to another boundary). `reach`.
+    pub max_bridge: f64,
     /// Modelling gives up after this much frame time.
     pub max_duration: Duration,
     /// Modelling gives up after this many lines without closing.
@@ -134,6 +148,10 @@ pub struct ModellerParams {
     /// Travel (metres) while seeking a line, without accepting one, before
     /// giving up: `NoLine` if boundary cells were seen, `LostContact` if not.
     pub max_seek_travel: f64,
+    /// Travel (metres) while seeking with no boundary point in the window
+    /// before giving up with `LostContact`: the reactive module left the
+    /// boundary. Four grid widths, at most 20 body radii.
+    pub max_unseen_travel: f64,
 }
 
 impl ModellerParams {
@@ -155,10 +173,12 @@ impl ModellerParams {
             max_corner_distance: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius)
                 + 4.0 * model.body_radius,
             max_jog: model.body_radius,
+            max_bridge: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
             default_side: WallSide::Right,
             max_duration: Duration::from_secs(600),
             max_lines: 24,
             max_seek_travel: 20.0 * extent,
+            max_unseen_travel: (4.0 * extent).min(20.0 * model.body_radius),
         }
     }
 }
@@ -227,6 +247,12 @@ pub struct ObstacleModeller {
     seen_boundary: bool,
     /// Travel since seeking started, metres.
     seek_travel: f64,
+    /// Travel since a boundary point was last in the window while seeking, metres.
+    unseen_travel: f64,
+    /// The robot's odometry path since the side was chosen, one point per
+    /// cell of travel: a closed outline must have it all on one side, near
+    /// its boundary (the robot followed it), or it chains other boundaries.
+    path: Vec<Point>,
     /// Where the robot was when the previous edge ended (odometry frame):
     /// the next corner must lie near it.
     edge_end: Option<Point>,
@@ -256,6 +282,8 @@ impl ObstacleModeller {
             windows: Vec::new(),
             seen_boundary: false,
             seek_travel: 0.0,
+            unseen_travel: 0.0,
+            path: Vec::new(),
             edge_end: None,
             started: None,
             last_pose: None,
@@ -324,11 +352,20 @@ impl ObstacleModeller {
             .map_or(0.0, |p| (pose.x - p.x).hypot(pose.y - p.y));
         self.last_pose = Some(pose);
 
+        if matches!(self.phase, Phase::Seeking | Phase::Following { .. })
+            && self
+                .path
+                .last()
+                .is_none_or(|&(x, y)| (pose.x - x).hypot(pose.y - y) >= self.params.cell_size)
+        {
+            self.path.push((pose.x, pose.y));
+        }
         match self.phase.clone() {
             Phase::Settling(seen) => self.settle(seen, grid),
             Phase::Approaching { travel } => self.approach(travel + moved, grid),
             Phase::Seeking => {
                 self.seek_travel += moved;
+                self.unseen_travel += moved;
                 self.seek(grid, pose)
             }
             Phase::Following { axis } => {
@@ -424,10 +461,14 @@ impl ObstacleModeller {
         self.windows.clear();
         self.seen_boundary = false;
         self.seek_travel = 0.0;
+        self.unseen_travel = 0.0;
         self.edge_end = None;
     }
 
     fn seek(&mut self, grid: &OccupancyGrid, pose: Pose) -> Step {
+        if self.unseen_travel > self.params.max_unseen_travel {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::LostContact));
+        }
         if self.seek_travel > self.params.max_seek_travel {
             let reason = if self.seen_boundary {
                 AbortReason::NoLine
@@ -447,7 +488,10 @@ impl ObstacleModeller {
         }
         let side = self.side.unwrap_or(self.params.default_side);
         let points = self.window_points(grid, pose, axis, side);
-        self.seen_boundary |= !points.is_empty();
+        if !points.is_empty() {
+            self.seen_boundary = true;
+            self.unseen_travel = 0.0;
+        }
         self.windows.push((axis, points));
         if self.windows.len() > FIT_FRAMES {
             self.windows.remove(0);
@@ -481,12 +525,90 @@ impl ObstacleModeller {
         self.on_line(line, axis)
     }
 
-    /// An accepted line: align it, apply the closing test, follow it to its end.
+    /// Whether the robot's path fits a closed outline: every point within
+    /// `max_corner_distance` of its boundary, and all on one side of it
+    /// (outside an obstacle, inside an enclosure) but for points within a
+    /// cell of the boundary, where the lines' own error decides the side.
+    fn path_fits(&self, polygon: &RectilinearPolygon) -> Result<(), String> {
+        let distance_to_boundary = |(x, y): Point| {
+            polygon
+                .edges()
+                .map(|e| {
+                    let ((x0, y0), (x1, y1)) = e.endpoints();
+                    let cx = x.clamp(x0.min(x1), x0.max(x1));
+                    let cy = y.clamp(y0.min(y1), y0.max(y1));
+                    (x - cx).hypot(y - cy)
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (mut inside, mut outside) = (0usize, 0usize);
+        for &p in &self.path {
+            let d = distance_to_boundary(p);
+            if d > self.params.max_corner_distance {
+                return Err(format!(
+                    "the robot passed ({:.3}, {:.3}), {d:.3} m from the outline it traced",
+                    p.0, p.1
+                ));
+            }
+            if d > self.params.cell_size {
+                if polygon.contains(p.0, p.1) {
+                    inside += 1;
+                } else {
+                    outside += 1;
+                }
+            }
+        }
+        if inside > 0 && outside > 0 {
+            return Err(format!(
+                "the robot's path crosses the outline ({inside} points inside, {outside} outside): it chains other boundaries"
+            ));
+        }
+        Ok(())
+    }
+
+    /// An accepted line: follow it to its end, and add it to the outline —
+    /// after a bridging edge if it is parallel to the previous one.
     fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
-        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
-        let (line, with) = align(line, &known, self.params.d_epsilon);
         self.phase = Phase::Following { axis };
         self.windows.clear();
+        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
+        let (aligned, with) = align(line, &known, self.params.d_epsilon);
+        if let (Some(last), None) = (self.lines.last().copied(), self.closing) {
+            let step = (aligned.offset - last.offset).abs();
+            if last.orientation == aligned.orientation {
+                if with == Some(self.lines.len() - 1) || step <= self.params.max_jog {
+                    // The same edge again (the heading wobbled back), or one
+                    // with a step too small to model: keep following it.
+                    return Step::NOTHING;
+                }
+                if let (true, Some(end)) = (step <= self.params.max_bridge, self.edge_end) {
+                    // A short edge (a step, or the end of a thin obstacle) was
+                    // rounded without a steady heading: bridge it where the
+                    // robot turned.
+                    let (orientation, offset) = match last.orientation {
+                        Orientation::Horizontal => (Orientation::Vertical, end.0),
+                        Orientation::Vertical => (Orientation::Horizontal, end.1),
+                    };
+                    let bridge = AxisLine {
+                        orientation,
+                        offset,
+                        from: last.offset.min(aligned.offset),
+                        to: last.offset.max(aligned.offset),
+                    };
+                    if let done @ Step::Done(_) = self.add_line(bridge) {
+                        return done;
+                    }
+                }
+            }
+        }
+        self.add_line(line)
+    }
+
+    /// Aligns a line (d_ε), checks it against the previous one, applies the
+    /// closing test and appends it.
+    fn add_line(&mut self, line: AxisLine) -> Step {
+        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
+        let (line, with) = align(line, &known, self.params.d_epsilon);
         // The previous edge: the line that passed the first closing test, if any.
         let previous = self
             .closing
@@ -494,10 +616,7 @@ impl ObstacleModeller {
             .or_else(|| self.lines.last().map(|l| (*l, Some(self.lines.len() - 1))));
         if let Some((last, last_index)) = previous {
             if last.orientation == line.orientation {
-                let step = (line.offset - last.offset).abs();
-                if with == last_index || step <= self.params.max_jog {
-                    // The same edge again (the heading wobbled back), or one
-                    // with a step too small to model: keep following it.
+                if with == last_index {
                     return Step::NOTHING;
                 }
                 return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(format!(
@@ -520,10 +639,15 @@ impl ObstacleModeller {
         if let Some(first_again) = self.closing.take() {
             if with == Some(1) {
                 return match polygon_from_lines(&self.lines) {
-                    Ok(polygon) => Step::Done(ModellingOutcome::Modelled(ObstacleModelled {
-                        polygon,
-                        lines: self.lines.clone(),
-                    })),
+                    Ok(polygon) => match self.path_fits(&polygon) {
+                        Ok(()) => Step::Done(ModellingOutcome::Modelled(ObstacleModelled {
+                            polygon,
+                            lines: self.lines.clone(),
+                        })),
+                        Err(why) => {
+                            Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(why)))
+                        }
+                    },
                     Err(e) => Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(
                         e.to_string(),
                     ))),
@@ -849,6 +973,33 @@ mod tests {
     }
 
     #[test]
+    fn losing_the_boundary_while_seeking_aborts_with_lost_contact() {
+        let p = params();
+        let budget = p.max_unseen_travel;
+        let mut modeller = ObstacleModeller::new(p, vec![]);
+        let mut scene = Scene::new();
+        for _ in 0..=SETTLE_FRAMES {
+            scene.step(&mut modeller, pose(0.45, 0.35, 0.0), in_block);
+        }
+        assert_eq!(modeller.phase(), &Phase::Seeking);
+        // Driving straight away from the block (−y): nothing in the window.
+        let mut travelled = 0.0;
+        let outcome = loop {
+            travelled += 0.005;
+            let at = pose(0.45, 0.35 - travelled, -90.0);
+            if let Step::Done(o) = scene.step(&mut modeller, at, in_block) {
+                break o;
+            }
+            assert!(travelled < 2.0 * budget, "no abort after {travelled} m");
+        };
+        assert_eq!(outcome, ModellingOutcome::Aborted(AbortReason::LostContact));
+        assert!(
+            travelled > budget,
+            "aborted after {travelled} m, budget {budget} m"
+        );
+    }
+
+    #[test]
     fn time_budget_aborts() {
         let mut p = params();
         p.max_duration = Duration::from_millis(250);
@@ -997,6 +1148,77 @@ mod tests {
             }
         );
         assert_eq!(modeller.phase(), &Phase::Seeking);
+    }
+
+    fn horizontal(y: f64) -> AxisLine {
+        AxisLine {
+            orientation: Orientation::Horizontal,
+            offset: y,
+            from: 0.4,
+            to: 0.5,
+        }
+    }
+
+    #[test]
+    fn parallel_lines_continue_bridge_or_abort_by_their_step() {
+        let with_first_line = || {
+            let mut m = ObstacleModeller::new(params(), vec![]);
+            m.lines.push(horizontal(0.40));
+            // The robot turned away from the first edge here.
+            m.edge_end = Some((0.63, 0.37));
+            m
+        };
+        let p = params();
+        assert!(p.max_jog < 0.04 && 0.04 <= p.max_bridge && p.max_bridge < 0.10);
+
+        // 2 cm: within a body radius, the same edge.
+        let mut m = with_first_line();
+        assert_eq!(m.on_line(horizontal(0.42), 0.0), Step::NOTHING);
+        assert_eq!(m.lines(), &[horizontal(0.40)]);
+
+        // 4 cm (a thin obstacle's far side): bridged where the robot turned.
+        let mut m = with_first_line();
+        assert_eq!(
+            m.on_line(horizontal(0.44), std::f64::consts::PI),
+            Step::NOTHING
+        );
+        let lines = m.lines();
+        assert_eq!(lines.len(), 3);
+        assert_eq!(lines[1].orientation, Orientation::Vertical);
+        assert_eq!(lines[1].offset, 0.63);
+        assert_eq!((lines[1].from, lines[1].to), (0.40, 0.44));
+        assert_eq!(lines[2], horizontal(0.44));
+
+        // 10 cm: another boundary, refused.
+        let mut m = with_first_line();
+        assert!(matches!(
+            m.on_line(horizontal(0.50), std::f64::consts::PI),
+            Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(_)))
+        ));
+    }
+
+    #[test]
+    fn an_outline_must_have_the_robots_path_on_one_side_near_it() {
+        let block =
+            RectilinearPolygon::new(vec![(0.40, 0.40), (0.60, 0.40), (0.60, 0.55), (0.40, 0.55)])
+                .expect("a rectangle");
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        // Around the block, 5 cm off: fits.
+        m.path = vec![
+            (0.45, 0.35),
+            (0.65, 0.35),
+            (0.65, 0.60),
+            (0.35, 0.60),
+            (0.35, 0.45),
+        ];
+        assert_eq!(m.path_fits(&block), Ok(()));
+        // A stretch inside the outline: the trace chained two boundaries.
+        m.path.push((0.50, 0.47));
+        assert!(m.path_fits(&block).is_err());
+        // Far from the outline: not a boundary the robot followed.
+        m.path = vec![(0.45, 0.35), (0.95, 0.35)];
+        let err = m.path_fits(&block).expect_err("0.95 is 0.35 m off");
+        assert!(err.contains("from the outline"), "{err}");
     }
 
     #[test]

@@ -29,7 +29,15 @@ fn missing_field(message: &str) -> Option<&str> {
 fn de_error(src: &str, origin: &str, e: &toml::de::Error) -> ConfigError {
     let offset = e.span().map(|s| s.start);
     let (line, column) = offset.map_or((1, 1), |o| line_col(src, o));
-    let message = e.message().trim_end().to_string();
+    let mut message = e.message().trim_end().to_string();
+    // toml says only "duplicate key"; the span holds the key's own text.
+    if message == "duplicate key" {
+        if let Some(token) = e.span().and_then(|s| src.get(s)).map(str::trim) {
+            if !token.is_empty() {
+                message = format!("duplicate key `{token}`");
+            }
+        }
+    }
     let index = SpanIndex::new(src);
     let mut key = offset.and_then(|o| index.key_at(o)).unwrap_or_default();
     if let Some(field) = missing_field(&message) {
@@ -49,6 +57,14 @@ fn de_error(src: &str, origin: &str, e: &toml::de::Error) -> ConfigError {
         key: if key.is_empty() { "-".into() } else { key },
         message,
     }
+}
+
+/// An error about the value of the dotted `key` of the TOML text `src`
+/// (from `origin`), placed at that value's line and column (1:1 when the
+/// text does not write the key). For checks made outside this crate, such as
+/// a tracing filter or a network file that the config names.
+pub fn invalid_at(src: &str, origin: &str, key: &str, message: impl Into<String>) -> ConfigError {
+    field_error(src, origin, FieldError::new(key, message))
 }
 
 /// A validation error of `src`, placed at the value of its (dotted) key.

@@ -22,16 +22,27 @@ pub use crate::sections::neural::NeuralSection;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
+    /// `[robot]`: which robot model (preset or file).
     pub robot: RobotSection,
+    /// `[driver]`: simulator or Khepera serial link.
     pub driver: DriverSection,
+    /// `[sim]`: world, seed, time mode and odometry errors of the simulator.
     pub sim: SimSection,
+    /// `[rates]`: how often the actors run.
     pub rates: RatesSection,
+    /// `[supervisor]`: restart policies, backoff and intensity.
     pub supervisor: SupervisorSection,
+    /// `[state]`: where the map is persisted.
     pub state: StateSection,
+    /// `[log]`: output format and filter.
     pub log: LogSection,
+    /// `[motion]`: the reactive controller.
     pub motion: MotionSection,
+    /// `[neural]`: the network, the local grid and training.
     pub neural: NeuralSection,
+    /// `[map]`: partitioning, lines and the graph.
     pub map: MapSection,
+    /// `[explore]`: the counter-based explorer.
     pub explore: ExploreSection,
     /// The directory that relative robot and world paths are resolved
     /// against: the config file's directory when loaded from a file, `None`
@@ -67,9 +78,11 @@ pub enum DriverKind {
     KheperaSerial,
 }
 
+/// `[driver]`: which robot interface the daemon talks to.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DriverSection {
+    /// `sim` or `khepera-serial`.
     pub kind: DriverKind,
     /// Serial device of a `khepera-serial` driver.
     pub port: String,
@@ -102,6 +115,7 @@ pub struct SimSection {
     pub real_time: bool,
     /// Physics integration step, milliseconds.
     pub step_ms: u64,
+    /// `[sim.odometry]`: the systematic and random odometry errors (E_d, E_b, slip).
     pub odometry: OdometryErrors,
 }
 
@@ -171,6 +185,7 @@ pub enum RestartPolicy {
     Temporary,
 }
 
+/// `[supervisor]`: how failed actors are restarted and when to give up (DESIGN §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupervisorSection {
@@ -180,6 +195,7 @@ pub struct SupervisorSection {
     pub backoff_max_ms: u64,
     /// More than this many restarts of one actor within `intensity_period_s` escalates.
     pub intensity_restarts: u32,
+    /// The window of the intensity limit, seconds.
     pub intensity_period_s: f64,
     /// Restart policy per actor name; actors not listed are `permanent`.
     pub policy: BTreeMap<String, RestartPolicy>,
@@ -201,6 +217,7 @@ impl Default for SupervisorSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StateSection {
+    /// Directory of the persisted map; created when missing.
     pub dir: PathBuf,
 }
 
@@ -212,17 +229,22 @@ impl Default for StateSection {
     }
 }
 
+/// How log events are written on stderr.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum LogFormat {
+    /// One human-readable line per event.
     #[default]
     Pretty,
+    /// One JSON object per event, with the span fields, for machines.
     Json,
 }
 
+/// `[log]`: tracing output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LogSection {
+    /// `pretty` or `json`.
     pub format: LogFormat,
     /// A `tracing` filter (`info`, `cogmap=debug,warn`); `RUST_LOG` overrides it.
     pub filter: String,
@@ -253,6 +275,24 @@ pub const BAUD_RATES: &[u32] = &[9600, 19200, 38400, 57600, 115200];
 
 /// The levels a `tracing` filter directive may end in.
 const LOG_LEVELS: &[&str] = &["trace", "debug", "info", "warn", "error", "off"];
+
+/// The range of actor rates, Hz. Below it a period overflows a `Duration`
+/// (1e-300 Hz panicked) and the deadman waits minutes; above it the period
+/// is shorter than any driver can answer.
+pub const RATE_RANGE_HZ: (f64, f64) = (0.1, 1000.0);
+
+/// Longest physics step, ms: a coarser step is no simulation of motion.
+pub const MAX_STEP_MS: u64 = 1000;
+
+/// `Err` unless `value` (already known positive) lies in [`RATE_RANGE_HZ`].
+fn rate(value: f64, key: &str) -> Result<(), FieldError> {
+    let (lo, hi) = RATE_RANGE_HZ;
+    ensure(
+        (lo..=hi).contains(&value),
+        key,
+        format!("must be in [{lo}, {hi}] Hz, got {value}"),
+    )
+}
 
 fn positive(value: f64, key: &str) -> Result<(), FieldError> {
     ensure(
@@ -311,6 +351,8 @@ impl Config {
         self.validate_sim()?;
         positive(self.rates.sensor_poll_hz, "rates.sensor_poll_hz")?;
         positive(self.rates.motion_hz, "rates.motion_hz")?;
+        rate(self.rates.sensor_poll_hz, "rates.sensor_poll_hz")?;
+        rate(self.rates.motion_hz, "rates.motion_hz")?;
         self.validate_supervisor()?;
         ensure(
             !self.state.dir.as_os_str().is_empty(),
@@ -356,6 +398,11 @@ impl Config {
             "must name a built-in world or a world file",
         )?;
         ensure(s.step_ms > 0, "sim.step_ms", "must be positive")?;
+        ensure(
+            s.step_ms <= MAX_STEP_MS,
+            "sim.step_ms",
+            format!("must be at most {MAX_STEP_MS} ms, got {}", s.step_ms),
+        )?;
         let o = &s.odometry;
         // Ratios far from 1 are not odometry errors but a wrong robot model.
         ensure(

@@ -210,6 +210,30 @@ fn out_of_range_values_name_their_line_column_and_key() {
         ),
         ("[sim]\nstep_ms = 0\n", (2, 11), "sim.step_ms", "positive"),
         (
+            "[sim]\nstep_ms = 5000\n",
+            (2, 11),
+            "sim.step_ms",
+            "at most 1000",
+        ),
+        (
+            "[rates]\nsensor_poll_hz = 1e-300\n",
+            (2, 18),
+            "rates.sensor_poll_hz",
+            "[0.1, 1000]",
+        ),
+        (
+            "[rates]\nmotion_hz = 1e6\n",
+            (2, 13),
+            "rates.motion_hz",
+            "[0.1, 1000]",
+        ),
+        (
+            "[neural.training]\nsamples = 1000000000\n",
+            (2, 11),
+            "neural.training.samples",
+            "[10, 2000000]",
+        ),
+        (
             "[log]\nfilter = \"cogmap=loud\"\n",
             (2, 10),
             "log.filter",
@@ -266,6 +290,10 @@ fn a_syntax_error_names_line_and_column() {
     let (line, column, key, message) = invalid("[sim]\nseed = 1x\n");
     assert_eq!((line, column, key.as_str()), (2, 8, "sim.seed"));
     assert!(message.contains("quoted"), "{message}");
+    // A key written twice is named, at its second occurrence.
+    let (line, column, _, message) = invalid("[sim]\nworld = \"lab\"\nworld = \"office\"\n");
+    assert_eq!((line, column), (3, 1));
+    assert_eq!(message, "duplicate key `world`");
 }
 
 #[test]
@@ -394,8 +422,14 @@ fn robot_file_errors_name_the_key() {
 
     let (_, key, _) = robot_error(|s| s.replace("rays = 5", "rays = 0"));
     assert_eq!(key, "ir.rays");
+    let (_, key, message) = robot_error(|s| s.replace("rays = 5", "rays = 100000000"));
+    assert_eq!(key, "ir.rays");
+    assert!(message.contains("[1, 64]"), "{message}");
     let (_, key, _) = robot_error(|s| s.replace("cells = 14", "cells = 1"));
     assert_eq!(key, "local_grid.cells");
+    let (_, key, message) = robot_error(|s| s.replace("cells = 14", "cells = 100000"));
+    assert_eq!(key, "local_grid.cells");
+    assert!(message.contains("[2, 256]"), "{message}");
     let (_, key, _) = robot_error(|s| s.replace("cell_size = 0.01", "cell_size = -0.01"));
     assert_eq!(key, "local_grid.cell_size");
     let (_, key, message) =

@@ -11,6 +11,7 @@ use cogmap_actors::neural::encoding::GridLayout;
 use cogmap_actors::neural::grid::GridInterpreter;
 use cogmap_actors::neural::inverse_model::{InverseModelParams, InverseSensorModel};
 use cogmap_actors::neural::picture::error_svg;
+use cogmap_config::sections::neural::MAX_PATTERNS;
 use cogmap_drivers::sim::scene::Scene;
 use cogmap_drivers::sim::sensors::SensorSuite;
 use rand::SeedableRng;
@@ -45,10 +46,13 @@ pub struct EvalNetworkArgs {
 /// The JSON report.
 #[derive(Debug, Serialize)]
 pub struct EvalReport {
+    /// The robot model evaluated (the network must be trained for it).
     pub robot: String,
     /// The network's origin (file or `<shipped network for ROBOT>`).
     pub network: String,
+    /// The test worlds the patterns come from (never training worlds).
     pub test_worlds: Vec<String>,
+    /// Number of test patterns.
     pub patterns: usize,
     /// Share of test patterns whose cell is occupied.
     pub occupied_fraction: f64,
@@ -56,9 +60,13 @@ pub struct EvalReport {
     pub cross_entropy: f64,
     /// Share classified right at 0.5.
     pub accuracy: f64,
+    /// Mean cross-entropy of the hand-made inverse sensor model on the same patterns.
     pub baseline_cross_entropy: f64,
+    /// Share the inverse sensor model classifies right at 0.5.
     pub baseline_accuracy: f64,
+    /// Total number of hidden units.
     pub hidden_units: usize,
+    /// Number of hidden layers.
     pub hidden_layers: usize,
     /// Hidden layer sizes.
     pub hidden: Vec<usize>,
@@ -94,8 +102,10 @@ pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
     let count = args
         .patterns
         .unwrap_or(config.neural.training.test_patterns);
-    if count == 0 {
-        return Err(CommandError::Input("--patterns must be at least 1".into()));
+    if !(1..=MAX_PATTERNS).contains(&count) {
+        return Err(CommandError::Input(format!(
+            "--patterns must be in [1, {MAX_PATTERNS}], got {count}"
+        )));
     }
     let worlds = worlds_for(&model, true)?;
     let test_worlds: Vec<String> = worlds.iter().map(|w| w.name.clone()).collect();

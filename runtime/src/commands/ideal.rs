@@ -12,7 +12,7 @@ use cogmap_actors::map::picture::{render_svg, Picture};
 use cogmap_actors::map::{evaluate, planner, PartitionParams, Partitioning, TopologicalGraph};
 use cogmap_config::schema::MapSection;
 use cogmap_config::sections::map::PartitionStrategy;
-use cogmap_config::{RobotModel, World};
+use cogmap_config::{ConfigError, RobotModel, World};
 use serde::Serialize;
 
 use crate::error::CommandError;
@@ -39,25 +39,25 @@ pub enum StrategyArg {
 #[derive(Debug, clap::Args)]
 pub struct IdealArgs {
     /// A built-in world (`lab`, `office`, `corridor`) or a world file.
-    #[arg(long)]
+    #[arg(long, value_name = "NAME|FILE")]
     pub world: String,
     /// Insertion order of the outlines.
     #[arg(long, value_enum, default_value = "given")]
     pub order: OrderArg,
     /// Seed of the random order.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
     /// Partitioning strategy.
     #[arg(long, value_enum, default_value = "paper")]
     pub strategy: StrategyArg,
     /// The robot whose diameter decides which passages become graph arcs.
-    #[arg(long, default_value = "khepera")]
+    #[arg(long, value_name = "NAME|FILE", default_value = "khepera")]
     pub robot: String,
     /// Write the JSON report here.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
     /// Write an SVG picture here.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
 }
 
@@ -120,10 +120,23 @@ fn demo_route(
         .unwrap_or_default()
 }
 
+/// Re-labels an unknown name given on the command line: the resolver names
+/// the config key (`sim.world`), but here the name came from `flag`.
+fn from_flag(e: ConfigError, flag: &str) -> ConfigError {
+    match e {
+        ConfigError::Unknown { message, .. } => ConfigError::Unknown {
+            origin: "command line".into(),
+            key: flag.into(),
+            message,
+        },
+        other => other,
+    }
+}
+
 /// Runs `cogmap ideal`.
 pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
-    let world = World::resolve(&args.world)?;
-    let robot = RobotModel::resolve(&args.robot)?;
+    let world = World::resolve(&args.world).map_err(|e| from_flag(e, "--world"))?;
+    let robot = RobotModel::resolve(&args.robot).map_err(|e| from_flag(e, "--robot"))?;
     let section = MapSection {
         strategy: match args.strategy {
             StrategyArg::Paper => PartitionStrategy::Paper,
