@@ -148,9 +148,23 @@ struct Surroundings {
     /// Largest activation on the left (bearing sine > 0.5) and on the right.
     left: f64,
     right: f64,
+    /// Like `front`, but only of the sensors looking ahead-left (bearing
+    /// sine above [`AHEAD_SIDE_SINE`]) and ahead-right: wall following tells
+    /// a wall ahead (turn away from the wall side) from something ahead on
+    /// the free side (turning away from the wall side would drive into it).
+    front_left: f64,
+    front_right: f64,
     /// Whether any bump switch is pressed.
     bumped: bool,
 }
+
+/// A forward-looking sensor whose bearing sine exceeds this (about 20°) sees
+/// ahead on its side rather than straight ahead.
+const AHEAD_SIDE_SINE: f64 = 0.34;
+
+/// While following a wall, the wall counts as seen while its side's
+/// activation is at least this fraction of `wall_follow_activation`.
+const WALL_SEEN_FRACTION: f64 = 0.25;
 
 /// The reactive controller: a pure function of the frames and goals it was
 /// given and the time it is asked at.
@@ -267,6 +281,11 @@ impl ReactiveController {
             // the weight falls to 0 at ±90°.
             let ahead = (sensor.cos / std::f64::consts::FRAC_1_SQRT_2).clamp(0.0, 1.0);
             s.front = s.front.max(a * ahead);
+            if sensor.sin > AHEAD_SIDE_SINE {
+                s.front_left = s.front_left.max(a * ahead);
+            } else if sensor.sin < -AHEAD_SIDE_SINE {
+                s.front_right = s.front_right.max(a * ahead);
+            }
             if sensor.cos > -0.3 {
                 s.near = s.near.max(a);
             }
@@ -404,16 +423,24 @@ impl ReactiveController {
                 }
             }
             MotionGoal::FollowWall { side } => {
-                let (sign, seen) = match side {
-                    WallSide::Left => (1.0, s.left),
-                    WallSide::Right => (-1.0, s.right),
+                let (sign, seen, free_side_ahead) = match side {
+                    WallSide::Left => (1.0, s.left, s.front_right),
+                    WallSide::Right => (-1.0, s.right, s.front_left),
                 };
                 // Too close → turn away from the wall side; nothing seen → curve towards it.
                 let keep = -sign
                     * self.params.avoid_turn_gain
                     * (seen - self.params.wall_follow_activation);
-                // Something ahead → turn away from the wall side, whatever the lateral sum says.
-                let ahead = -sign * self.params.avoid_turn_gain * s.front;
+                // Something ahead → turn away from the wall side. But while
+                // the wall is there, something ahead only on the free side
+                // (the far side of a passage, a corner met beside the wall)
+                // is not a wall ahead: turning away from the wall would
+                // drive into it, and slowing down (the speed limit) is the
+                // answer. So then only what is straight ahead or ahead on the
+                // wall side turns the robot.
+                let wall_seen = seen >= WALL_SEEN_FRACTION * self.params.wall_follow_activation;
+                let free_side_ahead = if wall_seen { free_side_ahead } else { 0.0 };
+                let ahead = -sign * self.params.avoid_turn_gain * (s.front - free_side_ahead);
                 let omega = self.avoid_turn_rate * (keep + ahead).clamp(-1.0, 1.0);
                 Decision {
                     cmd: self.clamp(speed_limit, omega),
@@ -807,6 +834,51 @@ mod tests {
     /// The pure loop over the simulator core, with the worst latency the
     /// actors can see (each decision uses the frame of the period before).
     /// Ground truth is read here only to judge the result.
+    #[test]
+    fn following_a_wall_turns_away_from_a_wall_ahead_but_not_into_something_on_the_free_side() {
+        let follow_left = || {
+            let mut c = controller();
+            c.on_goal(
+                at(0),
+                MotionGoal::FollowWall {
+                    side: WallSide::Left,
+                },
+            );
+            c
+        };
+        // The left wall at the kept level: 288 counts ≈ activation 0.4.
+        let mut beside = [FLOOR; 8];
+        beside[0] = 288.0;
+
+        // Something ahead-right only (sensor 4 looks at −45°): turning away
+        // from the wall (right) would drive into it; hold the heading, slowly.
+        let mut c = follow_left();
+        let mut passage = beside;
+        passage[4] = 300.0;
+        c.on_frame(at(0), frame(passage));
+        let d = c.decide(at(0));
+        assert_eq!(d.activity, Activity::FollowingWall);
+        assert!(
+            d.cmd.omega.abs() < 0.2,
+            "must not turn into it, got {}",
+            d.cmd.omega
+        );
+        assert!(d.cmd.v < 0.02, "must slow down for it, got {}", d.cmd.v);
+
+        // A wall straight ahead (both front sensors): turn right, hard.
+        let mut c = follow_left();
+        let mut corner = beside;
+        corner[2] = 300.0;
+        corner[3] = 300.0;
+        c.on_frame(at(0), frame(corner));
+        let d = c.decide(at(0));
+        assert!(
+            d.cmd.omega < -1.0,
+            "inner corner: turn right, got {}",
+            d.cmd.omega
+        );
+    }
+
     fn wander_with_one_period_latency(world: &str, seed: u64, seconds: u32) -> (f64, u64) {
         let mut config = cogmap_config::Config::default();
         config.sim.world = world.into();
