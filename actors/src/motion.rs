@@ -152,8 +152,21 @@ struct Surroundings {
     /// sine above [`AHEAD_SIDE_SINE`]) and ahead-right: wall following tells
     /// a wall ahead (turn away from the wall side) from something ahead on
     /// the free side (turning away from the wall side would drive into it).
+    /// Sonars apart (`*_sonar`): see `square_*_sonar`.
     front_left: f64,
     front_right: f64,
+    front_left_sonar: f64,
+    front_right_sonar: f64,
+    /// Like `front`, of the sensors looking straight ahead (neither side).
+    front_centre: f64,
+    /// Largest sonar activation looking square to the left (bearing sine
+    /// above [`SQUARE_SIDE_SINE`]) and to the right. A sonar reads the first
+    /// echo in its wide cone, so a forward sonar on the wall side reads the
+    /// side wall itself nearly as near as the square one: only its excess
+    /// over this level is something ahead. (An IR reading falls off with
+    /// the angle to the wall, so IR needs no such correction.)
+    square_left_sonar: f64,
+    square_right_sonar: f64,
     /// Whether any bump switch is pressed.
     bumped: bool,
 }
@@ -165,6 +178,9 @@ const AHEAD_SIDE_SINE: f64 = 0.34;
 /// While following a wall, the wall counts as seen while its side's
 /// activation is at least this fraction of `wall_follow_activation`.
 const WALL_SEEN_FRACTION: f64 = 0.25;
+
+/// A sensor whose bearing sine exceeds this (about 65°) looks square to its side.
+const SQUARE_SIDE_SINE: f64 = 0.9;
 
 /// The reactive controller: a pure function of the frames and goals it was
 /// given and the time it is asked at.
@@ -281,10 +297,23 @@ impl ReactiveController {
             // the weight falls to 0 at ±90°.
             let ahead = (sensor.cos / std::f64::consts::FRAC_1_SQRT_2).clamp(0.0, 1.0);
             s.front = s.front.max(a * ahead);
+            let sonar = matches!(sensor.scale, ResponseScale::SonarMetres { .. });
+            let (front_left, front_right) = if sonar {
+                (&mut s.front_left_sonar, &mut s.front_right_sonar)
+            } else {
+                (&mut s.front_left, &mut s.front_right)
+            };
             if sensor.sin > AHEAD_SIDE_SINE {
-                s.front_left = s.front_left.max(a * ahead);
+                *front_left = front_left.max(a * ahead);
             } else if sensor.sin < -AHEAD_SIDE_SINE {
-                s.front_right = s.front_right.max(a * ahead);
+                *front_right = front_right.max(a * ahead);
+            } else {
+                s.front_centre = s.front_centre.max(a * ahead);
+            }
+            if sonar && sensor.sin > SQUARE_SIDE_SINE {
+                s.square_left_sonar = s.square_left_sonar.max(a);
+            } else if sonar && sensor.sin < -SQUARE_SIDE_SINE {
+                s.square_right_sonar = s.square_right_sonar.max(a);
             }
             if sensor.cos > -0.3 {
                 s.near = s.near.max(a);
@@ -423,24 +452,44 @@ impl ReactiveController {
                 }
             }
             MotionGoal::FollowWall { side } => {
-                let (sign, seen, free_side_ahead) = match side {
-                    WallSide::Left => (1.0, s.left, s.front_right),
-                    WallSide::Right => (-1.0, s.right, s.front_left),
+                let (sign, seen) = match side {
+                    WallSide::Left => (1.0, s.left),
+                    WallSide::Right => (-1.0, s.right),
+                };
+                let (wall_side, wall_side_sonar, wall_square, free_side) = match side {
+                    WallSide::Left => (
+                        s.front_left,
+                        s.front_left_sonar,
+                        s.square_left_sonar,
+                        s.front_right.max(s.front_right_sonar),
+                    ),
+                    WallSide::Right => (
+                        s.front_right,
+                        s.front_right_sonar,
+                        s.square_right_sonar,
+                        s.front_left.max(s.front_left_sonar),
+                    ),
                 };
                 // Too close → turn away from the wall side; nothing seen → curve towards it.
                 let keep = -sign
                     * self.params.avoid_turn_gain
                     * (seen - self.params.wall_follow_activation);
-                // Something ahead → turn away from the wall side. But while
-                // the wall is there, something ahead only on the free side
-                // (the far side of a passage, a corner met beside the wall)
-                // is not a wall ahead: turning away from the wall would
+                // Something ahead → turn away from the wall side. Of the
+                // forward sonars on the wall side only what the side wall
+                // does not explain counts (see `square_left_sonar`). And
+                // while the wall is there, something ahead only on the free
+                // side (the far side of a passage, a corner met beside the
+                // wall) is not a wall ahead: turning away from the wall would
                 // drive into it, and slowing down (the speed limit) is the
-                // answer. So then only what is straight ahead or ahead on the
-                // wall side turns the robot.
+                // answer; so then only what is ahead beyond it turns the robot.
+                let front = s
+                    .front_centre
+                    .max(wall_side)
+                    .max((wall_side_sonar - wall_square).max(0.0))
+                    .max(free_side);
                 let wall_seen = seen >= WALL_SEEN_FRACTION * self.params.wall_follow_activation;
-                let free_side_ahead = if wall_seen { free_side_ahead } else { 0.0 };
-                let ahead = -sign * self.params.avoid_turn_gain * (s.front - free_side_ahead);
+                let ahead_level = front - if wall_seen { free_side } else { 0.0 };
+                let ahead = -sign * self.params.avoid_turn_gain * ahead_level;
                 let omega = self.avoid_turn_rate * (keep + ahead).clamp(-1.0, 1.0);
                 Decision {
                     cmd: self.clamp(speed_limit, omega),
@@ -877,6 +926,59 @@ mod tests {
             "inner corner: turn right, got {}",
             d.cmd.omega
         );
+    }
+
+    #[test]
+    fn a_nomad_follows_a_wall_its_forward_sonars_see_beside_it() {
+        // Sonar cones echo off the side wall: on the Nomad the −45° and
+        // −67.5° sonars read it nearly as near as the −90° one. That is the
+        // wall beside, not something ahead: keep the heading (a slight
+        // correction towards the wall), do not turn away from it.
+        let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
+        let readings: Vec<f64> = nomad
+            .sensors
+            .iter()
+            .filter(|s| s.kind != SensorKind::Bump)
+            .map(|s| match s.kind {
+                SensorKind::Sonar if s.heading_deg == -90.0 => 0.45,
+                SensorKind::Sonar if s.heading_deg == -67.5 => 0.45,
+                SensorKind::Sonar if s.heading_deg == -45.0 => 0.48,
+                SensorKind::Sonar => 6.5,
+                _ => nomad.ir.noise_floor,
+            })
+            .collect();
+        let bumps = vec![
+            false;
+            nomad
+                .sensors
+                .iter()
+                .filter(|s| s.kind == SensorKind::Bump)
+                .count()
+        ];
+        let mut c = ReactiveController::new(&nomad, &MotionSection::default(), PERIOD);
+        c.on_goal(
+            at(0),
+            MotionGoal::FollowWall {
+                side: WallSide::Right,
+            },
+        );
+        c.on_frame(
+            at(0),
+            SensorFrame {
+                t: Duration::ZERO,
+                odometry: Pose::default(),
+                readings,
+                bumps,
+            },
+        );
+        let d = c.decide(at(0));
+        assert_eq!(d.activity, Activity::FollowingWall);
+        assert!(
+            d.cmd.omega <= 0.0 && d.cmd.omega > -0.3,
+            "a slight turn towards the wall on the right, got {}",
+            d.cmd.omega
+        );
+        assert!(d.cmd.v > 0.03, "drives on along the wall, got {}", d.cmd.v);
     }
 
     fn wander_with_one_period_latency(world: &str, seed: u64, seconds: u32) -> (f64, u64) {
