@@ -250,6 +250,14 @@ fn malformed_arguments_exit_2() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
+    // An unknown world on the command line blames the flag, not `sim.world`.
+    let out = sim(&dir, &cfg, &["--world", "atlantis"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--world: unknown world `atlantis`"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("sim.world"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -12,7 +12,7 @@ use cogmap_actors::map::picture::{render_svg, Picture};
 use cogmap_actors::map::{evaluate, planner, PartitionParams, Partitioning, TopologicalGraph};
 use cogmap_config::schema::MapSection;
 use cogmap_config::sections::map::PartitionStrategy;
-use cogmap_config::{ConfigError, RobotModel, World};
+use cogmap_config::{RobotModel, World};
 use serde::Serialize;
 
 use crate::error::CommandError;
@@ -120,23 +120,10 @@ fn demo_route(
         .unwrap_or_default()
 }
 
-/// Re-labels an unknown name given on the command line: the resolver names
-/// the config key (`sim.world`), but here the name came from `flag`.
-fn from_flag(e: ConfigError, flag: &str) -> ConfigError {
-    match e {
-        ConfigError::Unknown { message, .. } => ConfigError::Unknown {
-            origin: "command line".into(),
-            key: flag.into(),
-            message,
-        },
-        other => other,
-    }
-}
-
 /// Runs `cogmap ideal`.
 pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
-    let world = World::resolve(&args.world).map_err(|e| from_flag(e, "--world"))?;
-    let robot = RobotModel::resolve(&args.robot).map_err(|e| from_flag(e, "--robot"))?;
+    let world = World::resolve(&args.world).map_err(|e| super::from_flag(e, "--world"))?;
+    let robot = RobotModel::resolve(&args.robot).map_err(|e| super::from_flag(e, "--robot"))?;
     let section = MapSection {
         strategy: match args.strategy {
             StrategyArg::Paper => PartitionStrategy::Paper,

@@ -282,6 +282,8 @@ fn write_file(path: &Path, text: &str) -> Result<(), CommandError> {
 pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError> {
     let mut config = load_config(args.config.as_deref())?;
     if let Some(world) = &args.world {
+        // Checked here so that a bad name blames the flag, not `sim.world`.
+        cogmap_config::World::resolve(world).map_err(|e| super::from_flag(e, "--world"))?;
         // A world file on the command line is relative to the current
         // directory, not to the config file's.
         config.sim.world = match cogmap_config::builtin::world(world) {
