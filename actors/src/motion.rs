@@ -177,7 +177,7 @@ const AHEAD_SIDE_SINE: f64 = 0.34;
 
 /// While following a wall, the wall counts as seen while its side's
 /// activation is at least this fraction of `wall_follow_activation`.
-const WALL_SEEN_FRACTION: f64 = 0.25;
+const WALL_SEEN_FRACTION: f64 = 0.05;
 
 /// A sensor whose bearing sine exceeds this (about 65°) looks square to its side.
 const SQUARE_SIDE_SINE: f64 = 0.9;
