@@ -46,7 +46,7 @@ use crate::driver_actor::{self, DriverCounts};
 use crate::error::CommandError;
 use crate::fault::FaultPlan;
 use crate::journal::{Journal, JournalEntry};
-use crate::persist::{FileMapStore, MapHook, PersistHook, SessionHook};
+use crate::persist::{FileMapStore, MapHook, PersistHook, SessionHook, StateLock};
 use crate::supervisor::{ActorContext, ActorFactory, End, Supervisor};
 
 /// The sensor-poll actor's name (in logs, policies and `--inject-panic`).
@@ -241,6 +241,9 @@ pub async fn supervise(
             running.join(", ")
         )));
     }
+    // Held until this function returns: one daemon per state directory.
+    let _state_lock =
+        StateLock::acquire(&config.state.dir).map_err(|e| CommandError::Runtime(e.to_string()))?;
     let journal = Journal::new();
     let (handle, driver_actor) = driver_actor::spawn(driver, journal.clone());
     let (frames_tx, _) = broadcast::channel::<SensorFrame>(FRAME_BUFFER);

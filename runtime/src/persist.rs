@@ -42,6 +42,17 @@ pub enum PersistError {
         /// What is wrong with it.
         message: String,
     },
+    /// Another live daemon holds the state directory.
+    #[error(
+        "{path}: the state directory is in use by another cogmap (pid {pid}); \
+         give each daemon its own state.dir"
+    )]
+    Locked {
+        /// The lock file.
+        path: PathBuf,
+        /// The process holding it.
+        pid: u32,
+    },
     /// The state could not be serialised.
     #[error("{what}: {source}")]
     Encode {
@@ -116,6 +127,82 @@ impl PersistHook for SessionHook {
         write_atomically(dir, "session.json", &json)?;
         Ok(())
     }
+}
+
+/// The lock file's name under `state.dir`.
+pub const LOCK_FILE: &str = "lock";
+
+/// Exclusive use of a state directory by one daemon, released on drop.
+///
+/// Two daemons writing one `map.json` would interleave their maps, so a
+/// daemon refuses a directory that a live process holds. The lock file
+/// holds the owner's pid; a lock whose owner is gone (a crash, or the
+/// `exit(70)` of an escalation, which skips destructors) is stale and taken
+/// over. Liveness is read from `/proc`; where there is none, every lock
+/// counts as stale and the directory is not protected.
+#[derive(Debug)]
+pub struct StateLock {
+    path: PathBuf,
+}
+
+impl StateLock {
+    /// Takes the lock of `dir`, creating the directory if needed.
+    pub fn acquire(dir: &Path) -> Result<StateLock, PersistError> {
+        use std::io::Write;
+        std::fs::create_dir_all(dir).map_err(|source| PersistError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        let path = dir.join(LOCK_FILE);
+        let io = |source| PersistError::Io {
+            path: path.clone(),
+            source,
+        };
+        // Two tries: the second after removing a stale lock.
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut file) => {
+                    writeln!(file, "{}", std::process::id()).map_err(io)?;
+                    return Ok(StateLock { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = std::fs::read_to_string(&path)
+                        .ok()
+                        .and_then(|text| text.trim().parse::<u32>().ok());
+                    match holder {
+                        Some(pid) if process_is_alive(pid) => {
+                            return Err(PersistError::Locked { path, pid })
+                        }
+                        _ => match std::fs::remove_file(&path) {
+                            Ok(()) => {}
+                            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                            Err(e) => return Err(io(e)),
+                        },
+                    }
+                }
+                Err(e) => return Err(io(e)),
+            }
+        }
+        let pid = std::fs::read_to_string(&path)
+            .ok()
+            .and_then(|text| text.trim().parse::<u32>().ok())
+            .unwrap_or(0);
+        Err(PersistError::Locked { path, pid })
+    }
+}
+
+impl Drop for StateLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+fn process_is_alive(pid: u32) -> bool {
+    Path::new("/proc").join(pid.to_string()).exists()
 }
 
 /// The map file's name under `state.dir`.
@@ -236,6 +323,29 @@ pub fn persist_all(
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn one_daemon_per_state_directory_and_stale_locks_are_taken_over() {
+        let dir = std::env::temp_dir().join(format!("cogmap-lock-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let first = StateLock::acquire(&dir).expect("a free directory");
+        match StateLock::acquire(&dir) {
+            Err(PersistError::Locked { pid, .. }) => assert_eq!(pid, std::process::id()),
+            other => panic!("a held directory must be refused, got {other:?}"),
+        }
+        drop(first);
+        let again = StateLock::acquire(&dir).expect("released on drop");
+        drop(again);
+        assert!(!dir.join(LOCK_FILE).exists());
+        // A lock left by a process that no longer exists (pids never reach u32::MAX).
+        std::fs::write(dir.join(LOCK_FILE), format!("{}\n", u32::MAX)).expect("write");
+        let taken = StateLock::acquire(&dir).expect("a stale lock is taken over");
+        let text = std::fs::read_to_string(dir.join(LOCK_FILE)).expect("lock");
+        assert_eq!(text.trim(), std::process::id().to_string());
+        drop(taken);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     use super::*;
 
     fn temp_dir(tag: &str) -> PathBuf {
