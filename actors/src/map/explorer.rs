@@ -109,24 +109,10 @@ impl Explorer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::geom::RectilinearPolygon;
-    use crate::map::partition::{BoundaryKind, PartitionParams};
-    use cogmap_config::Rect;
     use rand::SeedableRng;
 
     fn room() -> Partitioning {
-        let mut p = Partitioning::new(PartitionParams::default());
-        p.insert_obstacle(
-            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 3.0, 3.0])),
-            BoundaryKind::Enclosure,
-        )
-        .unwrap();
-        p.insert_obstacle(
-            &RectilinearPolygon::from_rect(&Rect::from([1.0, 1.0, 2.0, 2.0])),
-            BoundaryKind::Obstacle,
-        )
-        .unwrap();
-        p
+        crate::map::fixtures::room()
     }
 
     #[test]

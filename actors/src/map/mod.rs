@@ -17,6 +17,8 @@
 
 pub mod evaluate;
 pub mod explorer;
+#[cfg(test)]
+pub(crate) mod fixtures;
 pub mod geom;
 pub mod graph;
 pub(crate) mod grid;

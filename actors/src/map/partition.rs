@@ -842,40 +842,20 @@ impl Partitioning {
         // D: every pair now on the two sides of a recorded boundary.
         for e in negative {
             let seg = e.boundary;
-            let (lo_side, hi_side): (Vec<&Partition>, Vec<&Partition>) = match seg.orientation {
-                Orientation::Vertical => (
-                    self.index
-                        .by_x1
-                        .get(&bits(seg.at))
-                        .into_iter()
-                        .flatten()
-                        .map(|id| &self.parts[id])
-                        .collect(),
-                    self.index
-                        .by_x0
-                        .get(&bits(seg.at))
-                        .into_iter()
-                        .flatten()
-                        .map(|id| &self.parts[id])
-                        .collect(),
-                ),
-                Orientation::Horizontal => (
-                    self.index
-                        .by_y1
-                        .get(&bits(seg.at))
-                        .into_iter()
-                        .flatten()
-                        .map(|id| &self.parts[id])
-                        .collect(),
-                    self.index
-                        .by_y0
-                        .get(&bits(seg.at))
-                        .into_iter()
-                        .flatten()
-                        .map(|id| &self.parts[id])
-                        .collect(),
-                ),
+            let (lo_edges, hi_edges) = match seg.orientation {
+                Orientation::Vertical => (&self.index.by_x1, &self.index.by_x0),
+                Orientation::Horizontal => (&self.index.by_y1, &self.index.by_y0),
             };
+            // Partitions ending at the boundary, and those starting at it.
+            let on_edge = |edges: &HashMap<u64, Vec<PartitionId>>| -> Vec<&Partition> {
+                edges
+                    .get(&bits(seg.at))
+                    .into_iter()
+                    .flatten()
+                    .map(|id| &self.parts[id])
+                    .collect()
+            };
+            let (lo_side, hi_side) = (on_edge(lo_edges), on_edge(hi_edges));
             let mut add = Vec::new();
             for a in &lo_side {
                 for b in &hi_side {

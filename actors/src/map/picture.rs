@@ -181,22 +181,10 @@ pub fn render_svg(map: &Partitioning, extra: &Picture<'_>) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::geom::RectilinearPolygon;
-    use crate::map::partition::{BoundaryKind, PartitionParams};
 
     #[test]
     fn draws_every_partition_and_the_graph() {
-        let mut p = Partitioning::new(PartitionParams::default());
-        p.insert_obstacle(
-            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 3.0, 3.0])),
-            BoundaryKind::Enclosure,
-        )
-        .unwrap();
-        p.insert_obstacle(
-            &RectilinearPolygon::from_rect(&Rect::from([1.0, 1.0, 2.0, 2.0])),
-            BoundaryKind::Obstacle,
-        )
-        .unwrap();
+        let p = crate::map::fixtures::room();
         let g = TopologicalGraph::build(&p, 0.1);
         let text = render_svg(
             &p,

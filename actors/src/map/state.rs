@@ -108,22 +108,12 @@ impl MapState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::geom::{Orientation, RectilinearPolygon};
-    use crate::map::partition::{BoundaryKind, Label, PartitionId};
+    use crate::map::geom::Orientation;
+    use crate::map::partition::{Label, PartitionId};
 
     #[test]
     fn round_trip_keeps_everything() {
-        let mut p = Partitioning::new(PartitionParams::default());
-        p.insert_obstacle(
-            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 3.0, 3.0])),
-            BoundaryKind::Enclosure,
-        )
-        .unwrap();
-        p.insert_obstacle(
-            &RectilinearPolygon::from_rect(&Rect::from([1.0, 1.0, 2.0, 2.0])),
-            BoundaryKind::Obstacle,
-        )
-        .unwrap();
+        let mut p = crate::map::fixtures::room();
         let first = p.free_partitions().next().unwrap().id;
         p.record_visit(first).unwrap();
         let lines = [AxisLine {
