@@ -9,6 +9,8 @@
 //!   local occupancy grid (paper §III-A).
 //! - [`motion`]: the reactive module.
 
+#![warn(missing_docs)]
+
 pub mod boundary_follow;
 pub mod explore;
 pub mod interpret;

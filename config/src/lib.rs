@@ -6,6 +6,8 @@
 //! validation with file:line:column errors ([`ConfigError`]), and the shipped
 //! trained networks. Every other crate takes its parameters from here.
 
+#![warn(missing_docs)]
+
 pub mod builtin;
 pub mod error;
 pub mod geom;

@@ -1,6 +1,8 @@
 //! `cogmap-drivers`: the robot interface ([`robot::RobotDriver`]) and its
-//! implementations: the simulator ([`sim`]) and, later, the Khepera serial
-//! driver and a log replay driver.
+//! implementations: the simulator ([`sim`]) and the Khepera serial driver
+//! with its emulator ([`khepera`]).
+
+#![warn(missing_docs)]
 
 pub mod khepera;
 pub mod robot;

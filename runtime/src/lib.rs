@@ -13,6 +13,8 @@
 //! - [`fault`]: scheduled panics for fault injection.
 //! - [`logging`]: the tracing subscriber.
 
+#![warn(missing_docs)]
+
 pub mod cli;
 pub mod commands;
 pub mod daemon;

@@ -1,6 +1,8 @@
 //! Helpers shared by the end-to-end tests in `tests/`: the real `cogmap`
 //! binary and scratch directories. The tests themselves live in `tests/`.
 
+#![warn(missing_docs)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;

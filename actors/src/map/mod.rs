@@ -4,12 +4,12 @@
 //!   alignment with d_ε, corners and the closed polygon of an obstacle.
 //! - [`partition`]: the partitioning P (split, label, merge) with stable
 //!   identities and visit counters; [`negative`]: the database D.
-//! - [`minimal`] (crate-internal): minimum rectangle partitions, the p_min
+//! - `minimal` (crate-internal): minimum rectangle partitions, the p_min
 //!   lower bound and the `minimal` strategy.
 //! - [`graph`]: the topological graph; [`planner`]: Dijkstra on it and the
 //!   low-level axis-parallel waypoints.
 //! - [`explorer`]: counter-based exploration with decay.
-//! - [`evaluate`]: error, coverage and p_min against a world; [`ideal`]:
+//! - [`mod@evaluate`]: error, coverage and p_min against a world; [`ideal`]:
 //!   the map perfect perception would build; [`picture`]: SVG drawings.
 //! - [`state`]: the serializable [`MapState`] the map-update actor persists.
 //!
