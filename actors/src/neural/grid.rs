@@ -62,44 +62,14 @@ struct UpperLayer {
     bias: Vec<f32>,
 }
 
-/// e^x for |x| ≤ 700 by range reduction to 2^k·e^r, |r| ≤ ln2/2, and a
-/// degree-9 Taylor polynomial (relative error about 1e-12); branch-free so
-/// that loops over cells vectorize.
-#[inline]
-fn fast_exp(x: f64) -> f64 {
-    // 1.5·2^52: adding it rounds to an integer and leaves that integer in the
-    // low mantissa bits, without a call to `round` (which is not inlined on
-    // baseline x86-64) or a float-to-int conversion (which does not vectorize).
-    const SHIFTER: f64 = 6_755_399_441_055_744.0;
-    let x = x.clamp(-700.0, 700.0);
-    let shifted = x * std::f64::consts::LOG2_E + SHIFTER;
-    let k = shifted - SHIFTER;
-    let r = x - k * std::f64::consts::LN_2;
-    let mut p = 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
-    p = p * r + 1.0 / 24.0;
-    p = p * r + 1.0 / 6.0;
-    p = p * r + 0.5;
-    p = p * r + 1.0;
-    p = p * r + 1.0;
-    // 2^k: (2^51 + k + 1023) shifted into the exponent field keeps k + 1023.
-    p * f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52)
-}
-
-/// The logistic function through a branch-free polynomial e^x; agrees with [`sigmoid`] to 1e-9.
-#[inline]
-pub fn fast_sigmoid(a: f64) -> f64 {
-    1.0 / (1.0 + fast_exp(-a))
-}
-
-/// e^x in `f32` for |x| ≤ 87, as [`fast_exp`] with a degree-6 polynomial
-/// (relative error about 2e-7).
+/// e^x in `f32` for |x| ≤ 87 by range reduction to 2^k·e^r, |r| ≤ ln2/2,
+/// and a degree-6 Taylor polynomial (relative error about 2e-7);
+/// branch-free so that loops over cells vectorize.
 #[inline]
 fn fast_exp_f32(x: f32) -> f32 {
-    // 1.5·2^23: see `fast_exp`.
+    // 1.5·2^23: adding it rounds to an integer and leaves that integer in the
+    // low mantissa bits, without a call to `round` (not inlined on baseline
+    // x86-64) or a float-to-int conversion (which does not vectorize).
     const SHIFTER: f32 = 12_582_912.0;
     let x = x.clamp(-87.0, 87.0);
     let shifted = x * std::f32::consts::LOG2_E + SHIFTER;
@@ -112,6 +82,7 @@ fn fast_exp_f32(x: f32) -> f32 {
     p = p * r + 0.5;
     p = p * r + 1.0;
     p = p * r + 1.0;
+    // 2^k: (2^22 + k + 127) shifted into the exponent field keeps k + 127.
     p * f32::from_bits(shifted.to_bits().wrapping_add(127) << 23)
 }
 
@@ -538,12 +509,6 @@ mod tests {
 
     #[test]
     fn fast_sigmoid_is_the_logistic_function() {
-        for k in -4000..=4000 {
-            let a = k as f64 * 0.01;
-            let exact = crate::neural::network::sigmoid(a);
-            assert!((fast_sigmoid(a) - exact).abs() < 1e-10, "a = {a}");
-        }
-        assert!(fast_sigmoid(-1e6) >= 0.0 && fast_sigmoid(1e6) <= 1.0);
         for k in -4000..=4000 {
             let a = k as f64 * 0.01;
             let exact = crate::neural::network::sigmoid(a);
