@@ -42,6 +42,25 @@ pub struct Obstacle {
 }
 
 impl World {
+    /// A world from its parts (not validated: see [`World::validate`]), for
+    /// generated worlds and tests.
+    pub fn from_rects(
+        name: &str,
+        bounds: Rect,
+        start: Pose,
+        obstacles: impl IntoIterator<Item = Rect>,
+    ) -> World {
+        World {
+            name: name.to_string(),
+            bounds,
+            start,
+            obstacles: obstacles
+                .into_iter()
+                .map(|rect| Obstacle { rect })
+                .collect(),
+        }
+    }
+
     /// The obstacle rectangles.
     pub fn obstacle_rects(&self) -> impl Iterator<Item = Rect> + '_ {
         self.obstacles.iter().map(|o| o.rect)

@@ -19,14 +19,12 @@ fn khepera() -> RobotModel {
 }
 
 fn arena() -> World {
-    World {
-        name: "arena".into(),
-        bounds: Rect::from([0.0, 0.0, 1.0, 0.6]),
-        start: Pose::from([0.1, 0.3, 0.0]),
-        obstacles: vec![cogmap_config::world::Obstacle {
-            rect: Rect::from([0.16, 0.25, 0.2, 0.35]),
-        }],
-    }
+    World::from_rects(
+        "arena",
+        Rect::from([0.0, 0.0, 1.0, 0.6]),
+        Pose::from([0.1, 0.3, 0.0]),
+        [Rect::from([0.16, 0.25, 0.2, 0.35])],
+    )
 }
 
 fn cycle(c: &mut Criterion) {

@@ -22,14 +22,12 @@ fn khepera() -> RobotModel {
 /// A 1 m × 0.6 m arena with one block; the robot starts facing +x with
 /// 0.5 m free ahead of it.
 fn arena() -> World {
-    World {
-        name: "arena".into(),
-        bounds: Rect::from([0.0, 0.0, 1.0, 0.6]),
-        start: Pose::from([0.1, 0.3, 0.0]),
-        obstacles: vec![cogmap_config::world::Obstacle {
-            rect: Rect::from([0.7, 0.0, 0.8, 0.2]),
-        }],
-    }
+    World::from_rects(
+        "arena",
+        Rect::from([0.0, 0.0, 1.0, 0.6]),
+        Pose::from([0.1, 0.3, 0.0]),
+        [Rect::from([0.7, 0.0, 0.8, 0.2])],
+    )
 }
 
 fn simulator(seed: u64, errors: OdometryErrors) -> Simulator {

@@ -8,17 +8,8 @@ use rand_pcg::Pcg64;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
 fn world(bounds: [f64; 4], obstacles: &[[f64; 4]]) -> World {
-    World {
-        name: "test".into(),
-        bounds: Rect::from(bounds),
-        start: Pose::new(0.1, 0.1, 0.0),
-        obstacles: obstacles
-            .iter()
-            .map(|&r| cogmap_config::world::Obstacle {
-                rect: Rect::from(r),
-            })
-            .collect(),
-    }
+    let rects = obstacles.iter().map(|&r| Rect::from(r));
+    World::from_rects("test", Rect::from(bounds), Pose::new(0.1, 0.1, 0.0), rects)
 }
 
 /// A random world of `n` obstacles in 14.5 × 10.5 m, as the benchmark uses.

@@ -6,17 +6,8 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64;
 
 fn world(bounds: [f64; 4], obstacles: &[[f64; 4]]) -> World {
-    World {
-        name: "test".into(),
-        bounds: Rect::from(bounds),
-        start: Pose::new(0.5, 0.5, 0.0),
-        obstacles: obstacles
-            .iter()
-            .map(|&r| cogmap_config::world::Obstacle {
-                rect: Rect::from(r),
-            })
-            .collect(),
-    }
+    let rects = obstacles.iter().map(|&r| Rect::from(r));
+    World::from_rects("test", Rect::from(bounds), Pose::new(0.5, 0.5, 0.0), rects)
 }
 
 fn khepera() -> RobotModel {

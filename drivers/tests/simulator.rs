@@ -11,17 +11,8 @@ use cogmap_drivers::sim::{SimDriver, Simulator};
 use cogmap_drivers::{RobotDriver, VelocityCmd};
 
 fn world(bounds: [f64; 4], start: [f64; 3], obstacles: &[[f64; 4]]) -> World {
-    World {
-        name: "test".into(),
-        bounds: Rect::from(bounds),
-        start: Pose::from(start),
-        obstacles: obstacles
-            .iter()
-            .map(|&r| cogmap_config::world::Obstacle {
-                rect: Rect::from(r),
-            })
-            .collect(),
-    }
+    let rects = obstacles.iter().map(|&r| Rect::from(r));
+    World::from_rects("test", Rect::from(bounds), Pose::from(start), rects)
 }
 
 fn khepera() -> RobotModel {
