@@ -8,7 +8,7 @@
 use std::time::Duration;
 
 use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
-use cogmap_actors::map::{MapState, PartitionParams};
+use cogmap_actors::map::{MapState, PartitionParams, Partitioning};
 use cogmap_config::{Config, World};
 use cogmap_runtime::commands::sim::{run_batch, BatchOptions, BatchRun, Explorer};
 use cogmap_runtime::daemon;
@@ -20,6 +20,18 @@ fn paused_config(tag: &str, seed: u64) -> Config {
     config.sim.seed = seed;
     config.state.dir = scratch_dir(tag).join("state");
     config
+}
+
+/// Writes the ideal `lab` map as `config`'s persisted map (a map from an
+/// earlier life of the daemon) and returns it, with the persisted state.
+fn persist_ideal_lab(config: &Config) -> (Partitioning, MapState) {
+    std::fs::create_dir_all(&config.state.dir).expect("state dir");
+    let world = World::resolve("lab").expect("built-in");
+    let (lab, _) =
+        ideal_map(&world, PartitionParams::default(), InsertionOrder::Given, 0).expect("ideal map");
+    let state = MapState::capture(&lab, &[]);
+    std::fs::write(config.state.dir.join("map.json"), state.to_json()).expect("written");
+    (lab, state)
 }
 
 async fn learn(config: &Config, seconds: u64, explorer: Explorer) -> BatchRun {
@@ -91,13 +103,8 @@ async fn the_random_explorer_is_reported_and_runs_the_same_loop() {
 #[tokio::test(start_paused = true)]
 async fn the_daemon_resumes_its_persisted_map_and_refuses_a_corrupt_one() {
     let config = paused_config("loop-resume", 1);
-    std::fs::create_dir_all(&config.state.dir).expect("state dir");
     // A map from an earlier life of the daemon: the ideal lab.
-    let world = World::resolve("lab").expect("built-in");
-    let (lab, _) =
-        ideal_map(&world, PartitionParams::default(), InsertionOrder::Given, 0).expect("ideal map");
-    let before = MapState::capture(&lab, &[]);
-    std::fs::write(config.state.dir.join("map.json"), before.to_json()).expect("written");
+    let (lab, before) = persist_ideal_lab(&config);
 
     let summary = daemon::run(config.clone(), tokio::time::sleep(Duration::from_secs(20)))
         .await
@@ -147,12 +154,7 @@ async fn a_restarted_map_update_continues_the_map_and_an_escalation_persists_it(
 
     let mut config = paused_config("loop-escalate", 1);
     config.supervisor.intensity_restarts = 2;
-    std::fs::create_dir_all(&config.state.dir).expect("state dir");
-    let world = World::resolve("lab").expect("built-in");
-    let (lab, _) =
-        ideal_map(&world, PartitionParams::default(), InsertionOrder::Given, 0).expect("ideal map");
-    let before = MapState::capture(&lab, &[]);
-    std::fs::write(config.state.dir.join("map.json"), before.to_json()).expect("written");
+    let (lab, before) = persist_ideal_lab(&config);
 
     let model = config.robot_model().expect("model");
     let (driver, _probe) = daemon::open_simulator(&config, &model).expect("simulator");
