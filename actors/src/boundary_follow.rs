@@ -32,10 +32,12 @@
 //!    corner far from where the robot ended the previous edge is refused
 //!    (the robot drifted to another obstacle: abort rather than a wrong
 //!    outline). A new line parallel to the previous one continues it when
-//!    within `max_jog` (a detail too small to model), is joined to it by a
-//!    bridging edge through where the robot turned when within `max_bridge`
-//!    (a short edge rounded without a steady heading: a thin obstacle's
-//!    end), and aborts the episode beyond.
+//!    within `max_jog` (a detail too small to model); farther, it is joined
+//!    to it by a bridging edge: a short edge (a thin obstacle's end, a short
+//!    wall between two corners) the robot ran along without a steady
+//!    heading, located on the robot's transit path moved by its measured
+//!    stand-off towards the wall. With no transit between the two lines the
+//!    episode aborts (the robot jumped to another boundary).
 //! 4. **Closing test.** A line that aligns with the *first* line passes the
 //!    first test; the next line must then align with the *second* one, and
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
@@ -95,6 +97,10 @@ pub const SETTLE_FRAMES: usize = 5;
 /// obstacle, for the Nomad's 3.6 m grid) is taken for this one.
 pub const REACH_BODY_RADII: f64 = 4.0;
 
+/// Stand-off samples kept (frames of `Following`): enough for a stable
+/// median over a few edges.
+const STAND_OFF_SAMPLES: usize = 256;
+
 /// March step across the sampling window, as a fraction of a grid cell:
 /// finer than a cell so the first boundary cell is found at its near edge.
 const MARCH_STEP_CELLS: f64 = 0.25;
@@ -134,13 +140,6 @@ pub struct ModellerParams {
     /// detail the map does not model (the paper's "small protuberances"),
     /// or the same edge re-fitted after the heading wobbled. One body radius.
     pub max_jog: f64,
-    /// A new line parallel to the previous one and farther than `max_jog`
-    /// but at most this far (metres) means a short edge between them was
-    /// rounded without a steady heading (a thin obstacle's end, a small
-    /// step): it is bridged by a perpendicular line through where the robot
-    /// turned, accurate to about the following distance. Farther parallel
-    /// lines abort (the robot likely drifted to another boundary). `reach`.
-    pub max_bridge: f64,
     /// Modelling gives up after this much frame time.
     pub max_duration: Duration,
     /// Modelling gives up after this many lines without closing.
@@ -173,7 +172,6 @@ impl ModellerParams {
             max_corner_distance: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius)
                 + 4.0 * model.body_radius,
             max_jog: model.body_radius,
-            max_bridge: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
             default_side: WallSide::Right,
             max_duration: Duration::from_secs(600),
             max_lines: 24,
@@ -256,6 +254,15 @@ pub struct ObstacleModeller {
     /// Where the robot was when the previous edge ended (odometry frame):
     /// the next corner must lie near it.
     edge_end: Option<Point>,
+    /// `path.len()` when the previous edge ended: the path from there on is
+    /// the robot's transit to the next line (a bridged short edge is located
+    /// from it).
+    edge_end_path: usize,
+    /// The robot's distance from the line it was following, measured on
+    /// every frame of a `Following` phase (bounded, most recent last): the
+    /// robot's own stand-off, which locates an edge it passed without
+    /// fitting it.
+    stand_off: Vec<f64>,
     /// Time of the first frame.
     started: Option<Duration>,
     /// Pose of the previous frame, for travel.
@@ -285,6 +292,8 @@ impl ObstacleModeller {
             unseen_travel: 0.0,
             path: Vec::new(),
             edge_end: None,
+            edge_end_path: 0,
+            stand_off: Vec::new(),
             started: None,
             last_pose: None,
         }
@@ -370,9 +379,20 @@ impl ObstacleModeller {
             }
             Phase::Following { axis } => {
                 let off = normalize_angle(pose.theta - axis).abs();
+                if let Some(line) = self.lines.last() {
+                    let across = match line.orientation {
+                        Orientation::Horizontal => pose.y,
+                        Orientation::Vertical => pose.x,
+                    };
+                    if self.stand_off.len() >= STAND_OFF_SAMPLES {
+                        self.stand_off.remove(0);
+                    }
+                    self.stand_off.push((across - line.offset).abs());
+                }
                 if off > EDGE_END_TURN {
                     self.start_seeking();
                     self.edge_end = Some((pose.x, pose.y));
+                    self.edge_end_path = self.path.len();
                     Step::Continue {
                         goal: None,
                         reset_grid: true,
@@ -581,27 +601,83 @@ impl ObstacleModeller {
                     // with a step too small to model: keep following it.
                     return Step::NOTHING;
                 }
-                if let (true, Some(end)) = (step <= self.params.max_bridge, self.edge_end) {
-                    // A short edge (a step, or the end of a thin obstacle) was
-                    // rounded without a steady heading: bridge it where the
-                    // robot turned.
-                    let (orientation, offset) = match last.orientation {
-                        Orientation::Horizontal => (Orientation::Vertical, end.0),
-                        Orientation::Vertical => (Orientation::Horizontal, end.1),
-                    };
-                    let bridge = AxisLine {
-                        orientation,
-                        offset,
-                        from: last.offset.min(aligned.offset),
-                        to: last.offset.max(aligned.offset),
-                    };
+                if let Some(bridge) = self.bridge(&last, &aligned) {
+                    // A short edge (a step, the end of a thin obstacle, a
+                    // short wall between two corners) was passed without a
+                    // steady heading: bridge it where the robot ran along it.
                     if let done @ Step::Done(_) = self.add_line(bridge) {
                         return done;
                     }
+                    // The next corner is at the far end of the bridge,
+                    // where the robot met the new line.
+                    self.edge_end = self.path.last().copied();
                 }
             }
         }
         self.add_line(line)
+    }
+
+    /// The robot's typical distance from the boundary it follows: the median
+    /// of what it kept along accepted lines, or half the reach before any
+    /// was measured.
+    pub fn stand_off(&self) -> f64 {
+        if self.stand_off.is_empty() {
+            return self.params.reach / 2.0;
+        }
+        let mut d = self.stand_off.clone();
+        d.sort_by(f64::total_cmp);
+        d[d.len() / 2]
+    }
+
+    /// The edge between two parallel lines `last` and `next` that the robot
+    /// passed without fitting it: perpendicular to both, spanning them, at
+    /// the robot's transit path (the path since the previous edge ended,
+    /// where it lies between the two lines) moved by the stand-off towards
+    /// the wall side. `None` if the path never ran between them (the robot
+    /// jumped to another boundary rather than round a short edge).
+    fn bridge(&self, last: &AxisLine, next: &AxisLine) -> Option<AxisLine> {
+        let (lo, hi) = (last.offset.min(next.offset), last.offset.max(next.offset));
+        let span = hi - lo;
+        // Across the parallel lines is the path's coordinate `normal`; along
+        // them, `along` locates the bridge.
+        let split = |&(x, y): &Point| match last.orientation {
+            Orientation::Horizontal => (y, x),
+            Orientation::Vertical => (x, y),
+        };
+        let transit = self.path.get(self.edge_end_path.saturating_sub(1)..)?;
+        let mut along: Vec<f64> = transit
+            .iter()
+            .map(split)
+            .filter(|(normal, _)| *normal > lo + 0.25 * span && *normal < hi - 0.25 * span)
+            .map(|(_, a)| a)
+            .collect();
+        if along.is_empty() {
+            return None;
+        }
+        along.sort_by(f64::total_cmp);
+        let at = along[along.len() / 2];
+        // Travel across the lines is `towards` (±1 along the normal axis);
+        // the wall is to its right or left.
+        let towards = (next.offset - last.offset).signum();
+        let side = self.side.unwrap_or(self.params.default_side);
+        let wall = match (last.orientation, side) {
+            // Travel (0, s): right is (s, 0), left is (−s, 0).
+            (Orientation::Horizontal, WallSide::Right) => towards,
+            (Orientation::Horizontal, WallSide::Left) => -towards,
+            // Travel (s, 0): right is (0, −s), left is (0, s).
+            (Orientation::Vertical, WallSide::Right) => -towards,
+            (Orientation::Vertical, WallSide::Left) => towards,
+        };
+        let orientation = match last.orientation {
+            Orientation::Horizontal => Orientation::Vertical,
+            Orientation::Vertical => Orientation::Horizontal,
+        };
+        Some(AxisLine {
+            orientation,
+            offset: at + wall * self.stand_off(),
+            from: lo,
+            to: hi,
+        })
     }
 
     /// Aligns a line (d_ε), checks it against the previous one, applies the
@@ -1161,36 +1237,55 @@ mod tests {
 
     #[test]
     fn parallel_lines_continue_bridge_or_abort_by_their_step() {
+        // The first edge is the block's bottom (y 0.40), followed on the
+        // left 3 cm below it heading +x; the robot turned away from it at
+        // the block's right end (x 0.60).
         let with_first_line = || {
             let mut m = ObstacleModeller::new(params(), vec![]);
+            m.side = Some(WallSide::Left);
             m.lines.push(horizontal(0.40));
-            // The robot turned away from the first edge here.
+            m.stand_off = vec![0.03; 8];
             m.edge_end = Some((0.63, 0.37));
+            m.path = vec![(0.55, 0.37), (0.63, 0.37)];
+            m.edge_end_path = m.path.len();
             m
         };
         let p = params();
-        assert!(p.max_jog < 0.04 && 0.04 <= p.max_bridge && p.max_bridge < 0.10);
+        assert!(p.max_jog < 0.04);
 
         // 2 cm: within a body radius, the same edge.
         let mut m = with_first_line();
         assert_eq!(m.on_line(horizontal(0.42), 0.0), Step::NOTHING);
         assert_eq!(m.lines(), &[horizontal(0.40)]);
 
-        // 4 cm (a thin obstacle's far side): bridged where the robot turned.
+        // 8 cm (a short end wall): the robot ran up along it at x 0.63, so
+        // it is bridged at its stand-off towards the wall side, x 0.60.
         let mut m = with_first_line();
+        m.path
+            .extend((0..=10).map(|k| (0.63, 0.37 + 0.01 * k as f64)));
         assert_eq!(
-            m.on_line(horizontal(0.44), std::f64::consts::PI),
+            m.on_line(horizontal(0.48), std::f64::consts::PI),
             Step::NOTHING
         );
         let lines = m.lines();
         assert_eq!(lines.len(), 3);
         assert_eq!(lines[1].orientation, Orientation::Vertical);
-        assert_eq!(lines[1].offset, 0.63);
-        assert_eq!((lines[1].from, lines[1].to), (0.40, 0.44));
-        assert_eq!(lines[2], horizontal(0.44));
+        assert!((lines[1].offset - 0.60).abs() < 1e-9, "{:?}", lines[1]);
+        assert_eq!((lines[1].from, lines[1].to), (0.40, 0.48));
+        assert_eq!(lines[2], horizontal(0.48));
 
-        // 10 cm: another boundary, refused.
+        // The same on the right side of the robot: the bridge is on the
+        // other side of its path.
         let mut m = with_first_line();
+        m.side = Some(WallSide::Right);
+        m.path
+            .extend((0..=10).map(|k| (0.57, 0.37 + 0.01 * k as f64)));
+        m.on_line(horizontal(0.48), std::f64::consts::PI);
+        assert!((m.lines()[1].offset - 0.60).abs() < 1e-9, "{:?}", m.lines());
+
+        // 10 cm with no transit between the lines: another boundary, refused.
+        let mut m = with_first_line();
+        m.path.push((0.90, 0.80));
         assert!(matches!(
             m.on_line(horizontal(0.50), std::f64::consts::PI),
             Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(_)))
