@@ -736,6 +736,13 @@ impl ObstacleModeller {
             self.closing = Some(line);
             return Step::NOTHING;
         }
+        tracing::debug!(
+            orientation = ?line.orientation,
+            offset_mm = (line.offset * 1000.0).round(),
+            aligned = with.is_some(),
+            lines = self.lines.len() + 1,
+            "boundary line"
+        );
         self.lines.push(line);
         if self.lines.len() > self.params.max_lines {
             return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
