@@ -229,6 +229,10 @@ pub struct ObstacleModeller {
     params: ModellerParams,
     /// The map's lines when the episode started, for alignment.
     existing: Vec<AxisLine>,
+    /// Where the incoherency that started the episode was seen (odometry
+    /// frame): the boundary to follow is the one nearest to it, and a
+    /// closed outline must explain it (pass within `reach` of it).
+    target: Option<Point>,
     /// The wall side, once chosen.
     side: Option<WallSide>,
     /// Where the episode is; decides what each frame is used for.
@@ -282,6 +286,7 @@ impl ObstacleModeller {
         ObstacleModeller {
             params,
             existing,
+            target: None,
             side: None,
             phase: Phase::Settling(0),
             lines: Vec::new(),
@@ -297,6 +302,14 @@ impl ObstacleModeller {
             started: None,
             last_pose: None,
         }
+    }
+
+    /// The episode models the obstacle seen at `target` (the incoherency's
+    /// point): the wall side is chosen towards it, and an outline that does
+    /// not pass near it is refused.
+    pub fn with_target(mut self, target: Option<Point>) -> ObstacleModeller {
+        self.target = target;
+        self
     }
 
     /// The phase, for logs and tests.
@@ -418,7 +431,8 @@ impl ObstacleModeller {
     /// straight ahead (the obstacle that started the episode was seen, so
     /// it is near), within the seek-travel budget.
     fn approach(&mut self, travel: f64, grid: &OccupancyGrid) -> Step {
-        if let Some(side) = self.nearest_boundary_side(grid) {
+        let pose = self.last_pose.unwrap_or_default();
+        if let Some(side) = self.boundary_side(grid, pose) {
             self.side = Some(side);
             self.start_seeking();
             return Step::Continue {
@@ -445,6 +459,31 @@ impl ObstacleModeller {
     /// ahead gives the default side (the reactive module turns away from
     /// the wall side, which puts it there).
     pub fn nearest_boundary_side(&self, grid: &OccupancyGrid) -> Option<WallSide> {
+        self.boundary_side_near(grid, (0.0, 0.0))
+    }
+
+    /// The side of the boundary to follow: the boundary cell nearest to the
+    /// incoherency's point when it lies within the grid (that is the unknown
+    /// obstacle, which need not be the nearest boundary), else the one
+    /// nearest to the robot.
+    fn boundary_side(&self, grid: &OccupancyGrid, pose: Pose) -> Option<WallSide> {
+        let half_extent = grid.n() as f64 * grid.cell_size() / 2.0;
+        let local = self.target.map(|(x, y)| {
+            // Into the robot frame (x forward, y left).
+            let (dx, dy) = (x - pose.x, y - pose.y);
+            let (s, c) = pose.theta.sin_cos();
+            (c * dx + s * dy, -s * dx + c * dy)
+        });
+        match local {
+            Some(at) if at.0.abs() < half_extent && at.1.abs() < half_extent => {
+                self.boundary_side_near(grid, at)
+            }
+            _ => self.nearest_boundary_side(grid),
+        }
+    }
+
+    /// The side of the boundary cell nearest to `at` (robot frame).
+    fn boundary_side_near(&self, grid: &OccupancyGrid, at: Point) -> Option<WallSide> {
         let n = grid.n();
         let cell = grid.cell_size();
         let half = n as f64 / 2.0;
@@ -456,7 +495,7 @@ impl ObstacleModeller {
             .map(|(k, _)| {
                 let bx = ((k % n) as f64 + 0.5 - half) * cell;
                 let by = ((k / n) as f64 + 0.5 - half) * cell;
-                (bx.hypot(by), by)
+                ((bx - at.0).hypot(by - at.1), by)
             })
             .min_by(|a, b| a.0.total_cmp(&b.0))?;
         Some(if lateral.abs() < cell {
@@ -584,6 +623,36 @@ impl ObstacleModeller {
             ));
         }
         Ok(())
+    }
+
+    /// Whether a closed outline explains the incoherency that started the
+    /// episode: its point lies within `reach` of the outline (or inside an
+    /// obstacle's). An outline of another boundary — the nearest one, an
+    /// obstacle already in the map — leaves the unknown obstacle unmodelled.
+    fn explains_target(&self, polygon: &RectilinearPolygon) -> Result<(), String> {
+        let Some((x, y)) = self.target else {
+            return Ok(());
+        };
+        let d = polygon
+            .edges()
+            .map(|e| {
+                let ((x0, y0), (x1, y1)) = e.endpoints();
+                let cx = x.clamp(x0.min(x1), x0.max(x1));
+                let cy = y.clamp(y0.min(y1), y0.max(y1));
+                (x - cx).hypot(y - cy)
+            })
+            .fold(f64::INFINITY, f64::min);
+        let robot_inside = self
+            .path
+            .last()
+            .is_some_and(|&(px, py)| polygon.contains(px, py));
+        if d <= self.params.reach || (!robot_inside && polygon.contains(x, y)) {
+            Ok(())
+        } else {
+            Err(format!(
+                "the outline passes {d:.3} m from the incoherency at ({x:.3}, {y:.3}): another boundary"
+            ))
+        }
     }
 
     /// An accepted line: follow it to its end, and add it to the outline —
@@ -715,7 +784,10 @@ impl ObstacleModeller {
         if let Some(first_again) = self.closing.take() {
             if with == Some(1) {
                 return match polygon_from_lines(&self.lines) {
-                    Ok(polygon) => match self.path_fits(&polygon) {
+                    Ok(polygon) => match self
+                        .path_fits(&polygon)
+                        .and_then(|()| self.explains_target(&polygon))
+                    {
                         Ok(()) => Step::Done(ModellingOutcome::Modelled(ObstacleModelled {
                             polygon,
                             lines: self.lines.clone(),
@@ -818,14 +890,18 @@ pub async fn run(
                 waited.map_err(|_| BoundaryFollowError::ModeClosed)?;
             }
         }
-        let existing = map
+        let (existing, target) = map
             .borrow()
             .as_ref()
-            .map(|s| s.lines.as_ref().clone())
+            .map(|s| (s.lines.as_ref().clone(), s.incoherency))
             .unwrap_or_default();
-        tracing::info!(known_lines = existing.len(), "modelling an obstacle");
+        tracing::info!(
+            known_lines = existing.len(),
+            target_mm = ?target.map(|(x, y)| ((x * 1000.0).round(), (y * 1000.0).round())),
+            "modelling an obstacle"
+        );
         interpreter.reset();
-        let mut modeller = ObstacleModeller::new(params.clone(), existing);
+        let mut modeller = ObstacleModeller::new(params.clone(), existing).with_target(target);
         // Frames from before the switch are not this episode's.
         frames = frames.resubscribe();
         let mut finished = false;
@@ -1297,6 +1373,28 @@ mod tests {
             m.on_line(horizontal(0.50), std::f64::consts::PI),
             Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(_)))
         ));
+    }
+
+    #[test]
+    fn an_outline_must_explain_the_incoherency_that_started_the_episode() {
+        let block =
+            RectilinearPolygon::new(vec![(0.40, 0.40), (0.60, 0.40), (0.60, 0.55), (0.40, 0.55)])
+                .expect("a rectangle");
+        let with = |target| {
+            let mut m = ObstacleModeller::new(params(), vec![]).with_target(target);
+            m.path = vec![(0.45, 0.35), (0.65, 0.35)];
+            m
+        };
+        // No target (a resumed episode): nothing to explain.
+        assert_eq!(with(None).explains_target(&block), Ok(()));
+        // Seen 2 cm off the block's right side, or inside it: explained.
+        assert_eq!(with(Some((0.62, 0.45))).explains_target(&block), Ok(()));
+        assert_eq!(with(Some((0.50, 0.50))).explains_target(&block), Ok(()));
+        // Seen 20 cm beyond it: the episode traced another boundary.
+        let err = with(Some((0.80, 0.45)))
+            .explains_target(&block)
+            .expect_err("0.2 m off");
+        assert!(err.contains("incoherency"), "{err}");
     }
 
     #[test]

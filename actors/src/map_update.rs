@@ -330,6 +330,8 @@ pub struct MapUpdater {
     detector: IncoherencyDetector,
     /// Obstacles inserted since this core started.
     obstacles_modelled: u32,
+    /// Where the latest incoherency was seen, for the next modelling episode.
+    incoherency: Option<Point>,
 }
 
 impl MapUpdater {
@@ -365,6 +367,7 @@ impl MapUpdater {
             pose: None,
             detector,
             obstacles_modelled: 0,
+            incoherency: None,
         }
     }
 
@@ -452,6 +455,9 @@ impl MapUpdater {
         self.current = here;
         if detect {
             effect.incoherency = self.detector.on_frame(&self.map, &self.lines, frame);
+            if let Some(inc) = effect.incoherency {
+                self.incoherency = Some(inc.at);
+            }
         }
         effect
     }
@@ -478,6 +484,7 @@ impl MapUpdater {
             partitioning: Arc::new(self.map.clone()),
             graph: self.graph.clone(),
             lines: Arc::new(self.lines.clone()),
+            incoherency: self.incoherency,
         }
     }
 
@@ -660,6 +667,8 @@ pub async fn run(
                     }
                     if let Some(inc) = effect.incoherency {
                         tracing::info!(at = ?inc.at, partition = ?inc.partition, "incoherency: an obstacle the map does not explain");
+                        // Boundary-follow reads where it was seen from the snapshot.
+                        publish(&core, revision_base);
                         let _ = causes.send(ModeCause::Incoherency).await;
                     }
                 }

@@ -209,6 +209,10 @@ pub struct MapSnapshot {
     pub graph: std::sync::Arc<crate::map::TopologicalGraph>,
     /// The boundary lines so far, for aligning new ones.
     pub lines: std::sync::Arc<Vec<crate::map::AxisLine>>,
+    /// Where the latest incoherency was seen (odometry frame): the obstacle
+    /// the next modelling episode must model (boundary-follow reads it when
+    /// the mode switches; the mode cause itself carries no position).
+    pub incoherency: Option<crate::map::Point>,
 }
 
 // ---- map-update / explore ----

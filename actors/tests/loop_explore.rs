@@ -41,6 +41,7 @@ fn lab() -> Partitioning {
 
 fn snapshot(p: &Partitioning) -> MapSnapshot {
     MapSnapshot {
+        incoherency: None,
         revision: 1,
         partitioning: Arc::new(p.clone()),
         graph: Arc::new(TopologicalGraph::build(p, MIN_PASSAGE)),
