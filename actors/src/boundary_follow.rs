@@ -155,8 +155,9 @@ pub struct ModellerParams {
 
 impl ModellerParams {
     /// The parameters for `model` with the `[map]` and `[motion]` sections.
-    /// Budgets (no config key exists for them): 10 minutes, 24 lines, and 20
-    /// grid widths of travel in search of one line.
+    /// Budgets (no config key exists for them): 10 minutes, 64 lines (a
+    /// room's walls with the obstacles against them have a few dozen edges),
+    /// and 20 grid widths of travel in search of one line.
     pub fn new(model: &RobotModel, map: &MapSection, motion: &MotionSection) -> ModellerParams {
         let cell_size = model.local_grid.cell_size;
         let extent = model.local_grid.cells as f64 * cell_size;
@@ -174,7 +175,7 @@ impl ModellerParams {
             max_jog: model.body_radius,
             default_side: WallSide::Right,
             max_duration: Duration::from_secs(600),
-            max_lines: 24,
+            max_lines: 64,
             max_seek_travel: 20.0 * extent,
             max_unseen_travel: (4.0 * extent).min(20.0 * model.body_radius),
         }

@@ -366,7 +366,26 @@ pub fn corner(a: &AxisLine, b: &AxisLine) -> Result<Point, MapError> {
 
 /// The closed polygon of an obstacle whose edges were modelled by `lines`
 /// in tracing order: corner i is where line i meets line i+1 (cyclically).
+///
+/// A line whose two neighbours ended up at the same offset (alignment made
+/// them collinear) is an edge of zero length: it and the second neighbour
+/// are dropped, joining the two collinear edges into one.
 pub fn polygon_from_lines(lines: &[AxisLine]) -> Result<RectilinearPolygon, MapError> {
+    let mut lines = lines.to_vec();
+    while lines.len() >= 4 {
+        let n = lines.len();
+        let Some(i) = (0..n).find(|&i| {
+            let (before, after) = (&lines[(i + n - 1) % n], &lines[(i + 1) % n]);
+            before.orientation == after.orientation && before.offset == after.offset
+        }) else {
+            break;
+        };
+        // Remove the higher index first so the lower one stays valid.
+        let (a, b) = (i, (i + 1) % n);
+        lines.remove(a.max(b));
+        lines.remove(a.min(b));
+    }
+    let lines = &lines[..];
     let n = lines.len();
     if n < 4 {
         return Err(MapError::BadPolygon(format!(
@@ -536,5 +555,11 @@ mod tests {
             &[(2.0, 0.0), (2.0, 1.0), (0.0, 1.0), (0.0, 0.0)]
         );
         assert!(polygon_from_lines(&[h(0.0), h(1.0), v(0.0), v(1.0)]).is_err());
+        // A zero-length edge (its neighbours aligned to one offset) joins
+        // the two collinear edges: the rectangle again.
+        let notch = polygon_from_lines(&[h(0.0), v(2.0), h(1.0), v(1.5), h(1.0), v(0.0)])
+            .expect("the degenerate notch is dropped");
+        assert_eq!(notch.vertices().len(), 4, "{notch:?}");
+        assert_eq!(notch.signed_area().abs(), 2.0);
     }
 }
