@@ -219,12 +219,17 @@ impl Default for SupervisorSection {
 pub struct StateSection {
     /// Directory of the persisted map; created when missing.
     pub dir: PathBuf,
+    /// The name of the place a real robot maps (a lab, a floor): recorded
+    /// in `map.json` as the map's frame, so a map is never resumed at
+    /// another site. Unused in the simulator, whose frame is the world.
+    pub site: Option<String>,
 }
 
 impl Default for StateSection {
     fn default() -> Self {
         StateSection {
             dir: PathBuf::from("./cogmap-state"),
+            site: None,
         }
     }
 }
@@ -359,6 +364,13 @@ impl Config {
             "state.dir",
             "must name a directory",
         )?;
+        if let Some(site) = &self.state.site {
+            ensure(
+                !site.trim().is_empty(),
+                "state.site",
+                "must name the site (or be left out)",
+            )?;
+        }
         check_log_filter(&self.log.filter).map_err(|m| FieldError::new("log.filter", m))?;
         in_section("motion", self.motion.validate())?;
         in_section("neural", self.neural.validate())?;

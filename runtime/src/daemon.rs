@@ -46,7 +46,10 @@ use crate::driver_actor::{self, DriverCounts};
 use crate::error::CommandError;
 use crate::fault::FaultPlan;
 use crate::journal::{Journal, JournalEntry};
-use crate::persist::{FileMapStore, MapHook, PersistHook, SessionHook, StateLock};
+use crate::persist::{
+    FileMapStore, MapHook, MapIdentity, MapStart, PersistError, PersistHook, SessionHook,
+    StateLock,
+};
 use crate::supervisor::{ActorContext, ActorFactory, End, Supervisor};
 
 /// The sensor-poll actor's name (in logs, policies and `--inject-panic`).
@@ -135,8 +138,23 @@ impl RunSummary {
         matches!(self.end, End::Escalated { .. })
     }
 
+    /// What happened to the robot and the state at the end, in words that
+    /// are true: whether the stop was confirmed, whether state was persisted.
+    pub fn outcome_text(&self) -> String {
+        let stop = if self.robot_stopped {
+            "the robot's stop was confirmed"
+        } else {
+            "the robot's stop was NOT confirmed (check the robot)"
+        };
+        match &self.persist_error {
+            None => format!("{stop}; the state was persisted"),
+            Some(e) => format!("{stop}; persisting the state FAILED: {e}"),
+        }
+    }
+
     /// The run as a command result: escalation → exit 70, an unconfirmed
-    /// final stop or a failed persist → exit 1.
+    /// final stop or a failed persist → exit 1. Each message says what was
+    /// and was not done.
     pub fn into_result(self) -> Result<RunSummary, CommandError> {
         if let End::Escalated {
             actor,
@@ -144,18 +162,14 @@ impl RunSummary {
         } = &self.end
         {
             return Err(CommandError::Escalated(format!(
-                "actor {actor} restarted {restarts_in_window} times within the intensity window; \
-                 the robot was stopped and the state persisted"
+                "actor {actor} restarted {restarts_in_window} times within the intensity window; {}",
+                self.outcome_text()
             )));
         }
-        if !self.robot_stopped {
-            return Err(CommandError::Runtime(
-                "the driver did not confirm the final stop of the robot".into(),
-            ));
-        }
-        if let Some(e) = &self.persist_error {
+        if !self.robot_stopped || self.persist_error.is_some() {
             return Err(CommandError::Runtime(format!(
-                "persisting state failed: {e}"
+                "shutdown: {}",
+                self.outcome_text()
             )));
         }
         Ok(self)
@@ -178,13 +192,63 @@ pub fn open_simulator(
     SimDriver::new(model.clone(), world, &config.sim).map_err(driver_error)
 }
 
+/// How `cogmap run` treats the state directory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RunOptions {
+    /// Start a new map: an existing `map.json` is kept as a backup, not resumed.
+    pub fresh: bool,
+}
+
+/// What the map of this configuration maps: the robot, and the world (in
+/// the simulator) or `state.site` (a real robot; `"default"` when unset).
+pub fn map_identity(config: &Config, model: &RobotModel) -> Result<MapIdentity, CommandError> {
+    let frame = match config.driver.kind {
+        DriverKind::Sim => config.world()?.name,
+        DriverKind::KheperaSerial => config
+            .state
+            .site
+            .clone()
+            .unwrap_or_else(|| "default".into()),
+    };
+    Ok(MapIdentity {
+        robot: model.name.clone(),
+        frame,
+    })
+}
+
+/// A persistence problem as a command error: a state directory or map
+/// that cannot be used as it is → exit 2 (fix the input); other I/O → 1.
+pub fn persist_error(e: PersistError) -> CommandError {
+    match e {
+        PersistError::Symlink { .. }
+        | PersistError::NotADirectory { .. }
+        | PersistError::BadMap { .. }
+        | PersistError::Mismatch { .. } => CommandError::Input(e.to_string()),
+        PersistError::Io { .. } | PersistError::Locked { .. } | PersistError::Encode { .. } => {
+            CommandError::Runtime(e.to_string())
+        }
+    }
+}
+
 /// The daemon: opens the configured driver, runs the supervised actors until
 /// `shutdown` completes (or an actor escalates), stops the robot, persists.
 pub async fn run(
     config: Config,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
+    run_with(config, RunOptions::default(), shutdown).await
+}
+
+/// [`run`] with options.
+pub async fn run_with(
+    config: Config,
+    run_options: RunOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<RunSummary, CommandError> {
     let model = config.robot_model()?;
+    // The state directory before the robot: a start that cannot keep its
+    // map must not start driving.
+    crate::persist::check_state_dir(&config.state.dir).map_err(persist_error)?;
     let driver: Box<dyn RobotDriver> = match config.driver.kind {
         DriverKind::Sim => Box::new(open_simulator(&config, &model)?.0),
         DriverKind::KheperaSerial => Box::new(
@@ -201,7 +265,7 @@ pub async fn run(
     let options = LoopOptions {
         learning: true,
         strategy: Strategy::Active,
-        resume: true,
+        resume: !run_options.fresh,
     };
     supervise(
         &config,
@@ -241,9 +305,24 @@ pub async fn supervise(
             running.join(", ")
         )));
     }
-    // Held until this function returns: one daemon per state directory.
-    let _state_lock =
-        StateLock::acquire(&config.state.dir).map_err(|e| CommandError::Runtime(e.to_string()))?;
+    // Held until this function returns (the kernel drops it on any death):
+    // one daemon per state directory.
+    let _state_lock = StateLock::acquire(&config.state.dir).map_err(persist_error)?;
+    let identity = map_identity(config, model)?;
+    // Opened before the driver actor exists: a map that cannot be resumed
+    // refuses the start before anything moves.
+    let store = Arc::new(
+        FileMapStore::open(
+            &config.state.dir,
+            if options.resume {
+                MapStart::Resume
+            } else {
+                MapStart::Fresh
+            },
+            identity,
+        )
+        .map_err(persist_error)?,
+    );
     let journal = Journal::new();
     let (handle, driver_actor) = driver_actor::spawn(driver, journal.clone());
     let (frames_tx, _) = broadcast::channel::<SensorFrame>(FRAME_BUFFER);
@@ -257,10 +336,6 @@ pub async fn supervise(
     let (feedback_tx, feedback_rx) = mpsc::channel::<MapFeedback>(FEEDBACK_BUFFER);
     let feedback = Arc::new(Mutex::new(feedback_rx));
 
-    let store = Arc::new(
-        FileMapStore::open(&config.state.dir, options.resume)
-            .map_err(|e| CommandError::Input(e.to_string()))?,
-    );
     let partition_params = PartitionParams::from_config(&config.map);
     let min_passage = 2.0 * model.body_radius + config.map.door_margin;
     let incoherency = IncoherencyParams::for_model(model);
@@ -269,8 +344,9 @@ pub async fn supervise(
     let obstacles_modelled = Arc::new(AtomicU32::new(0));
     let utility_curve = Arc::new(std::sync::Mutex::new(Vec::<[f64; 2]>::new()));
 
+    // The map first: the session record then says whether it was persisted.
     let hooks: Vec<Box<dyn PersistHook>> =
-        vec![Box::new(SessionHook), Box::new(MapHook(store.clone()))];
+        vec![Box::new(MapHook(store.clone())), Box::new(SessionHook)];
     let mut supervisor = Supervisor::new(&config.supervisor, handle.clone(), journal.clone())
         .with_faults(faults)
         .with_persistence(config.state.dir.clone(), hooks)
@@ -440,8 +516,23 @@ pub async fn supervise(
         Err(e) => {
             tracing::error!(error = %e, "the supervisor itself failed; stopping the robot");
             let stopped = handle.stop(StopReason::SupervisorFailed).await.is_ok();
+            let map = store.clone();
+            let persisted = tokio::task::spawn_blocking(move || {
+                map.flush();
+                match map.latest() {
+                    Some(state) => crate::persist::write_map_file(&map, &state),
+                    None => Ok(()),
+                }
+            })
+            .await;
+            let persisted = match persisted {
+                Ok(Ok(())) => "the map was persisted".to_string(),
+                Ok(Err(e)) => format!("persisting the map FAILED: {e}"),
+                Err(e) => format!("persisting the map FAILED: {e}"),
+            };
             return Err(CommandError::Runtime(format!(
-                "the supervisor failed ({e}); robot stopped: {stopped}"
+                "the supervisor failed ({e}); the robot's stop was {}confirmed; {persisted}",
+                if stopped { "" } else { "NOT " }
             )));
         }
     };

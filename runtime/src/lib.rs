@@ -11,7 +11,8 @@
 //! - [`journal`]: the ordered record of supervision events.
 //! - [`persist`]: state written on every exit path.
 //! - [`fault`]: scheduled panics for fault injection.
-//! - [`logging`]: the tracing subscriber.
+//! - [`logging`]: the tracing subscriber and the panic hook.
+//! - [`output`]: stdout, stderr and output files, never panicking.
 
 #![warn(missing_docs)]
 
@@ -24,6 +25,7 @@ pub mod fault;
 pub mod journal;
 pub mod logging;
 pub mod mode;
+pub mod output;
 pub mod persist;
 pub mod restart;
 pub mod supervisor;

@@ -456,9 +456,25 @@ impl Supervisor {
                     .as_ref()
                     .map(|c| c.snapshot())
                     .unwrap_or_default(),
+                robot_stopped,
+                persist_errors: Vec::new(),
             };
-            if let Err(e) = persist_all(&p.dir, &mut p.hooks, &session) {
-                persist_error = Some(e.to_string());
+            // File I/O (fsyncs included) on a blocking thread, off the runtime.
+            let dir = p.dir.clone();
+            let mut hooks = std::mem::take(&mut p.hooks);
+            let result = tokio::task::spawn_blocking(move || {
+                let result = persist_all(&dir, &mut hooks, &session);
+                (hooks, result)
+            })
+            .await;
+            match result {
+                Ok((hooks, result)) => {
+                    p.hooks = hooks;
+                    if let Err(e) = result {
+                        persist_error = Some(e.to_string());
+                    }
+                }
+                Err(e) => persist_error = Some(format!("the persisting thread failed: {e}")),
             }
         }
         tracing::info!(

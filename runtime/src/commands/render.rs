@@ -1,11 +1,11 @@
 //! `cogmap render SNAPSHOT --svg FILE`: draws a persisted map (a
-//! [`MapState`] JSON file, as the map-update actor writes it) with its
+//! `map.json` as the daemon writes it, or a bare map state) with its
 //! topological graph; `--world` adds the true world for comparison.
 
 use std::path::PathBuf;
 
 use cogmap_actors::map::picture::{render_svg, Picture};
-use cogmap_actors::map::{MapState, TopologicalGraph};
+use cogmap_actors::map::TopologicalGraph;
 use cogmap_config::schema::MapSection;
 use cogmap_config::{RobotModel, World};
 
@@ -30,10 +30,11 @@ pub struct RenderArgs {
 /// Runs `cogmap render`.
 pub fn execute(args: &RenderArgs) -> Result<(), CommandError> {
     let origin = args.snapshot.display().to_string();
-    let text = std::fs::read_to_string(&args.snapshot)
-        .map_err(|e| CommandError::Input(format!("{origin}: {e}")))?;
-    let state =
-        MapState::from_json(&text, &origin).map_err(|e| CommandError::Input(e.to_string()))?;
+    crate::output::check_writable(&args.svg, "--svg")?;
+    // `map.json` as the daemon writes it (the map with its robot and
+    // frame) or a bare map state.
+    let (state, _identity) = crate::persist::read_map_file(&args.snapshot)
+        .map_err(|e| CommandError::Input(e.to_string()))?;
     let (map, _lines) = state
         .restore()
         .map_err(|e| CommandError::Input(format!("{origin}: {e}")))?;
@@ -57,8 +58,11 @@ pub fn execute(args: &RenderArgs) -> Result<(), CommandError> {
             ..Picture::default()
         },
     );
-    std::fs::write(&args.svg, svg)
-        .map_err(|e| CommandError::Runtime(format!("{}: {e}", args.svg.display())))?;
-    println!("{}: {} partitions drawn", args.svg.display(), map.len());
+    crate::output::write_file(&args.svg, svg.as_bytes())?;
+    crate::output::stdout(&format!(
+        "{}: {} partitions drawn\n",
+        args.svg.display(),
+        map.len()
+    ))?;
     Ok(())
 }
