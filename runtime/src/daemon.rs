@@ -192,11 +192,13 @@ pub fn open_simulator(
     SimDriver::new(model.clone(), world, &config.sim).map_err(driver_error)
 }
 
-/// How `cogmap run` treats the state directory.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How `cogmap run` treats the state directory, and its fault injection.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct RunOptions {
     /// Start a new map: an existing `map.json` is kept as a backup, not resumed.
     pub fresh: bool,
+    /// Scheduled panics (times since the start).
+    pub inject_panic: Vec<crate::fault::Injection>,
 }
 
 /// What the map of this configuration maps: the robot, and the world (in
@@ -271,7 +273,7 @@ pub async fn run_with(
         &config,
         &model,
         driver,
-        FaultPlan::default(),
+        FaultPlan::new(run_options.inject_panic.iter().cloned()),
         options,
         shutdown,
     )

@@ -84,6 +84,10 @@ impl Journal {
 
     /// Appends an event stamped with the current time.
     pub fn record(&self, event: RuntimeEvent) {
+        if matches!(event, RuntimeEvent::RobotStopped { .. }) {
+            // A panic's backtrace waits for this before it is printed.
+            crate::logging::note_robot_stopped();
+        }
         let entry = JournalEntry {
             at: self.elapsed(),
             event,

@@ -6,8 +6,22 @@
 //! restart it came from. "pretty" is the one-line human format (a daemon's
 //! stderr goes to a journal line by line); "json" is one JSON object per
 //! event with the span fields, for machines.
+//!
+//! Logging never takes the process down: a failed write to stderr (a full
+//! disk, a closed pipe after `| head -2`) is swallowed and counted
+//! ([`failed_writes`]), so the daemon still stops the robot and persists.
+//!
+//! The panic hook puts the robot first: it logs the panic (one line) and
+//! returns at once, so the unwinding reaches the supervisor, which stops
+//! the robot. The slow part of a panic report, resolving a backtrace
+//! (`RUST_BACKTRACE` set: 100+ ms and ~100 MB of debug info), is captured
+//! unresolved and printed by another thread after the robot's stop is
+//! journaled (or after [`BACKTRACE_WAIT`] when no stop follows).
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Condvar, Mutex};
+use std::time::Duration;
 
 use cogmap_config::schema::{LogFormat, LogSection};
 use tracing_subscriber::EnvFilter;
@@ -34,7 +48,8 @@ pub fn init(log: &LogSection) -> Result<(), CommandError> {
     let filter = filter(log)?;
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr);
+        .log_internal_errors(false)
+        .with_writer(|| QuietStderr);
     let result = match log.format {
         LogFormat::Pretty => builder
             .with_ansi(std::io::stderr().is_terminal())
@@ -52,11 +67,73 @@ pub fn init(log: &LogSection) -> Result<(), CommandError> {
     Ok(())
 }
 
+/// Log writes to stderr that failed (and were dropped).
+static FAILED_WRITES: AtomicU64 = AtomicU64::new(0);
+
+/// How many log writes to stderr failed since the start.
+pub fn failed_writes() -> u64 {
+    FAILED_WRITES.load(Ordering::Relaxed)
+}
+
+/// stderr for the log: a failed write is counted and reported as done, so
+/// no caller (tracing-subscriber, the panic hook) ever sees an error to
+/// panic about.
+struct QuietStderr;
+
+impl Write for QuietStderr {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match std::io::stderr().write(buf) {
+            Ok(n) => Ok(n),
+            Err(_) => {
+                FAILED_WRITES.fetch_add(1, Ordering::Relaxed);
+                Ok(buf.len())
+            }
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if std::io::stderr().flush().is_err() {
+            FAILED_WRITES.fetch_add(1, Ordering::Relaxed);
+        }
+        Ok(())
+    }
+}
+
+/// The longest a panic's backtrace waits for the robot's stop before it is printed anyway.
+pub const BACKTRACE_WAIT: Duration = Duration::from_secs(1);
+
+/// Robot stops journaled so far (a generation counter the backtrace printers wait on).
+static STOPS: Mutex<u64> = Mutex::new(0);
+/// Wakes the backtrace printers when a stop is journaled.
+static STOPPED: Condvar = Condvar::new();
+/// Backtrace printers still running (for [`finish_panic_reports`]).
+static PRINTERS: Mutex<Vec<std::thread::JoinHandle<()>>> = Mutex::new(Vec::new());
+
+/// Tells waiting panic reports that the robot has been stopped (the
+/// journal calls this for every executed stop).
+pub fn note_robot_stopped() {
+    if let Ok(mut stops) = STOPS.lock() {
+        *stops += 1;
+    }
+    STOPPED.notify_all();
+}
+
+/// Waits for the panic reports still being printed (call before exiting).
+pub fn finish_panic_reports() {
+    let printers = PRINTERS
+        .lock()
+        .map(|mut p| std::mem::take(&mut *p))
+        .unwrap_or_default();
+    for printer in printers {
+        let _ = printer.join();
+    }
+}
+
 /// Routes panics (a failing actor's included) through tracing, so they come
-/// out in the configured format, inside the panicking actor's span. The
-/// standard report (with a backtrace) follows only when `RUST_BACKTRACE` is set.
+/// out in the configured format, inside the panicking actor's span, and
+/// returns at once so the robot is stopped first. With `RUST_BACKTRACE`
+/// set, the backtrace follows once the robot's stop is journaled.
 fn install_panic_hook() {
-    let standard = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
         let location = info
             .location()
@@ -69,8 +146,37 @@ fn install_panic_hook() {
             .or_else(|| payload.downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "non-text panic payload".into());
         tracing::error!(%location, panic = %message, "panic");
-        if std::env::var_os("RUST_BACKTRACE").is_some() {
-            standard(info);
+        if !std::env::var_os("RUST_BACKTRACE").is_some_and(|v| v != "0") {
+            return;
+        }
+        // Capturing walks the stack (cheap); resolving symbols is what is
+        // slow, and happens in the printer, after the stop.
+        let backtrace = std::backtrace::Backtrace::force_capture();
+        let thread = std::thread::current()
+            .name()
+            .unwrap_or("<unnamed>")
+            .to_string();
+        let seen = STOPS.lock().map(|s| *s).unwrap_or(0);
+        let print = move || {
+            if let Ok(stops) = STOPS.lock() {
+                let _ = STOPPED.wait_timeout_while(stops, BACKTRACE_WAIT, |s| *s == seen);
+            }
+            let mut err = std::io::stderr().lock();
+            let _ = writeln!(
+                err,
+                "thread '{thread}' panicked at {location}:\n{message}\nstack backtrace:\n{backtrace}"
+            );
+        };
+        match std::thread::Builder::new()
+            .name("cogmap-panic-report".into())
+            .spawn(print)
+        {
+            Ok(handle) => {
+                if let Ok(mut printers) = PRINTERS.lock() {
+                    printers.push(handle);
+                }
+            }
+            Err(_) => {} // no thread: the panic line above is the report
         }
     }));
 }

@@ -14,11 +14,14 @@ fn main() -> ExitCode {
         // `run` and `sim` set up logging from their config's `[log]`.
         let _ = cogmap_runtime::logging::init(&Default::default());
     }
-    match command.execute() {
+    let code = match command.execute() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("cogmap: {e}");
+            // Never `eprintln!`: with stderr gone it would panic on the way out.
+            cogmap_runtime::output::stderr_line(&format!("cogmap: {e}"));
             ExitCode::from(e.exit_code())
         }
-    }
+    };
+    cogmap_runtime::logging::finish_panic_reports();
+    code
 }

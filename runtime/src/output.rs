@@ -59,7 +59,7 @@ pub fn check_writable(path: &Path, flag: &str) -> Result<(), CommandError> {
 }
 
 /// Writes an output file (after the work): "cannot write FILE: …", exit 1.
-pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), CommandError> {
+pub fn write_file(path: &Path, bytes: impl AsRef<[u8]>) -> Result<(), CommandError> {
     std::fs::write(path, bytes)
         .map_err(|e| CommandError::Runtime(format!("cannot write {}: {e}", path.display())))
 }

@@ -5,7 +5,8 @@
 //! Beyond what [`Config::load`] checks, it also tries what the daemon would
 //! only find out later: that `log.filter` is a valid tracing filter, that the
 //! sensor-interpretation network (`neural.network`, else the shipped one)
-//! loads for the robot, that `state.dir` is not a file, and that a
+//! loads for the robot, that `state.dir` passes the daemon's checks (not a
+//! file, no symlink inside, a `map.json` there of this robot and frame), and that a
 //! `khepera-serial` driver gets a robot the Khepera protocol can serve.
 //!
 //! Success prints a one-line summary and exits 0; any problem is a
@@ -50,15 +51,30 @@ pub fn execute(args: &CheckConfigArgs) -> Result<(), CommandError> {
     if let Err(e) = resolve_network(&config, &robot, None) {
         return Err(at("neural.network", e.to_string()));
     }
-    // The daemon persists there only at shutdown: find a file in the way now.
-    if config.state.dir.exists() && !config.state.dir.is_dir() {
-        return Err(at(
-            "state.dir",
-            format!(
-                "{} exists and is not a directory",
-                config.state.dir.display()
-            ),
-        ));
+    // The daemon's own state-directory checks (a file in the way, a
+    // symlink inside), and the map it would resume: parseable, and of this
+    // robot and frame.
+    if let Err(e) = crate::persist::check_state_dir(&config.state.dir) {
+        return Err(at("state.dir", e.to_string()));
+    }
+    let map_file = config.state.dir.join(crate::persist::MAP_FILE);
+    if map_file.exists() {
+        let identity = crate::daemon::map_identity(&config, &robot)?;
+        match crate::persist::read_map_file(&map_file) {
+            Err(e) => return Err(at("state.dir", e.to_string())),
+            Ok((_, Some(stored))) if stored != identity => {
+                return Err(at(
+                    "state.dir",
+                    crate::persist::PersistError::Mismatch {
+                        path: map_file,
+                        stored,
+                        current: identity,
+                    }
+                    .to_string(),
+                ))
+            }
+            Ok(_) => {}
+        }
     }
     if config.driver.kind == DriverKind::KheperaSerial {
         if let Err(e) = WheelGeometry::of(&robot) {
@@ -68,11 +84,10 @@ pub fn execute(args: &CheckConfigArgs) -> Result<(), CommandError> {
             ));
         }
     }
-    println!(
-        "{}",
+    crate::output::stdout(&format!(
+        "{}\n",
         summary(&args.file.display().to_string(), &config, &robot, &world)
-    );
-    Ok(())
+    ))
 }
 
 /// The one-line report of a valid configuration.

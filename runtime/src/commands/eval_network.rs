@@ -89,6 +89,7 @@ const TIMING_RUNS: usize = 100;
 
 /// Runs `cogmap eval-network`.
 pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
+    super::ideal::check_outputs(&args.report, &args.svg)?;
     let config = load_config(args.config.as_ref())?;
     let model = config.robot_model()?;
     let layout = GridLayout::new(&model).map_err(|e| CommandError::Input(e.to_string()))?;
@@ -164,9 +165,9 @@ pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
         grid_cells: layout.n,
         cell_mean_error: evaluation.cell_mean_error.clone(),
     };
-    println!(
+    crate::output::stdout(&format!(
         "{} on {} test patterns: network cross-entropy {:.4}, accuracy {:.4}; inverse model {:.4}, {:.4}; \
-         hidden {:?}; one {}x{} grid in {:.1} us",
+         hidden {:?}; one {}x{} grid in {:.1} us\n",
         report.robot,
         report.patterns,
         report.cross_entropy,
@@ -177,12 +178,11 @@ pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
         layout.n,
         layout.n,
         report.grid_us
-    );
+    ))?;
     if let Some(path) = &args.report {
         let text = serde_json::to_string_pretty(&report)
             .map_err(|e| CommandError::Runtime(e.to_string()))?;
-        std::fs::write(path, text + "\n")
-            .map_err(|e| CommandError::Runtime(format!("{}: {e}", path.display())))?;
+        crate::output::write_file(path, text + "\n")?;
     }
     if let Some(path) = &args.svg {
         let text = error_svg(
@@ -191,8 +191,7 @@ pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
             &evaluation.cell_mean_error,
             model.body_radius,
         );
-        std::fs::write(path, text)
-            .map_err(|e| CommandError::Runtime(format!("{}: {e}", path.display())))?;
+        crate::output::write_file(path, text)?;
     }
     Ok(())
 }

@@ -122,6 +122,7 @@ fn demo_route(
 
 /// Runs `cogmap ideal`.
 pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
+    check_outputs(&args.report, &args.svg)?;
     let world = World::resolve(&args.world).map_err(|e| super::from_flag(e, "--world"))?;
     let robot = RobotModel::resolve(&args.robot).map_err(|e| super::from_flag(e, "--robot"))?;
     let section = MapSection {
@@ -173,10 +174,10 @@ pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
         negative_experiences: map.negative().len(),
         outlines: 1 + outlines.obstacles.len(),
     };
-    println!(
+    crate::output::stdout(&format!(
         "world {}  strategy {strategy}  order {order_name}  seed {}\n\
          P = {}  free = {}  p_min = {}  P/p_min = {:.3}\n\
-         error = {:.4}  coverage = {:.4}  graph: {} nodes, {} arcs",
+         error = {:.4}  coverage = {:.4}  graph: {} nodes, {} arcs\n",
         world.name,
         args.seed,
         report.partitions,
@@ -187,12 +188,11 @@ pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
         report.coverage,
         report.graph_nodes,
         report.graph_arcs
-    );
+    ))?;
     if let Some(path) = &args.report {
         let text = serde_json::to_string_pretty(&report)
             .map_err(|e| CommandError::Runtime(format!("report: {e}")))?;
-        std::fs::write(path, text + "\n")
-            .map_err(|e| CommandError::Runtime(format!("{}: {e}", path.display())))?;
+        crate::output::write_file(path, text + "\n")?;
     }
     if let Some(path) = &args.svg {
         let route = demo_route(
@@ -215,8 +215,21 @@ pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
                 ..Picture::default()
             },
         );
-        std::fs::write(path, text)
-            .map_err(|e| CommandError::Runtime(format!("{}: {e}", path.display())))?;
+        crate::output::write_file(path, text)?;
+    }
+    Ok(())
+}
+
+/// Checks `--report` and `--svg` before any work (exit 2, "cannot write FILE").
+pub(crate) fn check_outputs(
+    report: &Option<std::path::PathBuf>,
+    svg: &Option<std::path::PathBuf>,
+) -> Result<(), CommandError> {
+    if let Some(path) = report {
+        crate::output::check_writable(path, "--report")?;
+    }
+    if let Some(path) = svg {
+        crate::output::check_writable(path, "--svg")?;
     }
     Ok(())
 }

@@ -3,6 +3,9 @@
 //! sets up logging, builds a current-thread runtime (real clock, or paused
 //! time when `sim.real_time = false`) and runs [`crate::daemon::run`] until
 //! SIGINT or SIGTERM; then the robot is stopped, state persisted, exit 0.
+//! SIGHUP, SIGQUIT and SIGUSR1 do the same graceful stop (a daemon that
+//! loses its terminal, or is poked by mistake, must not leave the robot
+//! driving); there is no config reload.
 //! Under a systemd-style service manager it reports `READY=1` and
 //! `STOPPING=1` on `NOTIFY_SOCKET`.
 
@@ -20,6 +23,13 @@ pub struct RunArgs {
     /// The configuration file; without it, the embedded default.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// Start a new map instead of resuming `map.json`; the old map is kept
+    /// as `map.json.<unix seconds>.bak` in the state directory.
+    #[arg(long)]
+    pub fresh: bool,
+    /// Make an actor panic at a time since the start (fault injection); repeatable.
+    #[arg(long = "inject-panic", value_name = "ACTOR@SECONDS")]
+    pub inject_panic: Vec<crate::fault::Injection>,
 }
 
 /// The configuration of a command: the file given, or the embedded default.
@@ -43,35 +53,49 @@ pub fn build_runtime(real_time: bool) -> Result<tokio::runtime::Runtime, Command
         .map_err(|e| CommandError::Runtime(format!("cannot start the async runtime: {e}")))
 }
 
-/// SIGINT and SIGTERM, registered up front so a signal that comes early is not lost.
+/// The termination signals, registered up front so a signal that comes
+/// early is not lost: SIGINT, SIGTERM, and SIGHUP, SIGQUIT, SIGUSR1 (each a
+/// graceful stop: the robot stops and state is persisted whatever killed us).
 pub struct Termination {
-    /// SIGINT (Ctrl-C at a terminal).
-    interrupt: Signal,
-    /// SIGTERM (what service managers send).
-    terminate: Signal,
+    /// Each handler with its name and number.
+    signals: Vec<(Signal, &'static str, i32)>,
 }
 
 impl Termination {
     /// Installs the handlers (inside a runtime).
     pub fn install() -> Result<Self, CommandError> {
-        let install = |kind, name| {
-            signal(kind).map_err(|e| {
+        let kinds = [
+            (SignalKind::interrupt(), "SIGINT", 2),
+            (SignalKind::terminate(), "SIGTERM", 15),
+            (SignalKind::hangup(), "SIGHUP", 1),
+            (SignalKind::quit(), "SIGQUIT", 3),
+            (SignalKind::user_defined1(), "SIGUSR1", 10),
+        ];
+        let mut signals = Vec::with_capacity(kinds.len());
+        for (kind, name, number) in kinds {
+            let handler = signal(kind).map_err(|e| {
                 CommandError::Runtime(format!("cannot install the {name} handler: {e}"))
-            })
-        };
-        Ok(Termination {
-            interrupt: install(SignalKind::interrupt(), "SIGINT")?,
-            terminate: install(SignalKind::terminate(), "SIGTERM")?,
-        })
+            })?;
+            signals.push((handler, name, number));
+        }
+        Ok(Termination { signals })
     }
 
-    /// Completes at the first SIGINT or SIGTERM.
-    pub async fn wait(mut self) {
-        let name = tokio::select! {
-            _ = self.interrupt.recv() => "SIGINT",
-            _ = self.terminate.recv() => "SIGTERM",
-        };
-        tracing::info!(signal = name, "termination signal received");
+    /// Completes at the first of the signals; returns its name and number.
+    pub async fn wait(mut self) -> (&'static str, i32) {
+        let received = futures::future::select_all(self.signals.iter_mut().map(
+            |(handler, name, number)| {
+                let (name, number) = (*name, *number);
+                Box::pin(async move {
+                    handler.recv().await;
+                    (name, number)
+                })
+            },
+        ))
+        .await
+        .0;
+        tracing::info!(signal = received.0, "termination signal received");
+        received
     }
 }
 
@@ -111,7 +135,11 @@ pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
         let termination = Termination::install()?;
         // Ready as soon as a stop request can be honoured.
         notify_service_manager("READY=1");
-        let summary = daemon::run(config, async {
+        let options = daemon::RunOptions {
+            fresh: args.fresh,
+            inject_panic: args.inject_panic.clone(),
+        };
+        let summary = daemon::run_with(config, options, async {
             termination.wait().await;
             notify_service_manager("STOPPING=1");
         })
@@ -121,6 +149,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
             actor_restarts = summary.actor_restarts(),
             commands = summary.driver.commands,
             stops = summary.driver.stops,
+            outcome = %summary.outcome_text(),
             "cogmap run finished"
         );
         Ok(())

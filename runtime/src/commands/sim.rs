@@ -82,6 +82,11 @@ pub struct SimArgs {
     /// boundary-follow) panic at a simulated time (fault injection); repeatable.
     #[arg(long = "inject-panic", value_name = "ACTOR@SIM_SECONDS")]
     pub inject_panic: Vec<Injection>,
+    /// The state directory of the run; without it (and without `state.dir`
+    /// in the config file) a fresh temporary one, removed afterwards, so a
+    /// daemon's map is never touched.
+    #[arg(long, value_name = "DIR")]
+    pub state_dir: Option<PathBuf>,
 }
 
 /// What a batch run needs beyond the configuration.
@@ -151,6 +156,8 @@ pub struct BatchRun {
     pub world: World,
     /// The learned map (odometry frame).
     pub map: Partitioning,
+    /// The signal (name, number) that ended the run early, if one did.
+    pub interrupted: Option<(&'static str, i32)>,
 }
 
 fn progress_bar(options: &BatchOptions) -> ProgressBar {
@@ -171,6 +178,16 @@ fn progress_bar(options: &BatchOptions) -> ProgressBar {
 
 /// Runs one batch inside the current (paused-time) runtime.
 pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchRun, CommandError> {
+    run_batch_until(config, options, std::future::pending()).await
+}
+
+/// [`run_batch`], ended early (with the report so far) when `interrupt`
+/// completes with a signal's name and number.
+pub async fn run_batch_until(
+    config: &Config,
+    options: &BatchOptions,
+    interrupt: impl std::future::Future<Output = (&'static str, i32)>,
+) -> Result<BatchRun, CommandError> {
     let model = config.robot_model()?;
     let (driver, probe) = daemon::open_simulator(config, &model)?;
     let world = probe.world().clone();
@@ -178,7 +195,8 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
     let wall = std::time::Instant::now();
     let duration = options.duration;
     let start = tokio::time::Instant::now();
-    let end = async {
+    let interrupted = std::sync::Mutex::new(None);
+    let duration_end = async {
         // One-second progress steps; the bar is hidden off a terminal but
         // the timer runs all the same, so a run is identical either way.
         let mut ticks = tokio::time::interval(Duration::from_secs(1));
@@ -191,6 +209,16 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
                 biased;
                 _ = tokio::time::sleep(remaining) => break,
                 _ = ticks.tick() => bar.set_position(start.elapsed().as_secs()),
+            }
+        }
+    };
+    let end = async {
+        tokio::select! {
+            () = duration_end => {}
+            signal = interrupt => {
+                if let Ok(mut slot) = interrupted.lock() {
+                    *slot = Some(signal);
+                }
             }
         }
     };
@@ -229,12 +257,14 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
         collisions: truth.collisions,
         escalated: summary.escalated(),
     };
+    let interrupted = interrupted.lock().ok().and_then(|s| *s);
     Ok(BatchRun {
         report,
         summary,
         truth,
         world,
         map,
+        interrupted,
     })
 }
 
@@ -273,8 +303,74 @@ pub fn picture(
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), CommandError> {
-    std::fs::write(path, text)
-        .map_err(|e| CommandError::Runtime(format!("{}: cannot write: {e}", path.display())))
+    crate::output::write_file(path, text)
+}
+
+/// `--duration`: any finite positive number of seconds that fits a `Duration`.
+fn parse_duration(seconds: f64) -> Result<Duration, CommandError> {
+    let refuse = |why: &str| {
+        CommandError::Input(format!(
+            "--duration {seconds:?}: {why} (simulated seconds, e.g. --duration 1800)"
+        ))
+    };
+    if !seconds.is_finite() || seconds <= 0.0 {
+        return Err(refuse("must be a finite, positive number"));
+    }
+    match Duration::try_from_secs_f64(seconds) {
+        Ok(d) if !d.is_zero() => Ok(d),
+        Ok(_) => Err(refuse("too small (under a nanosecond)")),
+        Err(_) => Err(refuse(&format!(
+            "too large (at most {:.3e} s)",
+            Duration::MAX.as_secs_f64()
+        ))),
+    }
+}
+
+/// Where `cogmap sim` keeps its state: `--state-dir`, else `state.dir` if
+/// the config file sets it, else `None` (a fresh temporary directory).
+fn explicit_state_dir(args: &SimArgs, config: &Config) -> Option<PathBuf> {
+    if let Some(dir) = &args.state_dir {
+        return Some(dir.clone());
+    }
+    let path = args.config.as_deref()?;
+    // The embedded default's `state.dir` (the daemon's) does not count: only the file's own key.
+    let src = std::fs::read_to_string(path).ok()?;
+    cogmap_config::span::SpanIndex::new(&src)
+        .value_span("state.dir")
+        .map(|_| config.state.dir.clone())
+}
+
+/// A fresh, private (0700) temporary state directory, removed on drop.
+struct TempStateDir(PathBuf);
+
+impl TempStateDir {
+    fn create() -> Result<Self, CommandError> {
+        use std::os::unix::fs::DirBuilderExt;
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.subsec_nanos())
+            .unwrap_or(0);
+        let dir = std::env::temp_dir().join(format!(
+            "cogmap-sim-{}-{nanos:08x}",
+            std::process::id()
+        ));
+        std::fs::DirBuilder::new()
+            .mode(0o700)
+            .create(&dir)
+            .map_err(|e| {
+                CommandError::Runtime(format!(
+                    "cannot create a temporary state directory {}: {e}",
+                    dir.display()
+                ))
+            })?;
+        Ok(TempStateDir(dir))
+    }
+}
+
+impl Drop for TempStateDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 /// The configuration of a `cogmap sim` run: the file (or default) with the
@@ -296,15 +392,7 @@ pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError>
     if let Some(seed) = args.seed {
         config.sim.seed = seed;
     }
-    let duration = Duration::try_from_secs_f64(args.duration)
-        .ok()
-        .filter(|d| !d.is_zero())
-        .ok_or_else(|| {
-            CommandError::Input(format!(
-                "--duration {}: must be a positive number of simulated seconds",
-                args.duration
-            ))
-        })?;
+    let duration = parse_duration(args.duration)?;
     let options = BatchOptions {
         duration,
         explorer: args.explorer,
@@ -317,12 +405,28 @@ pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError>
 
 /// Runs `cogmap sim`.
 pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
-    let (config, options) = configure(args)?;
+    let (mut config, options) = configure(args)?;
+    super::ideal::check_outputs(&args.report, &args.svg)?;
     logging::init(&config.log)?;
+    // Never a daemon's state by accident (DESIGN §5).
+    let _temp_state = match explicit_state_dir(args, &config) {
+        Some(dir) => {
+            config.state.dir = dir;
+            None
+        }
+        None => {
+            let temp = TempStateDir::create()?;
+            config.state.dir = temp.0.clone();
+            Some(temp)
+        }
+    };
     let runtime = build_runtime(false)?;
-    let run = runtime.block_on(run_batch(&config, &options))?;
+    let run = runtime.block_on(async {
+        let termination = super::run::Termination::install()?;
+        run_batch_until(&config, &options, termination.wait()).await
+    })?;
     let r = &run.report;
-    println!(
+    let summary_line = format!(
         "cogmap sim: {} / {} / seed {}: {:.1} sim s in {:.2} wall s ({:.0}x), {:.2} m travelled, \
          {} collisions, {} actor restarts; map: {} partitions ({} free), e = {:.4}, coverage {:.3}, \
          {} obstacles modelled{}",
@@ -359,7 +463,21 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
             &picture(&run.map, min_passage, &run.world, &run.truth, &title),
         )?;
     }
-    // Escalation → exit 70 (after the report is written); a failed final
-    // stop or persist → exit 1.
+    // Last, so a closed stdout loses only the summary line, not the files.
+    crate::output::stdout(&(summary_line + "\n"))?;
+    // A signal → exit 128 + N, escalation → exit 70 (after the report is
+    // written); a failed final stop or persist → exit 1.
+    if let Some((signal, number)) = run.interrupted {
+        return Err(CommandError::Interrupted {
+            signal,
+            number,
+            message: format!(
+                "stopped after {:.1} of {:.1} sim s; {}; the report so far was written",
+                r.sim_time_s,
+                options.duration.as_secs_f64(),
+                run.summary.outcome_text()
+            ),
+        });
+    }
     run.summary.into_result().map(|_| ())
 }

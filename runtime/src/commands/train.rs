@@ -86,6 +86,7 @@ pub fn execute(args: &TrainArgs) -> Result<(), CommandError> {
             dir.display()
         )));
     }
+    crate::output::check_writable(&out, "--out")?;
     let worlds = worlds_for(&model, false)?;
     let world_names: Vec<_> = worlds.iter().map(|w| w.name.clone()).collect();
     info!(robot = %model.name, worlds = ?world_names, samples = params.samples, seed = args.seed, "generating training patterns");
@@ -163,11 +164,10 @@ pub fn execute(args: &TrainArgs) -> Result<(), CommandError> {
         samples: params.samples,
         final_error: outcome.validation_error,
     };
-    std::fs::write(&out, trained.to_json())
-        .map_err(|e| CommandError::Runtime(format!("{}: {e}", out.display())))?;
+    crate::output::write_file(&out, trained.to_json())?;
     info!(path = %out.display(), hidden = ?trained.network.hidden(), final_error = trained.final_error, "network written");
-    println!(
-        "trained network for {}: hidden layers {:?}, validation cross-entropy {:.4}, training {:.4} ({} patterns, seed {}) -> {}",
+    crate::output::stdout(&format!(
+        "trained network for {}: hidden layers {:?}, validation cross-entropy {:.4}, training {:.4} ({} patterns, seed {}) -> {}\n",
         model.name,
         trained.network.hidden(),
         trained.final_error,
@@ -175,6 +175,6 @@ pub fn execute(args: &TrainArgs) -> Result<(), CommandError> {
         params.samples,
         args.seed,
         out.display()
-    );
+    ))?;
     Ok(())
 }

@@ -13,8 +13,8 @@ pub struct WorldsArgs {}
 
 /// Runs `cogmap worlds`.
 pub fn execute(_args: &WorldsArgs) -> Result<(), CommandError> {
-    print!("{}", listing()?);
-    Ok(())
+    // Not `print!`: a closed pipe (`| head`) or a full disk is an error, not a panic.
+    crate::output::stdout(&listing()?)
 }
 
 /// The sections of the listing: a heading and the worlds under it.
