@@ -155,12 +155,30 @@ pub struct ExploreCore {
     params: ExploreParams,
     rng: Pcg64,
     phase: Phase,
-    /// U_m after each selection: `[t_s, U_m]`.
+    /// U_m after each selection: `[t_s, U_m]` (bounded, see [`push_bounded`]).
     curve: Vec<[f64; 2]>,
     /// When the last selection was made.
     last_selection: Option<Duration>,
     /// Targets not to select again before the given time.
     tabu: std::collections::BTreeMap<PartitionId, Duration>,
+}
+
+/// The most points a utility curve keeps: a daemon selects targets for
+/// months, and its curve must not grow with them.
+pub const CURVE_CAPACITY: usize = 2048;
+
+/// Appends `point` to `curve`, keeping it within [`CURVE_CAPACITY`]: when
+/// full, every other point is dropped (the first is kept), so the curve
+/// still spans the whole run, at a coarser step for its older part.
+pub fn push_bounded(curve: &mut Vec<[f64; 2]>, point: [f64; 2]) {
+    if curve.len() >= CURVE_CAPACITY {
+        let mut k = 0;
+        curve.retain(|_| {
+            k += 1;
+            k % 2 == 1
+        });
+    }
+    curve.push(point);
 }
 
 fn shape(p: &Partitioning) -> (usize, u64) {
@@ -378,7 +396,7 @@ impl ExploreCore {
             return Vec::new();
         };
         self.last_selection = Some(t);
-        self.curve.push([t.as_secs_f64(), selection.mean_utility]);
+        push_bounded(&mut self.curve, [t.as_secs_f64(), selection.mean_utility]);
         let mut out = vec![
             ExploreOutput::Feedback(MapFeedback::TargetSelected {
                 lambda: self.params.explorer.lambda,
@@ -507,7 +525,7 @@ pub async fn run(
                             ExploreOutput::Selected(s) => {
                                 tracing::info!(target = %s.target, utility = s.utility, u_m = s.mean_utility, "exploration target selected");
                                 if let Ok(mut curve) = utility_curve.lock() {
-                                    curve.push([frame.t.as_secs_f64(), s.mean_utility]);
+                                    push_bounded(&mut curve, [frame.t.as_secs_f64(), s.mean_utility]);
                                 }
                             }
                         }
