@@ -47,8 +47,7 @@ use crate::error::CommandError;
 use crate::fault::FaultPlan;
 use crate::journal::{Journal, JournalEntry};
 use crate::persist::{
-    FileMapStore, MapHook, MapIdentity, MapStart, PersistError, PersistHook, SessionHook,
-    StateLock,
+    FileMapStore, MapHook, MapIdentity, MapStart, PersistError, PersistHook, SessionHook, StateLock,
 };
 use crate::supervisor::{ActorContext, ActorFactory, End, Supervisor};
 

@@ -308,19 +308,19 @@ impl StateLock {
             .custom_flags(libc_flags::O_NOFOLLOW | libc_flags::O_CLOEXEC)
             .open(&path)
             .map_err(io)?;
-        let mut file = match nix::fcntl::Flock::lock(file, nix::fcntl::FlockArg::LockExclusiveNonblock)
-        {
-            Ok(locked) => locked,
-            Err((mut file, nix::errno::Errno::EWOULDBLOCK)) => {
-                let mut text = String::new();
-                let pid = file
-                    .read_to_string(&mut text)
-                    .ok()
-                    .and_then(|_| text.trim().parse::<u32>().ok());
-                return Err(PersistError::Locked { path, pid });
-            }
-            Err((_, errno)) => return Err(io(std::io::Error::from(errno))),
-        };
+        let mut file =
+            match nix::fcntl::Flock::lock(file, nix::fcntl::FlockArg::LockExclusiveNonblock) {
+                Ok(locked) => locked,
+                Err((mut file, nix::errno::Errno::EWOULDBLOCK)) => {
+                    let mut text = String::new();
+                    let pid = file
+                        .read_to_string(&mut text)
+                        .ok()
+                        .and_then(|_| text.trim().parse::<u32>().ok());
+                    return Err(PersistError::Locked { path, pid });
+                }
+                Err((_, errno)) => return Err(io(std::io::Error::from(errno))),
+            };
         file.set_permissions(std::fs::Permissions::from_mode(0o600))
             .map_err(io)?;
         file.set_len(0).map_err(io)?;
@@ -615,7 +615,11 @@ pub fn write_map_file(store: &FileMapStore, state: &MapState) -> Result<(), Pers
     store.write(state).map(|_| ())
 }
 
-fn write_map(dir: &Path, state: &MapState, identity: &MapIdentity) -> Result<PathBuf, PersistError> {
+fn write_map(
+    dir: &Path,
+    state: &MapState,
+    identity: &MapIdentity,
+) -> Result<PathBuf, PersistError> {
     write_atomically(dir, MAP_FILE, map_json(state, identity).as_bytes())
 }
 
@@ -797,7 +801,10 @@ mod tests {
         }
         // Even past the check, a write goes to a fresh file of its own.
         write_atomically(&dir, "map.json", b"{}").expect("writes");
-        assert_eq!(std::fs::read_to_string(&victim).expect("victim"), "precious");
+        assert_eq!(
+            std::fs::read_to_string(&victim).expect("victim"),
+            "precious"
+        );
         let _ = std::fs::remove_dir_all(&dir);
         let _ = std::fs::remove_file(&victim);
     }
@@ -873,7 +880,10 @@ mod tests {
         let err = FileMapStore::open(&dir, MapStart::Resume, office).unwrap_err();
         assert!(matches!(err, PersistError::Mismatch { .. }), "{err}");
         let text = err.to_string();
-        assert!(text.contains("khepera") && text.contains("nomad200") && text.contains("office"), "{text}");
+        assert!(
+            text.contains("khepera") && text.contains("nomad200") && text.contains("office"),
+            "{text}"
+        );
         assert_eq!(std::fs::read(dir.join(MAP_FILE)).expect("map"), bytes);
         // Starting afresh keeps the old map as a backup.
         let fresh = FileMapStore::open(&dir, MapStart::Fresh, lab()).expect("opens");
@@ -917,7 +927,10 @@ mod tests {
         let err = FileMapStore::open(&dir, MapStart::Resume, lab()).unwrap_err();
         assert!(matches!(err, PersistError::BadMap { .. }), "{err}");
         assert!(err.to_string().contains(MAP_FILE), "{err}");
-        assert_eq!(std::fs::read_to_string(dir.join(MAP_FILE)).expect("kept"), "[1, 2");
+        assert_eq!(
+            std::fs::read_to_string(dir.join(MAP_FILE)).expect("kept"),
+            "[1, 2"
+        );
         // A map without an identity (an older cogmap's) is accepted.
         std::fs::write(dir.join(MAP_FILE), small_map().to_json()).expect("written");
         let old = FileMapStore::open(&dir, MapStart::Resume, lab()).expect("accepted");

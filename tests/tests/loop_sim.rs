@@ -12,6 +12,7 @@ use cogmap_actors::map::{MapState, PartitionParams, Partitioning};
 use cogmap_config::{Config, World};
 use cogmap_runtime::commands::sim::{run_batch, BatchOptions, BatchRun, Explorer};
 use cogmap_runtime::daemon;
+use cogmap_runtime::persist::read_map_file;
 use cogmap_tests::scratch_dir;
 
 fn paused_config(tag: &str, seed: u64) -> Config {
@@ -72,8 +73,12 @@ async fn the_loop_learns_a_map_of_the_lab_and_a_seed_repeats_it() {
         "U_m falls while the map is explored: {curve:?}"
     );
     // The map was persisted where the config says.
-    let text = std::fs::read_to_string(config.state.dir.join("map.json")).expect("map.json");
-    let state = MapState::from_json(&text, "map.json").expect("a map state");
+    let (state, identity) = read_map_file(&config.state.dir.join("map.json")).expect("a map state");
+    let identity = identity.expect("the map records what it maps");
+    assert_eq!(
+        (identity.robot.as_str(), identity.frame.as_str()),
+        ("khepera", "lab")
+    );
     assert_eq!(state.partitions.len(), run.map.len());
 
     // The same seed: the same map, the same report (wall time apart).
@@ -128,9 +133,10 @@ async fn the_daemon_resumes_its_persisted_map_and_refuses_a_corrupt_one() {
         .map(|p| p.visits);
     assert!(visits.is_some_and(|v| v > 0.0), "{visits:?}");
     // …and written back on shutdown.
-    let text = std::fs::read_to_string(config.state.dir.join("map.json")).expect("map.json");
     assert_eq!(
-        MapState::from_json(&text, "map.json").expect("parses"),
+        read_map_file(&config.state.dir.join("map.json"))
+            .expect("parses")
+            .0,
         after
     );
     // Explore used the resumed graph: it selected targets at once.
@@ -195,9 +201,10 @@ async fn a_restarted_map_update_continues_the_map_and_an_escalation_persists_it(
             .collect::<Vec<_>>()
     };
     assert_eq!(shape(&after), shape(&before));
-    let text = std::fs::read_to_string(config.state.dir.join("map.json")).expect("map.json");
     assert_eq!(
-        MapState::from_json(&text, "map.json").expect("parses"),
+        read_map_file(&config.state.dir.join("map.json"))
+            .expect("parses")
+            .0,
         after
     );
     let start = lab.partition_at(0.1, 0.1).expect("free").id;

@@ -83,17 +83,16 @@ impl Termination {
 
     /// Completes at the first of the signals; returns its name and number.
     pub async fn wait(mut self) -> (&'static str, i32) {
-        let received = futures::future::select_all(self.signals.iter_mut().map(
-            |(handler, name, number)| {
+        let received =
+            futures::future::select_all(self.signals.iter_mut().map(|(handler, name, number)| {
                 let (name, number) = (*name, *number);
                 Box::pin(async move {
                     handler.recv().await;
                     (name, number)
                 })
-            },
-        ))
-        .await
-        .0;
+            }))
+            .await
+            .0;
         tracing::info!(signal = received.0, "termination signal received");
         received
     }
