@@ -539,3 +539,20 @@ pub async fn run(
         }
     }
 }
+
+#[cfg(test)]
+mod bounded_curve_tests {
+    use super::*;
+
+    #[test]
+    fn the_utility_curve_stays_bounded_and_spans_the_run() {
+        let mut curve = Vec::new();
+        for k in 0..100_000 {
+            push_bounded(&mut curve, [f64::from(k), 1.0]);
+            assert!(curve.len() <= CURVE_CAPACITY);
+        }
+        assert_eq!(curve.first().map(|p| p[0]), Some(0.0));
+        assert_eq!(curve.last().map(|p| p[0]), Some(99_999.0));
+        assert!(curve.windows(2).all(|w| w[1][0] > w[0][0]));
+    }
+}
