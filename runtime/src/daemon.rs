@@ -247,9 +247,16 @@ pub async fn run_with(
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
     let model = config.robot_model()?;
+    let options = LoopOptions {
+        learning: true,
+        strategy: Strategy::Active,
+        resume: !run_options.fresh,
+    };
+    let faults = FaultPlan::new(run_options.inject_panic.iter().cloned());
+    check_faults(&faults, options)?;
     // The state directory before the robot: a start that cannot keep its
     // map must not start driving.
-    crate::persist::check_state_dir(&config.state.dir).map_err(persist_error)?;
+    let state = open_state(&config, &model, options.resume)?;
     let driver: Box<dyn RobotDriver> = match config.driver.kind {
         DriverKind::Sim => Box::new(open_simulator(&config, &model)?.0),
         DriverKind::KheperaSerial => Box::new(
@@ -263,21 +270,9 @@ pub async fn run_with(
                 })?,
         ),
     };
-    let options = LoopOptions {
-        learning: true,
-        strategy: Strategy::Active,
-        resume: !run_options.fresh,
-    };
-    supervise(
-        &config,
-        &model,
-        driver,
-        FaultPlan::new(run_options.inject_panic.iter().cloned()),
-        options,
-        shutdown,
-    )
-    .await?
-    .into_result()
+    supervise_in(state, &config, &model, driver, faults, options, shutdown)
+        .await?
+        .into_result()
 }
 
 /// Runs the actors over `driver` under the supervisor until `shutdown`
@@ -292,6 +287,43 @@ pub async fn supervise(
     options: LoopOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
+    check_faults(&faults, options)?;
+    let state = open_state(config, model, options.resume)?;
+    supervise_in(state, config, model, driver, faults, options, shutdown).await
+}
+
+/// The state directory, held: its lock (one daemon per directory) and the
+/// map store opened on it.
+pub struct HeldState {
+    /// Held while this lives (the kernel drops it on any death).
+    _lock: StateLock,
+    /// The map store (resumed, or fresh with the old map backed up).
+    store: Arc<FileMapStore>,
+}
+
+/// Locks `state.dir` and opens its map store: resumed with `resume` (a map
+/// of another robot or frame is refused, exit 2), else fresh. Done before
+/// any driver is opened, so a start that cannot keep its map never moves
+/// (or even talks to) the robot.
+pub fn open_state(
+    config: &Config,
+    model: &RobotModel,
+    resume: bool,
+) -> Result<HeldState, CommandError> {
+    let lock = StateLock::acquire(&config.state.dir).map_err(persist_error)?;
+    let identity = map_identity(config, model)?;
+    let start = if resume {
+        MapStart::Resume
+    } else {
+        MapStart::Fresh
+    };
+    let store =
+        Arc::new(FileMapStore::open(&config.state.dir, start, identity).map_err(persist_error)?);
+    Ok(HeldState { _lock: lock, store })
+}
+
+/// Refuses an injection naming an actor that does not run (exit 2).
+fn check_faults(faults: &FaultPlan, options: LoopOptions) -> Result<(), CommandError> {
     if let Some(unknown) = faults.actors().into_iter().find(|a| {
         !ACTORS.contains(&a.as_str())
             || (!options.learning && LEARNING_ACTORS.contains(&a.as_str()))
@@ -306,24 +338,20 @@ pub async fn supervise(
             running.join(", ")
         )));
     }
-    // Held until this function returns (the kernel drops it on any death):
-    // one daemon per state directory.
-    let _state_lock = StateLock::acquire(&config.state.dir).map_err(persist_error)?;
-    let identity = map_identity(config, model)?;
-    // Opened before the driver actor exists: a map that cannot be resumed
-    // refuses the start before anything moves.
-    let store = Arc::new(
-        FileMapStore::open(
-            &config.state.dir,
-            if options.resume {
-                MapStart::Resume
-            } else {
-                MapStart::Fresh
-            },
-            identity,
-        )
-        .map_err(persist_error)?,
-    );
+    Ok(())
+}
+
+/// [`supervise`] on a state directory already held.
+async fn supervise_in(
+    state: HeldState,
+    config: &Config,
+    model: &RobotModel,
+    driver: Box<dyn RobotDriver>,
+    faults: FaultPlan,
+    options: LoopOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<RunSummary, CommandError> {
+    let store = state.store.clone();
     let journal = Journal::new();
     let (handle, driver_actor) = driver_actor::spawn(driver, journal.clone());
     let (frames_tx, _) = broadcast::channel::<SensorFrame>(FRAME_BUFFER);
