@@ -345,6 +345,14 @@ fn a_symlink_in_the_state_dir_is_refused_and_its_target_kept() {
             "precious"
         );
         assert!(!state.join("map.json").exists(), "it must not have started");
+        // check-config applies the daemon's state-dir checks.
+        let out = Command::new(cogmap())
+            .arg("check-config")
+            .arg(dir.join("cogmap.toml"))
+            .output()
+            .expect("runs");
+        assert_eq!(out.status.code(), Some(2), "{}", stderr_text(&out));
+        assert!(stderr_text(&out).contains(name), "{}", stderr_text(&out));
     }
     // Without the symlink: a private directory, private files, whatever the umask.
     let dir = scratch_dir("rel-modes");
