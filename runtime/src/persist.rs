@@ -591,11 +591,13 @@ impl FileMapStore {
             .unwrap_or(0)
     }
 
-    /// Waits until the writer thread has nothing pending or running.
+    /// Drops the write waiting (the caller writes the latest map itself)
+    /// and waits for the one under way, so no older map lands after.
     pub fn flush(&self) {
         if let Some(writer) = &self.writer {
             if let Ok(mut slot) = writer.slot.lock() {
-                while slot.pending.is_some() || slot.busy {
+                slot.pending = None;
+                while slot.busy {
                     match writer.wake.wait(slot) {
                         Ok(s) => slot = s,
                         Err(_) => return,

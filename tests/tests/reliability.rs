@@ -653,35 +653,37 @@ async fn a_long_run_keeps_its_per_selection_collections_bounded() {
     assert!(curve.last().map(|p| p[0]) > Some(3000.0));
 }
 
-/// Repro 14: map saves that take a second each (a slow disk) do not slow
-/// the control loop: motion keeps its 10 Hz.
+/// Repro 14: map saves that take two seconds each (a slow disk) do not
+/// slow the control loop: motion keeps its 10 Hz, from the start (the
+/// first save) and through the visits of a resumed map (one save each).
 #[test]
 fn a_slow_disk_does_not_slow_motion() {
     let dir = scratch_dir("rel-slow-disk");
     let state = dir.join("state");
+    write_lab_map(&state, &khepera_lab());
     let mut child = Command::new(cogmap())
         .args(["run", "--config"])
         .arg(config(&dir, ""))
-        .env(SAVE_DELAY_ENV, "1000")
+        .env(SAVE_DELAY_ENV, "2000")
         .env_remove("RUST_LOG")
         .stderr(Stdio::null())
         .spawn()
         .expect("starts");
-    // The first save takes a second too: wait for the lock, not the map.
+    let pid = child.id().to_string();
     let deadline = Instant::now() + Duration::from_secs(30);
-    while !std::fs::read_to_string(state.join("lock")).is_ok_and(|t| !t.trim().is_empty()) {
+    while !std::fs::read_to_string(state.join("lock")).is_ok_and(|t| t.trim() == pid) {
         assert!(Instant::now() < deadline, "never started");
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_secs(3));
+    std::thread::sleep(Duration::from_secs(4));
     signal(&child, Signal::SIGTERM);
     assert_eq!(wait_exit(&mut child).code(), Some(0));
     let s = session(&state);
     let run_time = s["run_time_s"].as_f64().expect("run time");
     let commands = s["driver"]["commands"].as_f64().expect("commands");
-    // 10 Hz: a save on the control path would have allowed one per second.
+    // A save on the control path would have held it for 2 of the ~4 s.
     assert!(
-        commands > 0.7 * 10.0 * run_time,
+        commands > 0.85 * 10.0 * run_time,
         "{commands} commands in {run_time} s"
     );
     assert_stopped_and_persisted(&state);
