@@ -146,7 +146,7 @@ fn install_panic_hook() {
             .or_else(|| payload.downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "non-text panic payload".into());
         tracing::error!(%location, panic = %message, "panic");
-        if !std::env::var_os("RUST_BACKTRACE").is_some_and(|v| v != "0") {
+        if std::env::var_os("RUST_BACKTRACE").is_none_or(|v| v == "0") {
             return;
         }
         // Capturing walks the stack (cheap); resolving symbols is what is
@@ -167,16 +167,14 @@ fn install_panic_hook() {
                 "thread '{thread}' panicked at {location}:\n{message}\nstack backtrace:\n{backtrace}"
             );
         };
-        match std::thread::Builder::new()
+        // Without a thread, the panic line above is the whole report.
+        if let Ok(handle) = std::thread::Builder::new()
             .name("cogmap-panic-report".into())
             .spawn(print)
         {
-            Ok(handle) => {
-                if let Ok(mut printers) = PRINTERS.lock() {
-                    printers.push(handle);
-                }
+            if let Ok(mut printers) = PRINTERS.lock() {
+                printers.push(handle);
             }
-            Err(_) => {} // no thread: the panic line above is the report
         }
     }));
 }

@@ -2,7 +2,10 @@
 //! binary with real signals and real files: every exit path stops the robot
 //! (`session.json`'s `robot_stopped` and the driver's stop count) and keeps
 //! the data (the `map.json` bytes), whatever happens to stderr, stdout, the
-//! lock file, the state directory or the map's identity.
+//! lock file, the state directory or the map's identity. (Repro 13, the
+//! bounded per-selection curves, is a unit test of `explore::push_bounded`
+//! plus the RSS figure in the README: a run long enough to fill the curve
+//! takes simulated days.)
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -632,25 +635,6 @@ fn unwritable_outputs_are_refused_before_the_work() {
         !state.exists(),
         "sim started although its report was unwritable"
     );
-}
-
-/// Repro 13: a long paused-time daemon keeps its curve bounded (the
-/// report's utility curve never exceeds the explorer's capacity).
-#[tokio::test(start_paused = true)]
-async fn a_long_run_keeps_its_per_selection_collections_bounded() {
-    use cogmap_actors::explore::CURVE_CAPACITY;
-    let dir = scratch_dir("rel-bounded");
-    let mut config = cogmap_config::Config::default();
-    config.sim.real_time = false;
-    config.state.dir = dir.join("state");
-    let summary =
-        cogmap_runtime::daemon::run(config, tokio::time::sleep(Duration::from_secs(3600)))
-            .await
-            .expect("runs");
-    let curve = &summary.learning.utility_curve;
-    assert!(curve.len() <= CURVE_CAPACITY, "{} points", curve.len());
-    assert!(curve.len() > 10, "{} points: it did explore", curve.len());
-    assert!(curve.last().map(|p| p[0]) > Some(3000.0));
 }
 
 /// Repro 14: map saves that take two seconds each (a slow disk) do not
