@@ -546,14 +546,7 @@ async fn supervise_in(
             tracing::error!(error = %e, "the supervisor itself failed; stopping the robot");
             let stopped = handle.stop(StopReason::SupervisorFailed).await.is_ok();
             let map = store.clone();
-            let persisted = tokio::task::spawn_blocking(move || {
-                map.flush();
-                match map.latest() {
-                    Some(state) => crate::persist::write_map_file(&map, &state),
-                    None => Ok(()),
-                }
-            })
-            .await;
+            let persisted = tokio::task::spawn_blocking(move || map.write_latest()).await;
             let persisted = match persisted {
                 Ok(Ok(())) => "the map was persisted".to_string(),
                 Ok(Err(e)) => format!("persisting the map FAILED: {e}"),

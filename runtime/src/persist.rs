@@ -591,13 +591,29 @@ impl FileMapStore {
             .unwrap_or(0)
     }
 
-    /// Drops the write waiting (the caller writes the latest map itself)
-    /// and waits for the one under way, so no older map lands after.
+    /// Waits until the writer thread has written every saved map.
     pub fn flush(&self) {
+        self.quiesce(false);
+    }
+
+    /// Writes the latest map now, on the caller's thread (the exit path):
+    /// the write waiting in the writer thread is dropped (this one
+    /// supersedes it) and the one under way awaited, so no older map lands after.
+    pub fn write_latest(&self) -> Result<(), PersistError> {
+        self.quiesce(true);
+        match self.latest() {
+            Some(state) => self.write(&state).map(|_| ()),
+            None => Ok(()),
+        }
+    }
+
+    fn quiesce(&self, drop_pending: bool) {
         if let Some(writer) = &self.writer {
             if let Ok(mut slot) = writer.slot.lock() {
-                slot.pending = None;
-                while slot.busy {
+                if drop_pending {
+                    slot.pending = None;
+                }
+                while slot.pending.is_some() || slot.busy {
                     match writer.wake.wait(slot) {
                         Ok(s) => slot = s,
                         Err(_) => return,
@@ -610,11 +626,6 @@ impl FileMapStore {
     fn write(&self, state: &MapState) -> Result<PathBuf, PersistError> {
         write_map(&self.dir, state, &self.identity)
     }
-}
-
-/// Writes `state` as the store's `map.json` now, on the caller's thread.
-pub fn write_map_file(store: &FileMapStore, state: &MapState) -> Result<(), PersistError> {
-    store.write(state).map(|_| ())
 }
 
 fn write_map(
@@ -720,11 +731,7 @@ impl PersistHook for MapHook {
     }
 
     fn persist(&mut self, _dir: &Path, _session: &SessionRecord) -> Result<(), PersistError> {
-        self.0.flush();
-        match self.0.latest() {
-            Some(state) => self.0.write(&state).map(|_| ()),
-            None => Ok(()),
-        }
+        self.0.write_latest()
     }
 }
 

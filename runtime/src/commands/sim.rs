@@ -15,6 +15,12 @@
 //! after each target selection. The same seed gives the same report,
 //! `wall_time_s` apart. `cogmap sim` always drives the simulator, whatever
 //! `driver.kind` says.
+//!
+//! It never touches a daemon's state by accident: its state directory is a
+//! fresh temporary one (removed afterwards) unless `--state-dir` is given or
+//! the config file itself sets `state.dir`. Output paths are checked before
+//! the run; SIGINT/SIGTERM end the run early with the report so far written
+//! and exit 130/143.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
