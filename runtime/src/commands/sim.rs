@@ -346,11 +346,15 @@ fn explicit_state_dir(args: &SimArgs, config: &Config) -> Option<PathBuf> {
         .map(|_| config.state.dir.clone())
 }
 
-/// A fresh, private (0700) temporary state directory, removed on drop.
-struct TempStateDir(PathBuf);
+/// A fresh, private (0700) temporary state directory, removed on drop:
+/// where a batch run keeps its state when none is configured or given (so
+/// `cogmap sim`, or any batch runner, never moves a daemon's map aside).
+#[derive(Debug)]
+pub struct TempStateDir(PathBuf);
 
 impl TempStateDir {
-    fn create() -> Result<Self, CommandError> {
+    /// Creates it under the system's temporary directory.
+    pub fn create() -> Result<Self, CommandError> {
         use std::os::unix::fs::DirBuilderExt;
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -368,6 +372,13 @@ impl TempStateDir {
                 ))
             })?;
         Ok(TempStateDir(dir))
+    }
+}
+
+impl TempStateDir {
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.0
     }
 }
 
@@ -420,7 +431,7 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
         }
         None => {
             let temp = TempStateDir::create()?;
-            config.state.dir = temp.0.clone();
+            config.state.dir = temp.path().to_path_buf();
             Some(temp)
         }
     };
