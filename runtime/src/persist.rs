@@ -2,15 +2,25 @@
 //! down or escalates, every registered [`PersistHook`] writes its state
 //! under `state.dir`.
 //!
-//! Two things are persisted, each written atomically (temporary file then
-//! rename) so a crash mid-write never leaves a torn file:
-//! - `session.json`, a [`SessionRecord`] of the run (why it ended, how long
-//!   it ran, restarts per actor, driver counters), by [`SessionHook`];
+//! Two things are persisted, each crash-safely ([`write_atomically`]: a
+//! uniquely named temporary file created with `O_EXCL|O_NOFOLLOW`, mode
+//! 0600, fsynced, renamed, the directory fsynced), so a crash mid-write
+//! never leaves a torn file and a planted symlink never redirects a write:
 //! - `map.json`, the learned map ([`MapState`]: partitions, lines, D, visit
-//!   counters). The map-update actor saves it through a [`FileMapStore`]
-//!   after every change; [`MapHook`] writes the store's latest copy once
-//!   more on shutdown and escalation. A restarted map-update actor resumes
-//!   from the store's memory, a restarted daemon from the file.
+//!   counters) with what it maps ([`MapIdentity`]: robot and frame). The
+//!   map-update actor saves it through a [`FileMapStore`] after every
+//!   change, written by a writer thread so a slow disk never slows the
+//!   control loop; [`MapHook`] writes the store's latest copy once more on
+//!   shutdown and escalation. A restarted map-update actor resumes from the
+//!   store's memory, a restarted daemon from the file (refusing a map of
+//!   another robot or frame);
+//! - `session.json`, a [`SessionRecord`] of the run (why it ended, how long
+//!   it ran, restarts per actor, driver counters, whether the robot's stop
+//!   was confirmed and the map persisted), by [`SessionHook`].
+//!
+//! The directory itself: created 0700, refused if anything in it is a
+//! symlink ([`prepare_state_dir`]), and held by one daemon at a time through
+//! an advisory lock ([`StateLock`]).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
