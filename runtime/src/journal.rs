@@ -71,6 +71,8 @@ impl Journal {
 
     /// An empty journal whose clock starts now.
     pub fn new() -> Self {
+        // A supervised run exists: panic backtraces wait for its robot stop.
+        crate::logging::note_stop_path();
         Journal {
             start: tokio::time::Instant::now(),
             entries: Arc::new(Mutex::new(VecDeque::new())),

@@ -109,6 +109,16 @@ static STOPPED: Condvar = Condvar::new();
 /// Backtrace printers still running (for [`finish_panic_reports`]).
 static PRINTERS: Mutex<Vec<std::thread::JoinHandle<()>>> = Mutex::new(Vec::new());
 
+/// Whether a supervised run (which stops the robot on a panic) exists in
+/// this process; without one a panic's backtrace is printed at once.
+static STOP_PATH: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Says that a supervised run exists, so panic backtraces wait for its
+/// stop (the journal of a run calls this when it is created).
+pub fn note_stop_path() {
+    STOP_PATH.store(true, Ordering::Relaxed);
+}
+
 /// Tells waiting panic reports that the robot has been stopped (the
 /// journal calls this for every executed stop).
 pub fn note_robot_stopped() {
@@ -157,9 +167,12 @@ fn install_panic_hook() {
             .unwrap_or("<unnamed>")
             .to_string();
         let seen = STOPS.lock().map(|s| *s).unwrap_or(0);
+        let wait = STOP_PATH.load(Ordering::Relaxed);
         let print = move || {
-            if let Ok(stops) = STOPS.lock() {
-                let _ = STOPPED.wait_timeout_while(stops, BACKTRACE_WAIT, |s| *s == seen);
+            if wait {
+                if let Ok(stops) = STOPS.lock() {
+                    let _ = STOPPED.wait_timeout_while(stops, BACKTRACE_WAIT, |s| *s == seen);
+                }
             }
             let mut err = std::io::stderr().lock();
             let _ = writeln!(
@@ -167,6 +180,12 @@ fn install_panic_hook() {
                 "thread '{thread}' panicked at {location}:\n{message}\nstack backtrace:\n{backtrace}"
             );
         };
+        if !wait {
+            // No robot to stop first: the report now (a panicking main
+            // thread would end the process before a printer thread ran).
+            print();
+            return;
+        }
         // Without a thread, the panic line above is the whole report.
         if let Ok(handle) = std::thread::Builder::new()
             .name("cogmap-panic-report".into())
