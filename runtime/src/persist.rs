@@ -298,10 +298,35 @@ pub struct StateLock {
     _file: nix::fcntl::Flock<std::fs::File>,
 }
 
+/// The pid the lock's holder wrote, for the message only. A holder that
+/// has just taken the lock may not have written it yet (the file still
+/// holds a former holder's pid, or nothing): the text is read again for a
+/// moment and the one it changes to is taken.
+fn holder_pid(mut file: std::fs::File) -> Option<u32> {
+    use std::io::{Read, Seek};
+    let mut read = || {
+        let mut text = String::new();
+        file.rewind().ok()?;
+        file.read_to_string(&mut text).ok()?;
+        Some(text)
+    };
+    let first = read();
+    let mut text = first.clone();
+    for _ in 0..10 {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        let now = read();
+        if now != first && now.as_deref().is_some_and(|t| t.ends_with('\n')) {
+            text = now;
+            break;
+        }
+    }
+    text.and_then(|t| t.trim().parse::<u32>().ok())
+}
+
 impl StateLock {
     /// Takes the lock of `dir`, creating the directory (0700) if needed.
     pub fn acquire(dir: &Path) -> Result<StateLock, PersistError> {
-        use std::io::{Read, Seek, Write};
+        use std::io::{Seek, Write};
         use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
         prepare_state_dir(dir)?;
         let path = dir.join(LOCK_FILE);
@@ -321,12 +346,8 @@ impl StateLock {
         let mut file =
             match nix::fcntl::Flock::lock(file, nix::fcntl::FlockArg::LockExclusiveNonblock) {
                 Ok(locked) => locked,
-                Err((mut file, nix::errno::Errno::EWOULDBLOCK)) => {
-                    let mut text = String::new();
-                    let pid = file
-                        .read_to_string(&mut text)
-                        .ok()
-                        .and_then(|_| text.trim().parse::<u32>().ok());
+                Err((file, nix::errno::Errno::EWOULDBLOCK)) => {
+                    let pid = holder_pid(file);
                     return Err(PersistError::Locked { path, pid });
                 }
                 Err((_, errno)) => return Err(io(std::io::Error::from(errno))),

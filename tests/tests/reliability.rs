@@ -276,39 +276,55 @@ fn sighup_sigquit_and_sigusr1_stop_the_robot_and_persist() {
     }
 }
 
-/// Repros 4 and 5: two daemons started together on one state directory:
-/// one runs, the other is refused naming the holder's pid; a pid written
-/// into the lock file by hand does not block a start.
+/// Repros 4 and 5: four daemons started together on one state directory
+/// whose lock file names a dead process (the case where pid-based stale-lock
+/// takeover raced): exactly one runs, each other is refused naming the
+/// holder's pid; a pid written into the lock file by hand does not block.
 #[test]
 fn one_daemon_per_state_dir_and_a_hand_written_lock_does_not_block() {
     let dir = scratch_dir("rel-lock");
     let state = dir.join("state");
     let config = config(&dir, "");
-    for _ in 0..3 {
+    for round in 0..3 {
         let _ = std::fs::remove_dir_all(&state);
-        let logs = [dir.join("a.log"), dir.join("b.log")];
-        let mut a = spawn_run(&config, &[], log_file(&logs[0]));
-        let mut b = spawn_run(&config, &[], log_file(&logs[1]));
-        // The loser exits at once; the winner runs until signalled.
+        std::fs::create_dir_all(&state).expect("state");
+        // Above any Linux pid_max: a lock "left by a crash".
+        std::fs::write(state.join("lock"), "4194305\n").expect("stale lock");
+        let logs: Vec<PathBuf> = (0..4)
+            .map(|k| dir.join(format!("{round}-{k}.log")))
+            .collect();
+        let mut children: Vec<Child> = logs
+            .iter()
+            .map(|log| spawn_run(&config, &[], log_file(log)))
+            .collect();
+        // The losers exit at once; the winner runs until signalled.
         let deadline = Instant::now() + Duration::from_secs(30);
-        let (mut winner, loser) = loop {
-            if let Some(status) = a.try_wait().expect("wait") {
-                break (b, (&logs[0], status));
+        let mut exited: Vec<(usize, ExitStatus)> = Vec::new();
+        while exited.len() < 3 {
+            for (k, child) in children.iter_mut().enumerate() {
+                if exited.iter().all(|(j, _)| *j != k) {
+                    if let Some(status) = child.try_wait().expect("wait") {
+                        exited.push((k, status));
+                    }
+                }
             }
-            if let Some(status) = b.try_wait().expect("wait") {
-                break (a, (&logs[1], status));
-            }
-            assert!(Instant::now() < deadline, "both daemons are running");
+            assert!(Instant::now() < deadline, "more than one daemon runs");
             std::thread::sleep(Duration::from_millis(10));
-        };
-        let (log, status) = loser;
-        let message = read_log(log);
-        assert_eq!(status.code(), Some(1), "{message}");
-        assert!(
-            message.contains("in use by another cogmap")
-                && message.contains(&format!("pid {}", winner.id())),
-            "{message}"
-        );
+        }
+        let winner = (0..4)
+            .find(|k| exited.iter().all(|(j, _)| j != k))
+            .expect("one is left");
+        let winner_pid = children[winner].id();
+        for (k, status) in &exited {
+            let message = read_log(&logs[*k]);
+            assert_eq!(status.code(), Some(1), "{message}");
+            assert!(
+                message.contains("in use by another cogmap")
+                    && message.contains(&format!("pid {winner_pid}")),
+                "{message}"
+            );
+        }
+        let mut winner = children.swap_remove(winner);
         wait_running(&state, &mut winner);
         signal(&winner, Signal::SIGTERM);
         assert_eq!(wait_exit(&mut winner).code(), Some(0));
