@@ -16,7 +16,10 @@
 //! the supervisor's `mpsc<ModeCause>` (incoherency, modelled, aborted) → the
 //! mode `watch` read by map-update, explore and boundary-follow. Without
 //! [`LoopOptions::learning`] only sensor-poll and motion run (the wander).
-//! The map is persisted through a [`FileMapStore`] under `state.dir`.
+//! The map is persisted through a [`FileMapStore`] under `state.dir`,
+//! which [`open_state`] locks (one daemon per directory) and checks (no
+//! symlink in it; a `map.json` of this robot and frame, see
+//! [`map_identity`]) BEFORE any driver is opened.
 
 use std::collections::BTreeMap;
 use std::future::Future;
