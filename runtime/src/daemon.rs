@@ -16,7 +16,10 @@
 //! the supervisor's `mpsc<ModeCause>` (incoherency, modelled, aborted) → the
 //! mode `watch` read by map-update, explore and boundary-follow. Without
 //! [`LoopOptions::learning`] only sensor-poll and motion run (the wander).
-//! The map is persisted through a [`FileMapStore`] under `state.dir`.
+//! The map is persisted through a [`FileMapStore`] under `state.dir`,
+//! which [`open_state`] locks (one daemon per directory) and checks (no
+//! symlink in it; a `map.json` of this robot and frame, see
+//! [`map_identity`]) BEFORE any driver is opened.
 
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -46,7 +49,9 @@ use crate::driver_actor::{self, DriverCounts};
 use crate::error::CommandError;
 use crate::fault::FaultPlan;
 use crate::journal::{Journal, JournalEntry};
-use crate::persist::{FileMapStore, MapHook, PersistHook, SessionHook, StateLock};
+use crate::persist::{
+    FileMapStore, MapHook, MapIdentity, MapStart, PersistError, PersistHook, SessionHook, StateLock,
+};
 use crate::supervisor::{ActorContext, ActorFactory, End, Supervisor};
 
 /// The sensor-poll actor's name (in logs, policies and `--inject-panic`).
@@ -135,8 +140,23 @@ impl RunSummary {
         matches!(self.end, End::Escalated { .. })
     }
 
+    /// What happened to the robot and the state at the end, in words that
+    /// are true: whether the stop was confirmed, whether state was persisted.
+    pub fn outcome_text(&self) -> String {
+        let stop = if self.robot_stopped {
+            "the robot's stop was confirmed"
+        } else {
+            "the robot's stop was NOT confirmed (check the robot)"
+        };
+        match &self.persist_error {
+            None => format!("{stop}; the state was persisted"),
+            Some(e) => format!("{stop}; persisting the state FAILED: {e}"),
+        }
+    }
+
     /// The run as a command result: escalation → exit 70, an unconfirmed
-    /// final stop or a failed persist → exit 1.
+    /// final stop or a failed persist → exit 1. Each message says what was
+    /// and was not done.
     pub fn into_result(self) -> Result<RunSummary, CommandError> {
         if let End::Escalated {
             actor,
@@ -144,18 +164,14 @@ impl RunSummary {
         } = &self.end
         {
             return Err(CommandError::Escalated(format!(
-                "actor {actor} restarted {restarts_in_window} times within the intensity window; \
-                 the robot was stopped and the state persisted"
+                "actor {actor} restarted {restarts_in_window} times within the intensity window; {}",
+                self.outcome_text()
             )));
         }
-        if !self.robot_stopped {
-            return Err(CommandError::Runtime(
-                "the driver did not confirm the final stop of the robot".into(),
-            ));
-        }
-        if let Some(e) = &self.persist_error {
+        if !self.robot_stopped || self.persist_error.is_some() {
             return Err(CommandError::Runtime(format!(
-                "persisting state failed: {e}"
+                "shutdown: {}",
+                self.outcome_text()
             )));
         }
         Ok(self)
@@ -178,13 +194,72 @@ pub fn open_simulator(
     SimDriver::new(model.clone(), world, &config.sim).map_err(driver_error)
 }
 
+/// How `cogmap run` treats the state directory, and its fault injection.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RunOptions {
+    /// Start a new map: an existing `map.json` is kept as a backup, not resumed.
+    pub fresh: bool,
+    /// Scheduled panics (times since the start).
+    pub inject_panic: Vec<crate::fault::Injection>,
+}
+
+/// What the map of this configuration maps: the robot, and the world (in
+/// the simulator) or `state.site` (a real robot; `"default"` when unset).
+pub fn map_identity(config: &Config, model: &RobotModel) -> Result<MapIdentity, CommandError> {
+    let frame = match config.driver.kind {
+        DriverKind::Sim => config.world()?.name,
+        DriverKind::KheperaSerial => config
+            .state
+            .site
+            .clone()
+            .unwrap_or_else(|| "default".into()),
+    };
+    Ok(MapIdentity {
+        robot: model.name.clone(),
+        frame,
+    })
+}
+
+/// A persistence problem as a command error: a state directory or map
+/// that cannot be used as it is → exit 2 (fix the input); other I/O → 1.
+pub fn persist_error(e: PersistError) -> CommandError {
+    match e {
+        PersistError::Symlink { .. }
+        | PersistError::NotADirectory { .. }
+        | PersistError::BadMap { .. }
+        | PersistError::Mismatch { .. } => CommandError::Input(e.to_string()),
+        PersistError::Io { .. } | PersistError::Locked { .. } | PersistError::Encode { .. } => {
+            CommandError::Runtime(e.to_string())
+        }
+    }
+}
+
 /// The daemon: opens the configured driver, runs the supervised actors until
 /// `shutdown` completes (or an actor escalates), stops the robot, persists.
 pub async fn run(
     config: Config,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
+    run_with(config, RunOptions::default(), shutdown).await
+}
+
+/// [`run`] with options.
+pub async fn run_with(
+    config: Config,
+    run_options: RunOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<RunSummary, CommandError> {
     let model = config.robot_model()?;
+    let options = LoopOptions {
+        learning: true,
+        strategy: Strategy::Active,
+        resume: !run_options.fresh,
+    };
+    let faults = FaultPlan::new(run_options.inject_panic.iter().cloned());
+    check_faults(&faults, options)?;
+    // The state directory before the robot: a start that cannot keep its
+    // map must not start driving.
+    let state = open_state(&config, &model, options.resume)?;
     let driver: Box<dyn RobotDriver> = match config.driver.kind {
         DriverKind::Sim => Box::new(open_simulator(&config, &model)?.0),
         DriverKind::KheperaSerial => Box::new(
@@ -198,21 +273,9 @@ pub async fn run(
                 })?,
         ),
     };
-    let options = LoopOptions {
-        learning: true,
-        strategy: Strategy::Active,
-        resume: true,
-    };
-    supervise(
-        &config,
-        &model,
-        driver,
-        FaultPlan::default(),
-        options,
-        shutdown,
-    )
-    .await?
-    .into_result()
+    supervise_in(state, &config, &model, driver, faults, options, shutdown)
+        .await?
+        .into_result()
 }
 
 /// Runs the actors over `driver` under the supervisor until `shutdown`
@@ -227,6 +290,43 @@ pub async fn supervise(
     options: LoopOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
+    check_faults(&faults, options)?;
+    let state = open_state(config, model, options.resume)?;
+    supervise_in(state, config, model, driver, faults, options, shutdown).await
+}
+
+/// The state directory, held: its lock (one daemon per directory) and the
+/// map store opened on it.
+pub struct HeldState {
+    /// Held while this lives (the kernel drops it on any death).
+    _lock: StateLock,
+    /// The map store (resumed, or fresh with the old map backed up).
+    store: Arc<FileMapStore>,
+}
+
+/// Locks `state.dir` and opens its map store: resumed with `resume` (a map
+/// of another robot or frame is refused, exit 2), else fresh. Done before
+/// any driver is opened, so a start that cannot keep its map never moves
+/// (or even talks to) the robot.
+pub fn open_state(
+    config: &Config,
+    model: &RobotModel,
+    resume: bool,
+) -> Result<HeldState, CommandError> {
+    let lock = StateLock::acquire(&config.state.dir).map_err(persist_error)?;
+    let identity = map_identity(config, model)?;
+    let start = if resume {
+        MapStart::Resume
+    } else {
+        MapStart::Fresh
+    };
+    let store =
+        Arc::new(FileMapStore::open(&config.state.dir, start, identity).map_err(persist_error)?);
+    Ok(HeldState { _lock: lock, store })
+}
+
+/// Refuses an injection naming an actor that does not run (exit 2).
+fn check_faults(faults: &FaultPlan, options: LoopOptions) -> Result<(), CommandError> {
     if let Some(unknown) = faults.actors().into_iter().find(|a| {
         !ACTORS.contains(&a.as_str())
             || (!options.learning && LEARNING_ACTORS.contains(&a.as_str()))
@@ -241,9 +341,20 @@ pub async fn supervise(
             running.join(", ")
         )));
     }
-    // Held until this function returns: one daemon per state directory.
-    let _state_lock =
-        StateLock::acquire(&config.state.dir).map_err(|e| CommandError::Runtime(e.to_string()))?;
+    Ok(())
+}
+
+/// [`supervise`] on a state directory already held.
+async fn supervise_in(
+    state: HeldState,
+    config: &Config,
+    model: &RobotModel,
+    driver: Box<dyn RobotDriver>,
+    faults: FaultPlan,
+    options: LoopOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<RunSummary, CommandError> {
+    let store = state.store.clone();
     let journal = Journal::new();
     let (handle, driver_actor) = driver_actor::spawn(driver, journal.clone());
     let (frames_tx, _) = broadcast::channel::<SensorFrame>(FRAME_BUFFER);
@@ -257,10 +368,6 @@ pub async fn supervise(
     let (feedback_tx, feedback_rx) = mpsc::channel::<MapFeedback>(FEEDBACK_BUFFER);
     let feedback = Arc::new(Mutex::new(feedback_rx));
 
-    let store = Arc::new(
-        FileMapStore::open(&config.state.dir, options.resume)
-            .map_err(|e| CommandError::Input(e.to_string()))?,
-    );
     let partition_params = PartitionParams::from_config(&config.map);
     let min_passage = 2.0 * model.body_radius + config.map.door_margin;
     let incoherency = IncoherencyParams::for_model(model);
@@ -269,8 +376,9 @@ pub async fn supervise(
     let obstacles_modelled = Arc::new(AtomicU32::new(0));
     let utility_curve = Arc::new(std::sync::Mutex::new(Vec::<[f64; 2]>::new()));
 
+    // The map first: the session record then says whether it was persisted.
     let hooks: Vec<Box<dyn PersistHook>> =
-        vec![Box::new(SessionHook), Box::new(MapHook(store.clone()))];
+        vec![Box::new(MapHook(store.clone())), Box::new(SessionHook)];
     let mut supervisor = Supervisor::new(&config.supervisor, handle.clone(), journal.clone())
         .with_faults(faults)
         .with_persistence(config.state.dir.clone(), hooks)
@@ -440,8 +548,16 @@ pub async fn supervise(
         Err(e) => {
             tracing::error!(error = %e, "the supervisor itself failed; stopping the robot");
             let stopped = handle.stop(StopReason::SupervisorFailed).await.is_ok();
+            let map = store.clone();
+            let persisted = tokio::task::spawn_blocking(move || map.write_latest()).await;
+            let persisted = match persisted {
+                Ok(Ok(())) => "the map was persisted".to_string(),
+                Ok(Err(e)) => format!("persisting the map FAILED: {e}"),
+                Err(e) => format!("persisting the map FAILED: {e}"),
+            };
             return Err(CommandError::Runtime(format!(
-                "the supervisor failed ({e}); robot stopped: {stopped}"
+                "the supervisor failed ({e}); the robot's stop was {}confirmed; {persisted}",
+                if stopped { "" } else { "NOT " }
             )));
         }
     };

@@ -71,6 +71,8 @@ impl Journal {
 
     /// An empty journal whose clock starts now.
     pub fn new() -> Self {
+        // A supervised run exists: panic backtraces wait for its robot stop.
+        crate::logging::note_stop_path();
         Journal {
             start: tokio::time::Instant::now(),
             entries: Arc::new(Mutex::new(VecDeque::new())),
@@ -84,6 +86,10 @@ impl Journal {
 
     /// Appends an event stamped with the current time.
     pub fn record(&self, event: RuntimeEvent) {
+        if matches!(event, RuntimeEvent::RobotStopped { .. }) {
+            // A panic's backtrace waits for this before it is printed.
+            crate::logging::note_robot_stopped();
+        }
         let entry = JournalEntry {
             at: self.elapsed(),
             event,
