@@ -671,17 +671,25 @@ impl ObstacleModeller {
                     // with a step too small to model: keep following it.
                     return Step::NOTHING;
                 }
-                if let Some(bridge) = self.bridge(&last, &aligned) {
-                    // A short edge (a step, the end of a thin obstacle, a
-                    // short wall between two corners) was passed without a
-                    // steady heading: bridge it where the robot ran along it.
-                    if let done @ Step::Done(_) = self.add_line(bridge) {
-                        return done;
+                let Some(bridge) = self.bridge(&last, &aligned) else {
+                    // The robot never crossed between them: the same wall,
+                    // fitted again a few cells off (the grid's blur, the
+                    // heading's wobble) — unless the step is beyond what
+                    // the window can see, which is another boundary.
+                    if step <= self.params.reach {
+                        return Step::NOTHING;
                     }
-                    // The next corner is at the far end of the bridge,
-                    // where the robot met the new line.
-                    self.edge_end = self.path.last().copied();
+                    return self.add_line(line);
+                };
+                // A short edge (a step, the end of a thin obstacle, a short
+                // wall between two corners) was passed without a steady
+                // heading: bridge it where the robot ran along it.
+                if let done @ Step::Done(_) = self.add_line(bridge) {
+                    return done;
                 }
+                // The next corner is at the far end of the bridge, where the
+                // robot met the new line.
+                self.edge_end = self.path.last().copied();
             }
         }
         self.add_line(line)
