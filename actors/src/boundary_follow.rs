@@ -67,8 +67,8 @@ use crate::interpret::{InterpretError, Interpreter};
 use crate::map::lines::{align, corner, fit_boundary, polygon_from_lines};
 use crate::map::{AxisLine, LineAcceptance, Orientation, Point, RectilinearPolygon};
 use crate::msg::{
-    AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, SensorFrame,
-    VelocityCmd, WallSide,
+    AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, PoseCorrection,
+    SensorFrame, VelocityCmd, WallSide,
 };
 use crate::neural::grid::OccupancyGrid;
 
@@ -263,6 +263,13 @@ pub struct ObstacleModeller {
     /// the robot's transit to the next line (a bridged short edge is located
     /// from it).
     edge_end_path: usize,
+    /// `path.len()` when the current edge's line was accepted: the path from
+    /// there to the edge's end ran parallel to an axis-parallel wall, so its
+    /// direction measures odometry's heading drift.
+    follow_path_start: usize,
+    /// A heading correction measured at the end of the last edge, for the
+    /// shell to apply (see [`ObstacleModeller::take_heading_correction`]).
+    heading_correction: Option<f64>,
     /// The robot's distance from the line it was following, measured on
     /// every frame of a `Following` phase (bounded, most recent last): the
     /// robot's own stand-off, which locates an edge it passed without
@@ -299,6 +306,8 @@ impl ObstacleModeller {
             path: Vec::new(),
             edge_end: None,
             edge_end_path: 0,
+            follow_path_start: 0,
+            heading_correction: None,
             stand_off: Vec::new(),
             started: None,
             last_pose: None,
@@ -311,6 +320,56 @@ impl ObstacleModeller {
     pub fn with_target(mut self, target: Option<Point>) -> ObstacleModeller {
         self.target = target;
         self
+    }
+
+    /// The heading correction (radians, to add to odometry's heading) that
+    /// the last edge measured, once: the shell rotates the odometry frame by
+    /// it about the robot (see [`crate::msg::PoseCorrection`]).
+    pub fn take_heading_correction(&mut self) -> Option<f64> {
+        self.heading_correction.take()
+    }
+
+    /// Odometry's heading drift measured on the edge just followed along
+    /// `axis`: the direction of the robot's path from the line's acceptance
+    /// to the edge's end (an orthogonal regression; the robot kept its
+    /// stand-off from a wall the world makes axis-parallel), leaving out a
+    /// reach at each end where it was still settling or already turning.
+    /// `None` on an edge too short (under six body radii of clean path) to
+    /// tell drift from the follower's weave, or a direction off the axis by
+    /// more than [`STEADY_HEADING`] (not a straight run along the wall).
+    /// Half the measured angle is corrected: one edge's estimate is noisy.
+    fn measure_heading_drift(&self, axis: f64) -> Option<f64> {
+        let run = self.path.get(self.follow_path_start..)?;
+        let (&first, &last) = (run.first()?, run.last()?);
+        let trim = self.params.reach;
+        let clean: Vec<Point> = run
+            .iter()
+            .copied()
+            .filter(|&(x, y)| {
+                (x - first.0).hypot(y - first.1) > trim && (x - last.0).hypot(y - last.1) > trim
+            })
+            .collect();
+        let (&a, &b) = (clean.first()?, clean.last()?);
+        if (b.0 - a.0).hypot(b.1 - a.1) < 6.0 * self.params.max_jog {
+            return None;
+        }
+        let n = clean.len() as f64;
+        let (mx, my) = clean
+            .iter()
+            .fold((0.0, 0.0), |(sx, sy), p| (sx + p.0 / n, sy + p.1 / n));
+        let (sxx, syy, sxy) = clean.iter().fold((0.0, 0.0, 0.0), |(xx, yy, xy), p| {
+            let (dx, dy) = (p.0 - mx, p.1 - my);
+            (xx + dx * dx, yy + dy * dy, xy + dx * dy)
+        });
+        let direction = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        // The path's direction is an undirected line: compare modulo π.
+        let mut drift = normalize_angle(direction - axis);
+        if drift > std::f64::consts::FRAC_PI_2 {
+            drift -= std::f64::consts::PI;
+        } else if drift < -std::f64::consts::FRAC_PI_2 {
+            drift += std::f64::consts::PI;
+        }
+        (drift.abs() <= STEADY_HEADING).then_some(-0.5 * drift)
     }
 
     /// The phase, for logs and tests.
@@ -404,6 +463,7 @@ impl ObstacleModeller {
                     self.stand_off.push((across - line.offset).abs());
                 }
                 if off > EDGE_END_TURN {
+                    self.heading_correction = self.measure_heading_drift(axis);
                     self.start_seeking();
                     self.edge_end = Some((pose.x, pose.y));
                     self.edge_end_path = self.path.len();
@@ -660,6 +720,7 @@ impl ObstacleModeller {
     /// after a bridging edge if it is parallel to the previous one.
     fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
         self.phase = Phase::Following { axis };
+        self.follow_path_start = self.path.len();
         self.windows.clear();
         let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
         let (aligned, with) = align(line, &known, self.params.d_epsilon);
@@ -866,6 +927,9 @@ pub struct BoundaryFollowEndpoints {
     pub goals: mpsc::Sender<MotionGoal>,
     /// The end of each episode, to map-update / the supervisor.
     pub outcomes: mpsc::Sender<ModellingOutcome>,
+    /// Odometry's correction (heading drift measured along walls), applied
+    /// by sensor-poll; shared by every generation.
+    pub correction: std::sync::Arc<watch::Sender<PoseCorrection>>,
 }
 
 /// The boundary-follow actor's shell. Idle while exploring; on each switch
@@ -887,6 +951,7 @@ pub async fn run(
         map,
         goals,
         outcomes,
+        correction,
     } = endpoints;
     let mut frames = frames.resubscribe();
     tracing::info!("boundary-follow started");
@@ -928,7 +993,17 @@ pub async fn run(
                 frame = frames.recv() => match frame {
                     Ok(frame) => {
                         let grid = interpreter.on_frame(&frame)?;
-                        match modeller.on_frame(&frame, grid) {
+                        let step = modeller.on_frame(&frame, grid);
+                        if let Some(delta) = modeller.take_heading_correction() {
+                            let at = (frame.odometry.x, frame.odometry.y);
+                            correction.send_modify(|c| *c = c.rotated_about(at, delta));
+                            tracing::debug!(
+                                delta_mrad = (delta * 1000.0).round(),
+                                total_mrad = (correction.borrow().dtheta * 1000.0).round(),
+                                "odometry heading corrected along a wall"
+                            );
+                        }
+                        match step {
                             Step::Continue { goal, reset_grid } => {
                                 if reset_grid {
                                     interpreter.reset();

@@ -235,3 +235,48 @@ pub enum MapFeedback {
         to: crate::map::PartitionId,
     },
 }
+
+// ---- boundary-follow → sensor-poll ----
+
+/// The learner's correction of encoder odometry: the pose every actor sees
+/// is `R(dtheta)·odometry + (tx, ty)`. Encoder odometry drifts in heading
+/// (unequal wheels, an uncertain wheel base); while following a wall whose
+/// line is known to be axis-parallel the robot measures that drift, and
+/// boundary-follow rotates the frame about the robot so that its further
+/// motion agrees with the map again. Sensor-poll applies it to every frame
+/// before publishing, so motion, explore, interpret and map-update work in
+/// one frame — the map's.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PoseCorrection {
+    /// Rotation of odometry into the map frame, radians.
+    pub dtheta: f64,
+    /// Translation after the rotation, metres.
+    pub tx: f64,
+    /// Translation after the rotation, metres.
+    pub ty: f64,
+}
+
+impl PoseCorrection {
+    /// `pose` (raw odometry) in the map frame.
+    pub fn apply(&self, pose: cogmap_config::Pose) -> cogmap_config::Pose {
+        let (s, c) = self.dtheta.sin_cos();
+        cogmap_config::Pose {
+            x: c * pose.x - s * pose.y + self.tx,
+            y: s * pose.x + c * pose.y + self.ty,
+            theta: cogmap_config::geom::normalize_angle(pose.theta + self.dtheta),
+        }
+    }
+
+    /// This correction followed by a rotation of `delta` about `at` (a map
+    /// frame point, the robot's position): the robot stays where it is, its
+    /// heading and everything it does next turn by `delta`.
+    pub fn rotated_about(&self, at: (f64, f64), delta: f64) -> PoseCorrection {
+        let (s, c) = delta.sin_cos();
+        let (dx, dy) = (self.tx - at.0, self.ty - at.1);
+        PoseCorrection {
+            dtheta: cogmap_config::geom::normalize_angle(self.dtheta + delta),
+            tx: c * dx - s * dy + at.0,
+            ty: s * dx + c * dy + at.1,
+        }
+    }
+}

@@ -3,8 +3,11 @@
 //! that motion, interpret and map-update each get every frame without the
 //! driver being read more than once per period.
 //!
-//! There is no algorithm here, only timing: the shell is
-//! [`run`], which the supervisor restarts with the same broadcast sender.
+//! There is no algorithm here, only timing and one transform: every frame's
+//! odometry is moved into the map frame with the latest [`PoseCorrection`]
+//! (boundary-follow's measured heading drift) before it is published. The
+//! shell is [`run`], which the supervisor restarts with the same broadcast
+//! sender and correction watch.
 //! [`poll_period`] turns the configured rate into a period.
 
 use std::time::Duration;
@@ -12,7 +15,8 @@ use std::time::Duration;
 use tokio::sync::broadcast;
 use tokio_util::sync::CancellationToken;
 
-use crate::msg::{DriverHandle, HandleError, SensorFrame};
+use crate::msg::{DriverHandle, HandleError, PoseCorrection, SensorFrame};
+use tokio::sync::watch;
 
 /// Why sensor-poll ended.
 #[derive(Debug, thiserror::Error)]
@@ -33,12 +37,14 @@ pub fn poll_period(rate_hz: f64) -> Duration {
     }
 }
 
-/// The sensor-poll actor's shell: reads a frame every `period` and
-/// broadcasts it, until `cancel` fires or the driver fails.
+/// The sensor-poll actor's shell: reads a frame every `period`, moves its
+/// odometry into the map frame with the latest `correction`, and broadcasts
+/// it, until `cancel` fires or the driver fails.
 pub async fn run(
     driver: DriverHandle,
     period: Duration,
     frames: broadcast::Sender<SensorFrame>,
+    correction: watch::Receiver<PoseCorrection>,
     cancel: CancellationToken,
 ) -> Result<(), SensorPollError> {
     let mut ticks = tokio::time::interval(period);
@@ -49,7 +55,8 @@ pub async fn run(
             biased;
             _ = cancel.cancelled() => return Ok(()),
             _ = ticks.tick() => {
-                let frame = driver.read_frame().await?;
+                let mut frame = driver.read_frame().await?;
+                frame.odometry = correction.borrow().apply(frame.odometry);
                 // No subscriber yet (or none left) is not an error: frames are
                 // a live stream, not a queue.
                 let _ = frames.send(frame);
@@ -95,10 +102,12 @@ mod tests {
         tokio::spawn(fake_driver(rx));
         let (frames, mut sub) = broadcast::channel(16);
         let cancel = CancellationToken::new();
+        let (_correct, correction) = watch::channel(PoseCorrection::default());
         let actor = tokio::spawn(run(
             DriverHandle::new(tx),
             Duration::from_millis(100),
             frames,
+            correction,
             cancel.clone(),
         ));
         let mut stamps = Vec::new();

@@ -33,7 +33,7 @@ use cogmap_actors::map::{Explorer, MapState, PartitionParams};
 use cogmap_actors::map_update::{self, IncoherencyParams, MapUpdateEndpoints, MapUpdateParams};
 use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
 use cogmap_actors::msg::{
-    MapFeedback, MapSnapshot, ModellingOutcome, MotionGoal, SensorFrame, StopReason,
+    MapFeedback, MapSnapshot, ModellingOutcome, MotionGoal, PoseCorrection, SensorFrame, StopReason,
 };
 use cogmap_actors::sensor_poll::{self, poll_period};
 use cogmap_config::schema::DriverKind;
@@ -385,14 +385,19 @@ async fn supervise_in(
         .with_driver_counters(driver_actor.counters.clone());
 
     let poll = poll_period(config.rates.sensor_poll_hz);
+    // Odometry's heading-drift correction: boundary-follow measures it,
+    // sensor-poll applies it. The watch outlives every generation of both.
+    let (correction_tx, correction_rx) = watch::channel(PoseCorrection::default());
+    let correction_tx = std::sync::Arc::new(correction_tx);
     let sensor_poll_factory: ActorFactory = {
         let driver = handle.clone();
         let frames = frames_tx.clone();
         Box::new(move |ctx: ActorContext| {
             let driver = driver.clone();
             let frames = frames.clone();
+            let correction = correction_rx.clone();
             Box::pin(async move {
-                sensor_poll::run(driver, poll, frames, ctx.cancel)
+                sensor_poll::run(driver, poll, frames, correction, ctx.cancel)
                     .await
                     .map_err(Into::into)
             })
@@ -451,6 +456,7 @@ async fn supervise_in(
                     map: map.clone(),
                     goals: goals.clone(),
                     outcomes: outcomes_tx.clone(),
+                    correction: correction_tx.clone(),
                 };
                 let params = modeller_params.clone();
                 Box::pin(async move {
