@@ -1460,6 +1460,60 @@ mod tests {
     }
 
     #[test]
+    fn a_wall_followed_at_an_angle_measures_the_heading_drift() {
+        // The robot ran 40 cm along a wall the odometry sees 0.05 rad off +x
+        // (its heading drifted): half of it is corrected, the other way.
+        let drift: f64 = 0.05;
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.path = (0..=40)
+            .map(|k| {
+                let d = 0.01 * k as f64;
+                // A 2 mm weave on top, as the follower keeps its stand-off.
+                let weave = 0.002 * (k as f64).sin();
+                (0.1 + d * drift.cos(), 0.2 + d * drift.sin() + weave)
+            })
+            .collect();
+        m.follow_path_start = 0;
+        let delta = m.measure_heading_drift(0.0).expect("a long clean run");
+        assert!((delta + 0.5 * drift).abs() < 0.005, "{delta}");
+        // The same run seen heading −x (the axis is π): the same drift.
+        let back = m.measure_heading_drift(std::f64::consts::PI).expect("run");
+        assert!((back - delta).abs() < 1e-9, "{back} vs {delta}");
+        // Too short an edge tells nothing.
+        m.path.truncate(10);
+        assert_eq!(m.measure_heading_drift(0.0), None);
+    }
+
+    #[test]
+    fn a_pose_correction_turns_the_frame_about_the_robot() {
+        let robot = Pose {
+            x: 0.5,
+            y: 0.2,
+            theta: 0.1,
+        };
+        let c = PoseCorrection::default().rotated_about((0.5, 0.2), -0.1);
+        // The robot stays where it is; its heading loses the drift.
+        let now = c.apply(robot);
+        assert!((now.x - 0.5).abs() < 1e-12 && (now.y - 0.2).abs() < 1e-12);
+        assert!(now.theta.abs() < 1e-12);
+        // Odometry that drives 10 cm on at the drifted heading lands 10 cm
+        // along +x in the corrected frame.
+        let on = Pose {
+            x: robot.x + 0.1 * robot.theta.cos(),
+            y: robot.y + 0.1 * robot.theta.sin(),
+            theta: robot.theta,
+        };
+        let later = c.apply(on);
+        assert!(
+            (later.x - 0.6).abs() < 1e-12 && (later.y - 0.2).abs() < 1e-12,
+            "{later:?}"
+        );
+        // Composing twice adds the rotations.
+        let twice = c.rotated_about((0.6, 0.2), 0.05);
+        assert!((twice.dtheta + 0.05).abs() < 1e-12);
+    }
+
+    #[test]
     fn an_outline_must_explain_the_incoherency_that_started_the_episode() {
         let block =
             RectilinearPolygon::new(vec![(0.40, 0.40), (0.60, 0.40), (0.60, 0.55), (0.40, 0.55)])
@@ -1542,6 +1596,7 @@ mod tests {
                 map: map_rx,
                 goals: goals_tx,
                 outcomes: outcomes_tx,
+                correction: std::sync::Arc::new(watch::channel(PoseCorrection::default()).0),
             },
             cancel.clone(),
         ));
