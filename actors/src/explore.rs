@@ -407,6 +407,42 @@ impl ExploreCore {
         out
     }
 
+    /// Until the walls are modelled (P not enclosed) the least known region
+    /// is what lies beyond the universe: a target on its edge is explored
+    /// beyond that edge too. Two waypoints: the middle of one such side
+    /// (chosen at random, seeded), then straight out until something blocks
+    /// the robot, which the incoherency detector then reports (a point
+    /// outside the universe contradicts P). `None` for an inner target or an
+    /// enclosed map.
+    fn outward_probe(
+        &mut self,
+        p: &Partitioning,
+        rect: &cogmap_config::Rect,
+    ) -> Option<[Point; 2]> {
+        if p.is_enclosed() {
+            return None;
+        }
+        let u = p.universe()?;
+        let (cx, cy) = rect.center();
+        let inset = self.params.clearance;
+        let far = self.params.straight_distance;
+        let sides: Vec<(Point, Point)> = [
+            (rect.x0 <= u.x0, (rect.x0 + inset, cy), (-1.0, 0.0)),
+            (rect.x1 >= u.x1, (rect.x1 - inset, cy), (1.0, 0.0)),
+            (rect.y0 <= u.y0, (cx, rect.y0 + inset), (0.0, -1.0)),
+            (rect.y1 >= u.y1, (cx, rect.y1 - inset), (0.0, 1.0)),
+        ]
+        .into_iter()
+        .filter(|(border, _, _)| *border)
+        .map(|(_, at, dir)| (at, dir))
+        .collect();
+        if sides.is_empty() {
+            return None;
+        }
+        let (at, (dx, dy)) = sides[self.rng.random_range(0..sides.len())];
+        Some([at, (at.0 + far * dx, at.1 + far * dy)])
+    }
+
     /// Plans the way to `target` and its coverage; the goal for motion.
     fn travel_to(
         &mut self,
@@ -432,6 +468,9 @@ impl ExploreCore {
         };
         let entry = route.last().copied().unwrap_or(here);
         route.extend(coverage_route(&target_rect, entry, self.params.clearance));
+        if let Some(probe) = self.outward_probe(p, &target_rect) {
+            route.extend(probe);
+        }
         self.phase = Phase::Travelling {
             target,
             plan,
