@@ -267,6 +267,9 @@ pub struct ObstacleModeller {
     /// there to the edge's end ran parallel to an axis-parallel wall, so its
     /// direction measures odometry's heading drift.
     follow_path_start: usize,
+    /// `path.len()` when the first line was accepted: the outline's check
+    /// starts there (before it the robot was still approaching the wall).
+    trace_path_start: usize,
     /// A heading correction measured at the end of the last edge, for the
     /// shell to apply (see [`ObstacleModeller::take_heading_correction`]).
     heading_correction: Option<f64>,
@@ -307,6 +310,7 @@ impl ObstacleModeller {
             edge_end: None,
             edge_end_path: 0,
             follow_path_start: 0,
+            trace_path_start: 0,
             heading_correction: None,
             stand_off: Vec::new(),
             started: None,
@@ -645,7 +649,8 @@ impl ObstacleModeller {
         self.on_line(line, axis)
     }
 
-    /// Whether the robot's path fits a closed outline: every point within
+    /// Whether the robot's path since the first line fits a closed outline
+    /// (the approach before it was not yet following): every point within
     /// `max_corner_distance` of its boundary, and all on one side of it
     /// (outside an obstacle, inside an enclosure) but for points within a
     /// cell of the boundary, where the lines' own error decides the side.
@@ -662,7 +667,8 @@ impl ObstacleModeller {
                 .fold(f64::INFINITY, f64::min)
         };
         let (mut inside, mut outside) = (0usize, 0usize);
-        for &p in &self.path {
+        let trace = self.path.get(self.trace_path_start..).unwrap_or_default();
+        for &p in trace {
             let d = distance_to_boundary(p);
             if d > self.params.max_corner_distance {
                 return Err(format!(
@@ -885,6 +891,9 @@ impl ObstacleModeller {
             lines = self.lines.len() + 1,
             "boundary line"
         );
+        if self.lines.is_empty() {
+            self.trace_path_start = self.path.len();
+        }
         self.lines.push(line);
         if self.lines.len() > self.params.max_lines {
             return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
