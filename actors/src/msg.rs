@@ -67,6 +67,138 @@ pub enum ModeCause {
     },
 }
 
+/// How one modelling episode ended, by a stable name: what reports count
+/// (`cogmap sim`'s `modelling`, `cogmap bench`'s histogram).
+///
+/// The abort reasons travel as free text inside
+/// [`ModeCause::ModellingAborted`] (boundary-follow's [`AbortReason`] in
+/// its `Debug` form, or map-update's own wording); this is the one place
+/// that maps that text to a cause, so the modeller can reword its
+/// explanations without breaking the reports' keys — a reason no rule knows
+/// is counted as [`EpisodeOutcome::Other`], never dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum EpisodeOutcome {
+    /// The obstacle was modelled and inserted into the map.
+    Modelled,
+    /// The obstacle was lost ([`AbortReason::LostContact`]).
+    LostContact,
+    /// No believable line was fitted ([`AbortReason::NoLine`]).
+    NoLine,
+    /// boundary-follow's own time or corner budget ran out ([`AbortReason::Budget`]).
+    Budget,
+    /// Two consecutive parallel edges with no corner between.
+    ParallelEdges,
+    /// A corner far from where the edge ended: another boundary was chained.
+    CornerFar,
+    /// The robot's path strayed from, or crossed, the traced outline.
+    PathOffOutline,
+    /// Any other outline that does not close into a rectilinear polygon.
+    BadOutline,
+    /// The mode changed away from modelling first ([`AbortReason::Cancelled`]).
+    Cancelled,
+    /// The outline closed but the map refused to insert it.
+    OutlineRejected,
+    /// No outcome within map-update's modelling budget.
+    EpisodeTimeout,
+    /// A reason no rule above recognises.
+    Other,
+}
+
+impl EpisodeOutcome {
+    /// Every outcome, in report order.
+    pub const ALL: [EpisodeOutcome; 12] = [
+        EpisodeOutcome::Modelled,
+        EpisodeOutcome::LostContact,
+        EpisodeOutcome::NoLine,
+        EpisodeOutcome::Budget,
+        EpisodeOutcome::ParallelEdges,
+        EpisodeOutcome::CornerFar,
+        EpisodeOutcome::PathOffOutline,
+        EpisodeOutcome::BadOutline,
+        EpisodeOutcome::Cancelled,
+        EpisodeOutcome::OutlineRejected,
+        EpisodeOutcome::EpisodeTimeout,
+        EpisodeOutcome::Other,
+    ];
+
+    /// The stable name (a report key).
+    pub fn name(self) -> &'static str {
+        match self {
+            EpisodeOutcome::Modelled => "modelled",
+            EpisodeOutcome::LostContact => "lost-contact",
+            EpisodeOutcome::NoLine => "no-line",
+            EpisodeOutcome::Budget => "budget",
+            EpisodeOutcome::ParallelEdges => "parallel-edges",
+            EpisodeOutcome::CornerFar => "corner-far",
+            EpisodeOutcome::PathOffOutline => "path-off-outline",
+            EpisodeOutcome::BadOutline => "bad-outline",
+            EpisodeOutcome::Cancelled => "cancelled",
+            EpisodeOutcome::OutlineRejected => "outline-rejected",
+            EpisodeOutcome::EpisodeTimeout => "episode-timeout",
+            EpisodeOutcome::Other => "other",
+        }
+    }
+
+    /// The outcome a mode cause reports; `None` for an incoherency (which
+    /// starts an episode rather than ending one).
+    pub fn of_cause(cause: &ModeCause) -> Option<EpisodeOutcome> {
+        match cause {
+            ModeCause::Incoherency => None,
+            ModeCause::ObstacleModelled => Some(EpisodeOutcome::Modelled),
+            ModeCause::ModellingAborted { reason } => Some(EpisodeOutcome::of_reason_text(reason)),
+        }
+    }
+
+    /// The cause of boundary-follow's abort.
+    pub fn of_reason(reason: &AbortReason) -> EpisodeOutcome {
+        match reason {
+            AbortReason::LostContact => EpisodeOutcome::LostContact,
+            AbortReason::NoLine => EpisodeOutcome::NoLine,
+            AbortReason::Budget => EpisodeOutcome::Budget,
+            AbortReason::Cancelled => EpisodeOutcome::Cancelled,
+            AbortReason::BadOutline(why) => EpisodeOutcome::of_outline_text(why),
+        }
+    }
+
+    /// The cause of an abort given as text: an [`AbortReason`] in its
+    /// `Debug` form or map-update's wording.
+    pub fn of_reason_text(text: &str) -> EpisodeOutcome {
+        let t = text.trim();
+        let lower = t.to_ascii_lowercase();
+        match t {
+            "LostContact" => return EpisodeOutcome::LostContact,
+            "NoLine" => return EpisodeOutcome::NoLine,
+            "Budget" => return EpisodeOutcome::Budget,
+            "Cancelled" => return EpisodeOutcome::Cancelled,
+            _ => {}
+        }
+        if let Some(inner) = t.strip_prefix("BadOutline(") {
+            return EpisodeOutcome::of_outline_text(inner);
+        }
+        if lower.starts_with("outline rejected") {
+            EpisodeOutcome::OutlineRejected
+        } else if lower.contains("modelling budget") {
+            EpisodeOutcome::EpisodeTimeout
+        } else {
+            EpisodeOutcome::Other
+        }
+    }
+
+    /// The kind of a bad outline from its explanation.
+    fn of_outline_text(why: &str) -> EpisodeOutcome {
+        let why = why.to_ascii_lowercase();
+        if why.contains("parallel edges") {
+            EpisodeOutcome::ParallelEdges
+        } else if why.contains("corner") && why.contains("from where the edge ended") {
+            EpisodeOutcome::CornerFar
+        } else if why.contains("from the outline") || why.contains("crosses the outline") {
+            EpisodeOutcome::PathOffOutline
+        } else {
+            EpisodeOutcome::BadOutline
+        }
+    }
+}
+
 /// One request to the driver actor; the reply comes back on the oneshot.
 #[derive(Debug)]
 pub enum DriverRequest {
@@ -230,4 +362,74 @@ pub enum MapFeedback {
         /// The partition it failed to enter.
         to: crate::map::PartitionId,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn abort_reasons_keep_their_cause_through_the_mode_cause_text() {
+        // map-update forwards boundary-follow's reason as `format!("{reason:?}")`.
+        let reasons = [
+            (AbortReason::LostContact, EpisodeOutcome::LostContact),
+            (AbortReason::NoLine, EpisodeOutcome::NoLine),
+            (AbortReason::Budget, EpisodeOutcome::Budget),
+            (AbortReason::Cancelled, EpisodeOutcome::Cancelled),
+            (
+                AbortReason::BadOutline(
+                    "two consecutive parallel edges at 0.100 and 0.300 m with no corner between"
+                        .into(),
+                ),
+                EpisodeOutcome::ParallelEdges,
+            ),
+            (
+                AbortReason::BadOutline(
+                    "corner (0.1, 0.2) lies 0.090 m from where the edge ended: another boundary"
+                        .into(),
+                ),
+                EpisodeOutcome::CornerFar,
+            ),
+            (
+                AbortReason::BadOutline(
+                    "the robot's path crosses the outline (3 points inside, 4 outside)".into(),
+                ),
+                EpisodeOutcome::PathOffOutline,
+            ),
+            (
+                AbortReason::BadOutline("a closed outline needs at least 4 lines, got 3".into()),
+                EpisodeOutcome::BadOutline,
+            ),
+        ];
+        for (reason, want) in reasons {
+            assert_eq!(EpisodeOutcome::of_reason(&reason), want, "{reason:?}");
+            let cause = ModeCause::ModellingAborted {
+                reason: format!("{reason:?}"),
+            };
+            assert_eq!(EpisodeOutcome::of_cause(&cause), Some(want), "{cause:?}");
+        }
+        let text = |t: &str| EpisodeOutcome::of_reason_text(t);
+        assert_eq!(
+            text("outline rejected: the polygon overlaps"),
+            EpisodeOutcome::OutlineRejected
+        );
+        assert_eq!(
+            text("no outcome within the modelling budget"),
+            EpisodeOutcome::EpisodeTimeout
+        );
+        assert_eq!(text("something new"), EpisodeOutcome::Other);
+        assert_eq!(EpisodeOutcome::of_cause(&ModeCause::Incoherency), None);
+        assert_eq!(
+            EpisodeOutcome::of_cause(&ModeCause::ObstacleModelled),
+            Some(EpisodeOutcome::Modelled)
+        );
+    }
+
+    #[test]
+    fn outcome_names_are_distinct() {
+        let mut names: Vec<&str> = EpisodeOutcome::ALL.iter().map(|o| o.name()).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), EpisodeOutcome::ALL.len());
+    }
 }

@@ -15,7 +15,10 @@ pub const ROBOT_PRESETS: &[(&str, &str)] = &[
     ("nomad200", include_str!("../robots/nomad200.toml")),
     // Calibration variations of the Khepera (`cogmap bench` suites).
     ("khepera-low", include_str!("../robots/khepera-low.toml")),
-    ("khepera-spread", include_str!("../robots/khepera-spread.toml")),
+    (
+        "khepera-spread",
+        include_str!("../robots/khepera-spread.toml"),
+    ),
 ];
 
 /// The built-in worlds that approximate the paper's environments: `(name, TOML text)`.

@@ -9,7 +9,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ("nomad200", include_str!("../networks/nomad200.json")),
     // The calibration variations of `cogmap bench` (config/robots/khepera-{low,spread}.toml).
     ("khepera-low", include_str!("../networks/khepera-low.json")),
-    ("khepera-spread", include_str!("../networks/khepera-spread.json")),
+    (
+        "khepera-spread",
+        include_str!("../networks/khepera-spread.json"),
+    ),
 ];
 
 /// The JSON text of the network shipped for a robot model, if any.

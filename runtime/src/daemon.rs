@@ -17,6 +17,12 @@
 //! mode `watch` read by map-update, explore and boundary-follow. Without
 //! [`LoopOptions::learning`] only sensor-poll and motion run (the wander).
 //! The map is persisted through a [`FileMapStore`] under `state.dir`.
+//!
+//! Between map-update and the supervisor a small forwarding task counts
+//! every mode cause by its [`EpisodeOutcome`] (the `modelling` figures of a
+//! report); a batch run may also pass its own snapshot `watch` in
+//! [`Observers`] to sample the learned map over time (evaluation only:
+//! nothing flows back into the actors).
 
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -30,7 +36,8 @@ use cogmap_actors::map::{Explorer, MapState, PartitionParams};
 use cogmap_actors::map_update::{self, IncoherencyParams, MapUpdateEndpoints, MapUpdateParams};
 use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
 use cogmap_actors::msg::{
-    MapFeedback, MapSnapshot, ModellingOutcome, MotionGoal, SensorFrame, StopReason,
+    EpisodeOutcome, MapFeedback, MapSnapshot, ModeCause, ModellingOutcome, MotionGoal, SensorFrame,
+    StopReason,
 };
 use cogmap_actors::sensor_poll::{self, poll_period};
 use cogmap_config::schema::DriverKind;
@@ -68,6 +75,8 @@ pub const ACTORS: &[&str] = &[SENSOR_POLL, MOTION, MAP_UPDATE, EXPLORE, BOUNDARY
 const MODELLING_GRACE: Duration = Duration::from_secs(30);
 /// Feedback messages that may wait for map-update.
 const FEEDBACK_BUFFER: usize = 16;
+/// Mode causes that may wait in the counting tap.
+const CAUSE_BUFFER: usize = 16;
 
 /// The actors of the learning loop (paper Fig. 5), started after sensor-poll and motion.
 pub const LEARNING_ACTORS: &[&str] = &[MAP_UPDATE, EXPLORE, BOUNDARY_FOLLOW];
@@ -95,6 +104,25 @@ pub struct LearningSummary {
     pub obstacles_modelled: u32,
     /// U_m after each target selection: `[t_s, U_m]`.
     pub utility_curve: Vec<[f64; 2]>,
+    /// Incoherencies raised (each may start a modelling episode).
+    pub incoherencies: u32,
+    /// How the modelling episodes ended, counted by outcome.
+    pub modelling: BTreeMap<EpisodeOutcome, u32>,
+}
+
+/// What a batch run observes of the loop (evaluation only).
+#[derive(Debug, Default)]
+pub struct Observers {
+    /// Publish the map snapshots on this `watch` instead of a private one,
+    /// so that the caller can sample the learned map as it grows.
+    pub snapshots: Option<watch::Sender<Option<MapSnapshot>>>,
+}
+
+/// The modelling figures the cause tap counts.
+#[derive(Debug, Default)]
+struct CauseCounts {
+    incoherencies: u32,
+    modelling: BTreeMap<EpisodeOutcome, u32>,
 }
 
 /// Frames a slow subscriber may fall behind before it skips (it then
@@ -227,6 +255,28 @@ pub async fn supervise(
     options: LoopOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
+    supervise_observed(
+        config,
+        model,
+        driver,
+        faults,
+        options,
+        Observers::default(),
+        shutdown,
+    )
+    .await
+}
+
+/// [`supervise`] with observers (a batch run's evaluation taps).
+pub async fn supervise_observed(
+    config: &Config,
+    model: &RobotModel,
+    driver: Box<dyn RobotDriver>,
+    faults: FaultPlan,
+    options: LoopOptions,
+    observers: Observers,
+    shutdown: impl Future<Output = ()>,
+) -> Result<RunSummary, CommandError> {
     if let Some(unknown) = faults.actors().into_iter().find(|a| {
         !ACTORS.contains(&a.as_str())
             || (!options.learning && LEARNING_ACTORS.contains(&a.as_str()))
@@ -265,7 +315,13 @@ pub async fn supervise(
     let min_passage = 2.0 * model.body_radius + config.map.door_margin;
     let incoherency = IncoherencyParams::for_model(model);
     // map-update publishes the first snapshot when it starts (resumed or empty).
-    let (snapshots_tx, snapshots_rx) = watch::channel::<Option<MapSnapshot>>(None);
+    let (snapshots_tx, snapshots_rx) = match observers.snapshots {
+        Some(tx) => {
+            let rx = tx.subscribe();
+            (tx, rx)
+        }
+        None => watch::channel::<Option<MapSnapshot>>(None),
+    };
     let obstacles_modelled = Arc::new(AtomicU32::new(0));
     let utility_curve = Arc::new(std::sync::Mutex::new(Vec::<[f64; 2]>::new()));
 
@@ -275,6 +331,8 @@ pub async fn supervise(
         .with_faults(faults)
         .with_persistence(config.state.dir.clone(), hooks)
         .with_driver_counters(driver_actor.counters.clone());
+    let counts = Arc::new(std::sync::Mutex::new(CauseCounts::default()));
+    let (causes_tx, cause_tap) = cause_tap(supervisor.mode_causes(), counts.clone());
 
     let poll = poll_period(config.rates.sensor_poll_hz);
     let sensor_poll_factory: ActorFactory = {
@@ -356,7 +414,7 @@ pub async fn supervise(
         let map_update_factory: ActorFactory = {
             let frames = frames_tx.clone();
             let mode = supervisor.mode();
-            let causes = supervisor.mode_causes();
+            let causes = causes_tx.clone();
             let store = store.clone();
             let obstacles_modelled = obstacles_modelled.clone();
             Box::new(move |ctx: ActorContext| {
@@ -446,6 +504,17 @@ pub async fn supervise(
         }
     };
     drop(handle);
+    // Every sender is gone with the supervisor's factories: the tap has
+    // forwarded all it got; it is stopped in case a cause is still queued.
+    drop(causes_tx);
+    cause_tap.abort();
+    let (incoherencies, modelling) = match counts.lock() {
+        Ok(c) => (c.incoherencies, c.modelling.clone()),
+        Err(e) => {
+            let c = e.into_inner();
+            (c.incoherencies, c.modelling.clone())
+        }
+    };
     let driver = driver_actor.counters.snapshot();
     // Every handle is gone with the supervisor: the driver actor ends by itself.
     drop(driver_actor.task);
@@ -461,6 +530,33 @@ pub async fn supervise(
             map: store.latest(),
             obstacles_modelled: obstacles_modelled.load(Ordering::Relaxed),
             utility_curve: utility_curve.lock().map(|c| c.clone()).unwrap_or_default(),
+            incoherencies,
+            modelling,
         },
     })
+}
+
+/// A sender for map-update's mode causes that counts each one, then
+/// forwards it to the supervisor unchanged and in order.
+fn cause_tap(
+    supervisor: mpsc::Sender<ModeCause>,
+    counts: Arc<std::sync::Mutex<CauseCounts>>,
+) -> (mpsc::Sender<ModeCause>, tokio::task::JoinHandle<()>) {
+    let (tx, mut rx) = mpsc::channel::<ModeCause>(CAUSE_BUFFER);
+    let task = tokio::spawn(async move {
+        while let Some(cause) = rx.recv().await {
+            {
+                // Plain counters: a poisoned lock still holds them.
+                let mut c = counts.lock().unwrap_or_else(|e| e.into_inner());
+                match EpisodeOutcome::of_cause(&cause) {
+                    None => c.incoherencies += 1,
+                    Some(outcome) => *c.modelling.entry(outcome).or_insert(0) += 1,
+                }
+            }
+            if supervisor.send(cause).await.is_err() {
+                break;
+            }
+        }
+    });
+    (tx, task)
 }

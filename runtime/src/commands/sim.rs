@@ -12,24 +12,33 @@
 //! pose, so the two frames agree up to the odometry drift. Beside them: the
 //! honest run figures (simulated and wall time, true distance and
 //! collisions from the ground-truth probe, restarts, escalation) and U_m
-//! after each target selection. The same seed gives the same report,
-//! `wall_time_s` apart. `cogmap sim` always drives the simulator, whatever
+//! after each target selection. Over time: every [`CURVE_PERIOD`] of
+//! simulated time the learned map is taken from map-update's snapshot
+//! `watch` and, after the run, evaluated against the truth
+//! (`coverage_curve`, `error_curve`, `time_to_coverage` and the true
+//! distance travelled by then) — evaluation only, nothing is fed back to
+//! the actors. The modelling episodes are counted by outcome
+//! ([`EpisodeOutcome`]). The same seed gives the same report,
+//! `wall_time_s` and `speedup` apart. `cogmap sim` always drives the simulator, whatever
 //! `driver.kind` says.
 
+use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Duration;
 
 use cogmap_actors::explore::Strategy;
 use cogmap_actors::map::picture::{render_svg, Picture};
 use cogmap_actors::map::{evaluate, PartitionParams, Partitioning, TopologicalGraph};
+use cogmap_actors::msg::{EpisodeOutcome, MapSnapshot};
 use cogmap_config::{Config, World};
 use cogmap_drivers::sim::GroundTruth;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
 use crate::commands::run::{build_runtime, load_config};
-use crate::daemon::{self, LoopOptions, RunSummary};
+use crate::daemon::{self, LoopOptions, Observers, RunSummary};
 use crate::error::CommandError;
 use crate::fault::{FaultPlan, Injection};
 use crate::logging;
@@ -136,6 +145,79 @@ pub struct SimReport {
     pub collisions: u64,
     /// Whether the run ended by supervisor escalation.
     pub escalated: bool,
+    /// Coverage every [`CURVE_PERIOD`] of simulated time: `[t_s, coverage]`.
+    pub coverage_curve: Vec<[f64; 2]>,
+    /// e every [`CURVE_PERIOD`] of simulated time: `[t_s, e]`.
+    pub error_curve: Vec<[f64; 2]>,
+    /// First sampled time at which coverage reached 50, 90 and 95 %.
+    pub time_to_coverage: CoverageMarks,
+    /// True metres travelled by each of those times.
+    pub distance_to_coverage: CoverageMarks,
+    /// The modelling episodes' outcomes.
+    pub modelling: ModellingCounts,
+    /// The world's lower bound on P (fewest rectangles tiling free and occupied space).
+    pub p_min: u32,
+    /// P / P_min of the learned map.
+    pub partitions_over_p_min: f64,
+    /// Simulated time over wall time.
+    pub speedup: f64,
+}
+
+/// A figure at 50, 90 and 95 % coverage; `null` where coverage never got there.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct CoverageMarks {
+    /// At 50 %.
+    #[serde(rename = "50")]
+    pub at_50: Option<f64>,
+    /// At 90 %.
+    #[serde(rename = "90")]
+    pub at_90: Option<f64>,
+    /// At 95 %.
+    #[serde(rename = "95")]
+    pub at_95: Option<f64>,
+}
+
+/// How the modelling episodes of a run went.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct ModellingCounts {
+    /// Incoherencies raised (each starts an episode when the robot was exploring).
+    pub incoherencies: u32,
+    /// Episodes that ended with the obstacle modelled and inserted.
+    pub modelled: u32,
+    /// Aborted episodes by cause ([`EpisodeOutcome::name`]), every cause listed.
+    pub aborted: BTreeMap<String, u32>,
+}
+
+impl ModellingCounts {
+    /// The counts from the runtime's tally.
+    pub fn from_tally(incoherencies: u32, tally: &BTreeMap<EpisodeOutcome, u32>) -> Self {
+        let aborted = EpisodeOutcome::ALL
+            .iter()
+            .filter(|o| **o != EpisodeOutcome::Modelled)
+            .map(|o| (o.name().to_string(), tally.get(o).copied().unwrap_or(0)))
+            .collect();
+        ModellingCounts {
+            incoherencies,
+            modelled: tally.get(&EpisodeOutcome::Modelled).copied().unwrap_or(0),
+            aborted,
+        }
+    }
+
+    /// Aborted episodes of every cause.
+    pub fn aborted_total(&self) -> u32 {
+        self.aborted.values().sum()
+    }
+}
+
+/// How often the learned map is sampled for the curves (simulated time).
+pub const CURVE_PERIOD: Duration = Duration::from_secs(10);
+
+/// One sample of the run for the curves.
+#[derive(Debug, Clone)]
+struct Sample {
+    t: Duration,
+    map: Option<Arc<Partitioning>>,
+    distance: f64,
 }
 
 /// A finished batch run.
@@ -178,10 +260,20 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
     let wall = std::time::Instant::now();
     let duration = options.duration;
     let start = tokio::time::Instant::now();
+    let (snapshots_tx, snapshots) = tokio::sync::watch::channel::<Option<MapSnapshot>>(None);
+    let mut samples: Vec<Sample> = Vec::new();
+    let sample_probe = probe.clone();
     let end = async {
         // One-second progress steps; the bar is hidden off a terminal but
         // the timer runs all the same, so a run is identical either way.
+        // The map is sampled on the same ticks (no timer of its own).
         let mut ticks = tokio::time::interval(Duration::from_secs(1));
+        let mut next_sample = Duration::ZERO;
+        let sample = |t: Duration| Sample {
+            t,
+            map: snapshots.borrow().as_ref().map(|s| s.partitioning.clone()),
+            distance: sample_probe.distance(),
+        };
         loop {
             let remaining = duration.saturating_sub(start.elapsed());
             if remaining.is_zero() {
@@ -190,11 +282,22 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
             tokio::select! {
                 biased;
                 _ = tokio::time::sleep(remaining) => break,
-                _ = ticks.tick() => bar.set_position(start.elapsed().as_secs()),
+                _ = ticks.tick() => {
+                    let now = start.elapsed();
+                    bar.set_position(now.as_secs());
+                    while next_sample <= now {
+                        samples.push(sample(next_sample));
+                        next_sample += CURVE_PERIOD;
+                    }
+                }
             }
         }
+        // The end of the run is always the curves' last point.
+        if samples.last().is_none_or(|s| s.t < duration) {
+            samples.push(sample(duration));
+        }
     };
-    let summary = daemon::supervise(
+    let summary = daemon::supervise_observed(
         config,
         &model,
         Box::new(driver),
@@ -204,6 +307,9 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
             strategy: options.explorer.into(),
             resume: false,
         },
+        Observers {
+            snapshots: Some(snapshots_tx),
+        },
         end,
     )
     .await?;
@@ -211,6 +317,9 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
     let truth = probe.snapshot();
     let map = learned_map(config, &summary)?;
     let figures = evaluate(&map, &world);
+    let curves = Curves::evaluate(&samples, &world);
+    let wall_time_s = wall.elapsed().as_secs_f64();
+    let sim_time_s = summary.run_time.as_secs_f64();
     let report = SimReport {
         world: world.name.clone(),
         robot: model.name.clone(),
@@ -220,14 +329,25 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
         free_partitions: figures.free_partitions as u32,
         error: figures.error,
         coverage: figures.coverage,
-        sim_time_s: summary.run_time.as_secs_f64(),
-        wall_time_s: wall.elapsed().as_secs_f64(),
+        sim_time_s,
+        wall_time_s,
         distance_m: truth.distance,
         obstacles_modelled: summary.learning.obstacles_modelled,
         actor_restarts: summary.actor_restarts(),
         utility_curve: summary.learning.utility_curve.clone(),
         collisions: truth.collisions,
         escalated: summary.escalated(),
+        time_to_coverage: curves.marks(|s| s.t.as_secs_f64()),
+        distance_to_coverage: curves.marks(|s| s.distance),
+        coverage_curve: curves.coverage,
+        error_curve: curves.error,
+        modelling: ModellingCounts::from_tally(
+            summary.learning.incoherencies,
+            &summary.learning.modelling,
+        ),
+        p_min: figures.p_min as u32,
+        partitions_over_p_min: figures.p_over_p_min,
+        speedup: sim_time_s / wall_time_s.max(1e-9),
     };
     Ok(BatchRun {
         report,
@@ -236,6 +356,60 @@ pub async fn run_batch(config: &Config, options: &BatchOptions) -> Result<BatchR
         world,
         map,
     })
+}
+
+/// The curves of a run, from its samples.
+struct Curves {
+    coverage: Vec<[f64; 2]>,
+    error: Vec<[f64; 2]>,
+    /// The samples in order, with their coverage (for the marks).
+    reached: Vec<(Sample, f64)>,
+}
+
+impl Curves {
+    /// Evaluates every sample against the truth; a map that did not change
+    /// since the previous sample (the same `Arc`) is not evaluated again.
+    fn evaluate(samples: &[Sample], world: &World) -> Curves {
+        let mut coverage = Vec::with_capacity(samples.len());
+        let mut error = Vec::with_capacity(samples.len());
+        let mut reached = Vec::with_capacity(samples.len());
+        let mut last: Option<(Arc<Partitioning>, f64, f64)> = None;
+        for s in samples {
+            let (c, e) = match (&s.map, &last) {
+                (None, _) => (0.0, 1.0),
+                (Some(m), Some((prev, c, e))) if Arc::ptr_eq(m, prev) => (*c, *e),
+                (Some(m), _) => {
+                    let f = evaluate(m, world);
+                    last = Some((m.clone(), f.coverage, f.error));
+                    (f.coverage, f.error)
+                }
+            };
+            let t = s.t.as_secs_f64();
+            coverage.push([t, c]);
+            error.push([t, e]);
+            reached.push((s.clone(), c));
+        }
+        Curves {
+            coverage,
+            error,
+            reached,
+        }
+    }
+
+    /// A figure of the first sample at each coverage level.
+    fn marks(&self, figure: impl Fn(&Sample) -> f64) -> CoverageMarks {
+        let at = |level: f64| {
+            self.reached
+                .iter()
+                .find(|(_, c)| *c >= level)
+                .map(|(s, _)| figure(s))
+        };
+        CoverageMarks {
+            at_50: at(0.5),
+            at_90: at(0.9),
+            at_95: at(0.95),
+        }
+    }
 }
 
 /// The map the run learned: map-update's last saved state (the empty
@@ -325,13 +499,13 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
     println!(
         "cogmap sim: {} / {} / seed {}: {:.1} sim s in {:.2} wall s ({:.0}x), {:.2} m travelled, \
          {} collisions, {} actor restarts; map: {} partitions ({} free), e = {:.4}, coverage {:.3}, \
-         {} obstacles modelled{}",
+         {} obstacles modelled ({} episodes aborted), P/P_min {:.2}{}",
         r.world,
         r.robot,
         r.seed,
         r.sim_time_s,
         r.wall_time_s,
-        r.sim_time_s / r.wall_time_s.max(1e-9),
+        r.speedup,
         r.distance_m,
         r.collisions,
         r.actor_restarts,
@@ -340,6 +514,8 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
         r.error,
         r.coverage,
         r.obstacles_modelled,
+        r.modelling.aborted_total(),
+        r.partitions_over_p_min,
         if r.escalated { ", ESCALATED" } else { "" }
     );
     if let Some(path) = &args.report {
