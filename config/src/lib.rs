@@ -10,6 +10,7 @@
 
 pub mod builtin;
 pub mod error;
+pub mod generate;
 pub mod geom;
 pub mod load;
 pub mod networks;

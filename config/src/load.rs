@@ -138,9 +138,30 @@ fn locate(
 }
 
 impl World {
-    /// A built-in world by name, or else a world file by path, relative
-    /// paths taken from `base_dir` (the current directory when `None`).
+    /// A built-in world by name, a generated one (`generated:ROBOT:SEED`,
+    /// see [`crate::generate`]), or else a world file by path, relative
+    /// paths (of the file or of the generator's robot file) taken from
+    /// `base_dir` (the current directory when `None`).
     pub fn resolve_in(name_or_path: &str, base_dir: Option<&Path>) -> Result<World, ConfigError> {
+        if let Some(spec) = name_or_path.strip_prefix("generated:") {
+            let unknown = |message: String| ConfigError::Unknown {
+                origin: "config".into(),
+                key: "sim.world".into(),
+                message,
+            };
+            let (robot, seed) = spec.rsplit_once(':').ok_or_else(|| {
+                unknown(format!(
+                    "`{name_or_path}`: a generated world is `generated:ROBOT:SEED` (e.g. generated:khepera:3)"
+                ))
+            })?;
+            let seed: u64 = seed.parse().map_err(|_| {
+                unknown(format!(
+                    "`{name_or_path}`: the seed `{seed}` is not a whole number"
+                ))
+            })?;
+            let model = RobotModel::resolve_in(robot, base_dir)?;
+            return Ok(crate::generate::generate(&model, seed));
+        }
         match locate(
             name_or_path,
             base_dir,

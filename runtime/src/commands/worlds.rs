@@ -2,18 +2,65 @@
 //! sizes and obstacle counts: first the paper's three environments (usable
 //! as `sim.world` or `--world`), then the training and test worlds of the
 //! neural sensor interpretation.
+//!
+//! `cogmap worlds generate --robot R --seed N [--out FILE]` writes a random
+//! rectilinear world at the robot's scale ([`cogmap_config::generate`]);
+//! the same world is available anywhere a world is named as
+//! `generated:R:N`.
+
+use std::path::PathBuf;
 
 use cogmap_config::builtin::{self, FileSet};
+use cogmap_config::{generate, RobotModel};
 
 use crate::error::CommandError;
 
 /// Arguments of `cogmap worlds`.
 #[derive(Debug, clap::Args)]
-pub struct WorldsArgs {}
+pub struct WorldsArgs {
+    /// Without one, the listing of the built-in worlds.
+    #[command(subcommand)]
+    pub action: Option<WorldsAction>,
+}
+
+/// What `cogmap worlds` can do besides listing.
+#[derive(Debug, clap::Subcommand)]
+pub enum WorldsAction {
+    /// Writes a random rectilinear world at a robot's scale.
+    Generate(GenerateArgs),
+}
+
+/// Arguments of `cogmap worlds generate`.
+#[derive(Debug, clap::Args)]
+pub struct GenerateArgs {
+    /// The robot whose scale the world is built at: a preset (khepera, nomad200) or a robot file.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub robot: String,
+    /// The seed: the same robot and seed give the same world.
+    #[arg(long, value_name = "N")]
+    pub seed: u64,
+    /// Write the world file here (default: standard output).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
 
 /// Runs `cogmap worlds`.
-pub fn execute(_args: &WorldsArgs) -> Result<(), CommandError> {
-    print!("{}", listing()?);
+pub fn execute(args: &WorldsArgs) -> Result<(), CommandError> {
+    match &args.action {
+        None => print!("{}", listing()?),
+        Some(WorldsAction::Generate(g)) => {
+            let model =
+                RobotModel::resolve(&g.robot).map_err(|e| super::from_flag(e, "--robot"))?;
+            let world = generate::generate(&model, g.seed);
+            let text = generate::to_toml(&world, &model, g.seed);
+            match &g.out {
+                None => print!("{text}"),
+                Some(path) => std::fs::write(path, text).map_err(|e| {
+                    CommandError::Runtime(format!("{}: cannot write: {e}", path.display()))
+                })?,
+            }
+        }
+    }
     Ok(())
 }
 
