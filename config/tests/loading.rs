@@ -83,8 +83,10 @@ fn the_example_configs_load() {
     assert_eq!(
         names,
         [
+            "khepera-low-sim.toml",
             "khepera-serial.toml",
             "khepera-sim.toml",
+            "khepera-spread-sim.toml",
             "nomad200-sim.toml"
         ]
     );
@@ -104,6 +106,16 @@ fn the_example_configs_load() {
         Some(&RestartPolicy::Transient)
     );
     assert!(!nomad.sim.real_time);
+    // The calibration variations name their robot files, whose networks ship.
+    for (file, robot) in [
+        ("khepera-low-sim.toml", "khepera-low"),
+        ("khepera-spread-sim.toml", "khepera-spread"),
+    ] {
+        let config = Config::load(&examples.join(file)).expect("valid");
+        let model = config.robot_model().expect("robot file");
+        assert_eq!(model.name, robot);
+        assert!(cogmap_config::networks::shipped(robot).is_some(), "{robot}");
+    }
 }
 
 #[test]
