@@ -21,6 +21,18 @@ pub const ROBOT_PRESETS: &[(&str, &str)] = &[
     ),
 ];
 
+/// The shipped benchmark suites of `cogmap bench`: `(name, TOML text)`.
+pub const SUITES: &[(&str, &str)] = &[
+    ("khepera", include_str!("../suites/khepera.toml")),
+    ("nomad200", include_str!("../suites/nomad200.toml")),
+    ("smoke", include_str!("../suites/smoke.toml")),
+];
+
+/// The TOML text of a shipped suite.
+pub fn suite(name: &str) -> Option<&'static str> {
+    SUITES.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+}
+
 /// The built-in worlds that approximate the paper's environments: `(name, TOML text)`.
 pub const WORLDS: &[(&str, &str)] = &[
     ("lab", include_str!("../worlds/lab.toml")),

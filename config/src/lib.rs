@@ -18,6 +18,7 @@ pub mod robot;
 pub mod schema;
 pub mod sections;
 pub mod span;
+pub mod suite;
 pub mod validate;
 pub mod world;
 
@@ -25,4 +26,5 @@ pub use error::ConfigError;
 pub use geom::{Pose, Rect};
 pub use robot::{RobotModel, SensorKind, SensorSpec};
 pub use schema::Config;
+pub use suite::Suite;
 pub use world::World;

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use crate::schema::DriverKind;
 use crate::span::SpanIndex;
 use crate::validate::FieldError;
-use crate::{builtin, Config, ConfigError, RobotModel, World};
+use crate::{builtin, Config, ConfigError, RobotModel, Suite, World};
 
 pub use crate::span::line_col;
 
@@ -327,5 +327,34 @@ impl RobotModel {
     /// the current directory).
     pub fn resolve(name_or_path: &str) -> Result<RobotModel, ConfigError> {
         RobotModel::resolve_in(name_or_path, None)
+    }
+}
+
+impl Suite {
+    /// Parses and validates suite text; `origin` names it in errors.
+    pub fn from_toml_str(src: &str, origin: &str) -> Result<Suite, ConfigError> {
+        let suite: Suite = parse(src, origin)?;
+        suite.validate().map_err(|e| field_error(src, origin, e))?;
+        Ok(suite)
+    }
+
+    /// A shipped suite by name, or else a suite file by path; with the
+    /// directory its relative world and robot paths are taken from (the
+    /// file's; `None` for a shipped suite: the current directory).
+    pub fn resolve(name_or_path: &str) -> Result<(Suite, Option<PathBuf>), ConfigError> {
+        let names: Vec<&str> = builtin::SUITES.iter().map(|(n, _)| *n).collect();
+        match locate(name_or_path, None, builtin::suite(name_or_path), "suite", &names)
+            .map_err(|e| with_key(e, "--suite"))?
+        {
+            Target::Builtin(text) => Ok((
+                Suite::from_toml_str(text, &format!("<shipped suite {name_or_path}>"))?,
+                None,
+            )),
+            Target::File(path) => {
+                let suite = Suite::from_toml_str(&read(&path)?, &path.display().to_string())?;
+                let dir = path.parent().map(Path::to_path_buf);
+                Ok((suite, dir))
+            }
+        }
     }
 }

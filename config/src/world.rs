@@ -61,6 +61,66 @@ impl World {
         }
     }
 
+    /// The world as world-file text (DESIGN §5). Numbers print in their
+    /// shortest exact form, so the file loads back to the same world.
+    pub fn to_toml(&self) -> String {
+        let f = |v: f64| {
+            let t = format!("{v}");
+            if t.contains('.') || t.contains('e') || t.contains("inf") || t.contains("NaN") {
+                t
+            } else {
+                format!("{t}.0")
+            }
+        };
+        let b = self.bounds;
+        // The name as a TOML basic string: quotes and backslashes escaped.
+        let name: String = self
+            .name
+            .chars()
+            .flat_map(|c| match c {
+                '"' | '\\' => vec!['\\', c],
+                c if c.is_control() => format!("\\u{:04X}", c as u32).chars().collect(),
+                c => vec![c],
+            })
+            .collect();
+        let mut out = format!(
+            "name = \"{name}\"\nbounds = [{}, {}, {}, {}]\nstart = [{}, {}, {}]\n",
+            f(b.x0),
+            f(b.y0),
+            f(b.x1),
+            f(b.y1),
+            f(self.start.x),
+            f(self.start.y),
+            f(self.start.theta)
+        );
+        for r in self.obstacle_rects() {
+            out.push_str(&format!(
+                "\n[[obstacle]]\nrect = [{}, {}, {}, {}]\n",
+                f(r.x0),
+                f(r.y0),
+                f(r.x1),
+                f(r.y1)
+            ));
+        }
+        out
+    }
+
+    /// The world scaled by `factor` about the origin: bounds, obstacles and
+    /// the start position (not its heading).
+    pub fn scaled(&self, factor: f64) -> World {
+        let r = |r: Rect| Rect::from([r.x0 * factor, r.y0 * factor, r.x1 * factor, r.y1 * factor]);
+        World {
+            name: self.name.clone(),
+            bounds: r(self.bounds),
+            start: Pose::new(self.start.x * factor, self.start.y * factor, self.start.theta),
+            obstacles: self
+                .obstacles
+                .iter()
+                .map(|o| Obstacle { rect: r(o.rect) })
+                .collect(),
+        }
+    }
+
     /// The obstacle rectangles.
     pub fn obstacle_rects(&self) -> impl Iterator<Item = Rect> + '_ {
         self.obstacles.iter().map(|o| o.rect)
@@ -333,5 +393,18 @@ mod tests {
             }
             other => panic!("expected a Mismatch, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn a_world_prints_to_a_file_that_loads_back_the_same_and_scales() {
+        let lab = World::resolve("lab").expect("built-in");
+        let mut odd = lab.scaled(1.5);
+        odd.name = "lab \"x1.5\" \\ test".into();
+        let back = World::from_toml_str(&odd.to_toml(), "printed").expect("loads");
+        assert_eq!(back, odd);
+        assert_eq!(back.bounds, Rect::from([0.0, 0.0, 1.5, 0.6 * 1.5]));
+        assert_eq!(back.obstacles.len(), lab.obstacles.len());
+        assert_eq!(back.start.theta, lab.start.theta);
+        assert!((back.start.x - 0.15).abs() < 1e-12);
     }
 }
