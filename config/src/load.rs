@@ -343,8 +343,14 @@ impl Suite {
     /// file's; `None` for a shipped suite: the current directory).
     pub fn resolve(name_or_path: &str) -> Result<(Suite, Option<PathBuf>), ConfigError> {
         let names: Vec<&str> = builtin::SUITES.iter().map(|(n, _)| *n).collect();
-        match locate(name_or_path, None, builtin::suite(name_or_path), "suite", &names)
-            .map_err(|e| with_key(e, "--suite"))?
+        match locate(
+            name_or_path,
+            None,
+            builtin::suite(name_or_path),
+            "suite",
+            &names,
+        )
+        .map_err(|e| with_key(e, "--suite"))?
         {
             Target::Builtin(text) => Ok((
                 Suite::from_toml_str(text, &format!("<shipped suite {name_or_path}>"))?,

@@ -193,7 +193,8 @@ impl Suite {
                 "list at least one world, or leave the key out for the suite's",
             )?;
             ensure(
-                v.scale.is_none_or(|s| s.is_finite() && s > 0.0 && s <= 100.0),
+                v.scale
+                    .is_none_or(|s| s.is_finite() && s > 0.0 && s <= 100.0),
                 &key("scale"),
                 "must be a positive factor up to 100",
             )?;
@@ -221,7 +222,8 @@ impl Suite {
                     )?;
                 }
                 ensure(
-                    o.slip.is_none_or(|s| s.is_finite() && (0.0..0.5).contains(&s)),
+                    o.slip
+                        .is_none_or(|s| s.is_finite() && (0.0..0.5).contains(&s)),
                     &key("odometry.slip"),
                     "must be in [0, 0.5)",
                 )?;
@@ -253,7 +255,10 @@ mod tests {
             }
         }
         let (khepera, _) = Suite::resolve("khepera").expect("shipped");
-        let generated = khepera.worlds.iter().filter(|w| w.starts_with("generated:khepera:"));
+        let generated = khepera
+            .worlds
+            .iter()
+            .filter(|w| w.starts_with("generated:khepera:"));
         assert_eq!(generated.count(), 20);
         assert_eq!(khepera.criteria.min_coverage, Some(0.9));
         assert_eq!(khepera.criteria.max_error, Some(0.15));
@@ -263,7 +268,11 @@ mod tests {
     fn bad_suites_are_refused_at_their_key() {
         let base = "name = \"t\"\nduration = 10.0\nworlds = [\"lab\"]\n";
         let bad = [
-            ("name = \"t\"\nduration = -1.0\nworlds = [\"lab\"]\n", "duration", 2),
+            (
+                "name = \"t\"\nduration = -1.0\nworlds = [\"lab\"]\n",
+                "duration",
+                2,
+            ),
             ("name = \"t\"\nduration = 10.0\nworlds = []\n", "worlds", 3),
             (
                 &format!("{base}[criteria]\nmin_coverage = 1.5\n") as &str,
@@ -284,7 +293,9 @@ mod tests {
         ];
         for (text, key, line) in bad {
             match Suite::from_toml_str(text, "s.toml") {
-                Err(crate::ConfigError::Invalid { key: k, line: l, .. }) => {
+                Err(crate::ConfigError::Invalid {
+                    key: k, line: l, ..
+                }) => {
                     assert_eq!((k.as_str(), l), (key, line), "{text}")
                 }
                 other => panic!("{text}: {other:?}"),

@@ -112,7 +112,11 @@ impl World {
         World {
             name: self.name.clone(),
             bounds: r(self.bounds),
-            start: Pose::new(self.start.x * factor, self.start.y * factor, self.start.theta),
+            start: Pose::new(
+                self.start.x * factor,
+                self.start.y * factor,
+                self.start.theta,
+            ),
             obstacles: self
                 .obstacles
                 .iter()

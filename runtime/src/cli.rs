@@ -30,14 +30,16 @@ pub enum Command {
     Render(commands::render::RenderArgs),
     /// Validates a config file: exit 0, or the error and exit 2.
     CheckConfig(commands::check_config::CheckConfigArgs),
-    /// Lists the built-in worlds.
+    /// Lists the built-in worlds, or generates one (`worlds generate`).
     Worlds(commands::worlds::WorldsArgs),
+    /// Many sim runs over a suite of worlds × seeds × variations: a table, a JSON report, a contact sheet.
+    Bench(commands::bench::BenchArgs),
 }
 
 impl Command {
     /// Whether the command sets up logging itself (from its config's `[log]`).
     pub fn configures_logging(&self) -> bool {
-        matches!(self, Command::Run(_) | Command::Sim(_))
+        matches!(self, Command::Run(_) | Command::Sim(_) | Command::Bench(_))
     }
 
     /// Runs the command.
@@ -51,6 +53,7 @@ impl Command {
             Command::Render(a) => commands::render::execute(a),
             Command::CheckConfig(a) => commands::check_config::execute(a),
             Command::Worlds(a) => commands::worlds::execute(a),
+            Command::Bench(a) => commands::bench::execute(a),
         }
     }
 }

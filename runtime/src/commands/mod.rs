@@ -1,5 +1,6 @@
 //! One module per `cogmap` subcommand: its clap arguments and its body.
 
+pub mod bench;
 pub mod check_config;
 pub mod eval_network;
 pub mod ideal;

@@ -44,7 +44,9 @@ use crate::fault::{FaultPlan, Injection};
 use crate::logging;
 
 /// The exploration strategy to compare (paper Fig. 14).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, clap::ValueEnum, Serialize,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Explorer {
     /// Counter-based active exploration (the paper's).
