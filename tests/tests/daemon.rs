@@ -83,6 +83,7 @@ async fn same_seed_same_run_other_seed_other_run() {
     assert_eq!(a.truth.trajectory, b.truth.trajectory);
     let mut a_report = a.report.clone();
     a_report.wall_time_s = b.report.wall_time_s;
+    a_report.speedup = b.report.speedup;
     assert_eq!(a_report, b.report);
     let mut other = config.clone();
     other.sim.seed = 2;

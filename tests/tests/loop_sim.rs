@@ -87,6 +87,7 @@ async fn the_loop_learns_a_map_of_the_lab_and_a_seed_repeats_it() {
     let mut b = again.report.clone();
     a.wall_time_s = 0.0;
     b.wall_time_s = 0.0;
+    (a.speedup, b.speedup) = (0.0, 0.0);
     assert_eq!(a, b);
 }
 

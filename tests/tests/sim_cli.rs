@@ -1,6 +1,6 @@
 //! `cogmap sim` through the real binary: the JSON report carries the
 //! DESIGN §5 fields; the same seed gives the same report (`wall_time_s`
-//! apart); the SVG shows world and trajectory; exceeding the restart
+//! and `speedup` apart); the SVG shows world and trajectory; exceeding the restart
 //! intensity with `--inject-panic` exits 70 after writing the report;
 //! malformed arguments exit 2.
 
@@ -114,6 +114,14 @@ fn the_report_has_the_design_fields_and_the_same_seed_gives_the_same_report() {
         ("utility_curve", Value::is_array),
         ("collisions", Value::is_u64),
         ("escalated", Value::is_boolean),
+        ("coverage_curve", Value::is_array),
+        ("error_curve", Value::is_array),
+        ("time_to_coverage", Value::is_object),
+        ("distance_to_coverage", Value::is_object),
+        ("modelling", Value::is_object),
+        ("p_min", Value::is_u64),
+        ("partitions_over_p_min", Value::is_f64),
+        ("speedup", Value::is_f64),
     ] {
         assert!(check(&a[key]), "field {key} missing or mistyped in {a:#}");
     }
@@ -151,6 +159,8 @@ fn the_report_has_the_design_fields_and_the_same_seed_gives_the_same_report() {
     let mut a_same = a.clone();
     a_same["wall_time_s"] = Value::Null;
     b["wall_time_s"] = Value::Null;
+    a_same["speedup"] = Value::Null;
+    b["speedup"] = Value::Null;
     assert_eq!(a_same, b, "same seed, different report");
     let c = run("c.json", "4");
     assert_ne!(a["distance_m"], c["distance_m"], "the seed has no effect");
