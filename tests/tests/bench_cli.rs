@@ -211,6 +211,63 @@ fn a_bench_run_is_the_sim_run_of_its_seed() {
 }
 
 #[test]
+fn explorers_are_compared_with_curves() {
+    let dir = scratch_dir("bench-explorers");
+    std::fs::write(
+        dir.join("one.toml"),
+        "name = \"one\"\nrobot = \"khepera\"\nduration = 200.0\nworlds = [\"lab\"]\n",
+    )
+    .expect("suite");
+    let out = cogmap_in(
+        &dir,
+        &[
+            "bench",
+            "--suite",
+            "one.toml",
+            "--seeds",
+            "2",
+            "--explorer",
+            "active,random",
+            "--report",
+            "r.json",
+            "--svg",
+            "s.svg",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).expect("r"))
+        .expect("JSON");
+    assert_eq!(r["explorers"], serde_json::json!(["active", "random"]));
+    let runs = r["runs"].as_array().expect("runs");
+    assert_eq!(runs.len(), 4);
+    for e in ["active", "random"] {
+        assert_eq!(runs.iter().filter(|x| x["explorer"] == e).count(), 2, "{e}");
+        assert_eq!(
+            runs.iter()
+                .filter(|x| x["explorer"] == e && x["report"]["explorer"] == e)
+                .count(),
+            2
+        );
+    }
+    let groups = r["summary"]["groups"].as_array().expect("groups");
+    assert_eq!(groups.len(), 2);
+    for g in groups {
+        // Coverage quartiles every 10 s from 0 to 200 s.
+        assert_eq!(
+            g["coverage_band"].as_array().expect("band").len(),
+            21,
+            "{g}"
+        );
+        assert!(g.get("utility_band").is_some());
+    }
+    let svg = std::fs::read_to_string(dir.join("s.svg")).expect("svg");
+    assert_eq!(svg.matches("class=\"curves\"").count(), 1);
+    assert_eq!(svg.matches("class=\"plot\"").count(), 2);
+    assert_eq!(svg.matches("class=\"thumbnail\"").count(), 4);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_bad_suite_exits_2_at_its_line() {
     let dir = scratch_dir("bench-bad");
     std::fs::write(

@@ -145,6 +145,11 @@ pub struct GroupSummary {
     pub incoherencies: u32,
     /// Modelling outcomes, all runs together: `modelled` and each abort cause.
     pub modelling: BTreeMap<String, u32>,
+    /// Coverage(t) over the seeds: `[t_s, q25, median, q75]` every 10 simulated s.
+    pub coverage_band: Vec<[f64; 4]>,
+    /// U_m(t) over the seeds (each run's last value at or before t, from
+    /// the first target selection on): `[t_s, q25, median, q75]`.
+    pub utility_band: Vec<[f64; 4]>,
 }
 
 /// The suite's summary.
@@ -257,6 +262,43 @@ pub fn spread(values: impl IntoIterator<Item = f64>) -> Option<Spread> {
     })
 }
 
+/// The `q`-quantile of sorted values (linear between order statistics).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (pos - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+/// A curve's last value at or before `t` (None before its first point).
+fn value_at(curve: &[[f64; 2]], t: f64) -> Option<f64> {
+    let n = curve.partition_point(|p| p[0] <= t);
+    (n > 0).then(|| curve[n - 1][1])
+}
+
+/// The quartiles over the runs of a figure on the coverage curves' time
+/// grid; times where no run has a finite value are left out.
+fn band(reports: &[&SimReport], figure: impl Fn(&SimReport, f64) -> Option<f64>) -> Vec<[f64; 4]> {
+    let grid: Vec<f64> = reports
+        .iter()
+        .max_by_key(|r| r.coverage_curve.len())
+        .map(|r| r.coverage_curve.iter().map(|p| p[0]).collect())
+        .unwrap_or_default();
+    grid.into_iter()
+        .filter_map(|t| {
+            let mut v: Vec<f64> = reports
+                .iter()
+                .filter_map(|r| figure(r, t))
+                .filter(|x| x.is_finite())
+                .collect();
+            if v.is_empty() {
+                return None;
+            }
+            v.sort_by(f64::total_cmp);
+            Some([t, quantile(&v, 0.25), quantile(&v, 0.5), quantile(&v, 0.75)])
+        })
+        .collect()
+}
+
 /// The summary of the runs: per world × variation × explorer in the order
 /// first met, and over all.
 pub fn summarize(runs: &[RunRecord]) -> Summary {
@@ -303,6 +345,8 @@ pub fn summarize(runs: &[RunRecord]) -> Summary {
                 speedup: spread(reports.iter().map(|r| r.speedup)),
                 incoherencies: reports.iter().map(|r| r.modelling.incoherencies).sum(),
                 modelling,
+                coverage_band: band(&reports, |r, t| value_at(&r.coverage_curve, t)),
+                utility_band: band(&reports, |r, t| value_at(&r.utility_curve, t)),
             }
         })
         .collect();
@@ -795,17 +839,174 @@ fn escape(text: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// Colours of the explorers in the curves.
+fn explorer_colour(e: Explorer) -> &'static str {
+    match e {
+        Explorer::Active => "#1f5fbf",
+        Explorer::Random => "#d0651a",
+    }
+}
+
+/// One plot of a figure over time: the median line and the interquartile
+/// band per explorer, with axes, ticks, units and a legend.
+fn plot(
+    out: &mut String,
+    (x, y, w, h): (f64, f64, f64, f64),
+    title: &str,
+    y_label: &str,
+    series: &[(Explorer, &[[f64; 4]])],
+) {
+    let t_max = series
+        .iter()
+        .flat_map(|(_, b)| b.iter().map(|p| p[0]))
+        .fold(0.0_f64, f64::max)
+        .max(1.0);
+    let v_max = series
+        .iter()
+        .flat_map(|(_, b)| b.iter().map(|p| p[3]))
+        .fold(0.0_f64, f64::max);
+    let v_max = if v_max > 0.0 { v_max } else { 1.0 };
+    let (px, py, pw, ph) = (x + 50.0, y + 20.0, w - 60.0, h - 50.0);
+    let sx = |t: f64| px + t / t_max * pw;
+    let sy = |v: f64| py + ph - (v / v_max).clamp(0.0, 1.0) * ph;
+    out.push_str(&format!(
+        "<g class=\"plot\">\n<text x=\"{px}\" y=\"{}\" font-family=\"sans-serif\" font-size=\"12\">{}</text>\n\
+         <rect x=\"{px}\" y=\"{py}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#333\"/>\n",
+        y + 14.0,
+        escape(title)
+    ));
+    for k in 0..=4 {
+        let f = f64::from(k) / 4.0;
+        out.push_str(&format!(
+            "<text x=\"{}\" y=\"{}\" font-family=\"sans-serif\" font-size=\"9\" text-anchor=\"middle\">{:.0}</text>\n\
+             <text x=\"{}\" y=\"{}\" font-family=\"sans-serif\" font-size=\"9\" text-anchor=\"end\">{}</text>\n",
+            px + f * pw,
+            py + ph + 11.0,
+            f * t_max,
+            px - 3.0,
+            py + ph - f * ph + 3.0,
+            compact(f * v_max)
+        ));
+    }
+    out.push_str(&format!(
+        "<text x=\"{}\" y=\"{}\" font-family=\"sans-serif\" font-size=\"10\" text-anchor=\"middle\">simulated time (s)</text>\n\
+         <text x=\"{}\" y=\"{}\" font-family=\"sans-serif\" font-size=\"10\" text-anchor=\"middle\" transform=\"rotate(-90 {} {})\">{}</text>\n",
+        px + 0.5 * pw,
+        py + ph + 24.0,
+        x + 12.0,
+        py + 0.5 * ph,
+        x + 12.0,
+        py + 0.5 * ph,
+        escape(y_label)
+    ));
+    for (i, (explorer, b)) in series.iter().enumerate() {
+        let colour = explorer_colour(*explorer);
+        if !b.is_empty() {
+            let point = |t: f64, v: f64| format!("{:.1},{:.1}", sx(t), sy(v));
+            let upper: Vec<String> = b.iter().map(|p| point(p[0], p[3])).collect();
+            let lower: Vec<String> = b.iter().rev().map(|p| point(p[0], p[1])).collect();
+            let median: Vec<String> = b.iter().map(|p| point(p[0], p[2])).collect();
+            out.push_str(&format!(
+                "<polygon class=\"band\" points=\"{} {}\" fill=\"{colour}\" fill-opacity=\"0.2\" stroke=\"none\"/>\n\
+                 <polyline class=\"median\" points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>\n",
+                upper.join(" "),
+                lower.join(" "),
+                median.join(" ")
+            ));
+        }
+        let ly = py + 10.0 + 12.0 * i as f64;
+        out.push_str(&format!(
+            "<line x1=\"{}\" y1=\"{ly}\" x2=\"{}\" y2=\"{ly}\" stroke=\"{colour}\" stroke-width=\"2\"/>\n\
+             <text x=\"{}\" y=\"{}\" font-family=\"sans-serif\" font-size=\"10\">{} (median, quartiles)</text>\n",
+            px + pw - 150.0,
+            px + pw - 135.0,
+            px + pw - 130.0,
+            ly + 3.0,
+            format!("{explorer:?}").to_lowercase()
+        ));
+    }
+    out.push_str("</g>\n");
+}
+
+/// A tick label: plain for ordinary values, exponent form for huge or tiny ones.
+fn compact(v: f64) -> String {
+    if v == 0.0 || (0.01..10_000.0).contains(&v.abs()) {
+        format!("{v:.2}")
+    } else {
+        format!("{v:.1e}")
+    }
+}
+
+/// The curves (paper Fig. 14): per world and variation, U_m(t) and
+/// coverage(t), one colour per explorer; with the height they take.
+pub fn curves(summary: &Summary) -> (String, f64) {
+    const PLOT_W: f64 = 520.0;
+    const PLOT_H: f64 = 200.0;
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for g in &summary.groups {
+        let key = (g.world.clone(), g.variation.clone());
+        if !keys.contains(&key) {
+            keys.push(key);
+        }
+    }
+    let mut out = String::from("<g class=\"curves\">\n");
+    for (row, (world, variation)) in keys.iter().enumerate() {
+        let groups: Vec<&GroupSummary> = summary
+            .groups
+            .iter()
+            .filter(|g| &g.world == world && &g.variation == variation)
+            .collect();
+        let y = row as f64 * PLOT_H;
+        let utility: Vec<(Explorer, &[[f64; 4]])> = groups
+            .iter()
+            .map(|g| (g.explorer, g.utility_band.as_slice()))
+            .collect();
+        let coverage: Vec<(Explorer, &[[f64; 4]])> = groups
+            .iter()
+            .map(|g| (g.explorer, g.coverage_band.as_slice()))
+            .collect();
+        plot(
+            &mut out,
+            (0.0, y, PLOT_W, PLOT_H),
+            &format!("{world} / {variation}: U_m(t)"),
+            "U_m (mean exploration utility)",
+            &utility,
+        );
+        plot(
+            &mut out,
+            (PLOT_W, y, PLOT_W, PLOT_H),
+            &format!("{world} / {variation}: coverage(t)"),
+            "coverage (fraction of the bounds)",
+            &coverage,
+        );
+    }
+    out.push_str("</g>\n");
+    (out, keys.len() as f64 * PLOT_H)
+}
+
 /// The contact sheet: one thumbnail per run (the learned map over the true
 /// world, as `cogmap sim --svg` draws it), labelled, in plan order.
 pub fn contact_sheet(suite: &str, runs: &[RunRecord], thumbnails: &[Option<String>]) -> String {
+    contact_sheet_with(suite, runs, thumbnails, None)
+}
+
+/// The contact sheet, with the curves of `summary` above it when given.
+pub fn contact_sheet_with(
+    suite: &str,
+    runs: &[RunRecord],
+    thumbnails: &[Option<String>],
+    summary: Option<&Summary>,
+) -> String {
     const COLUMNS: usize = 6;
     const CELL_W: f64 = 260.0;
     const THUMB_H: f64 = 200.0;
     const LABEL_H: f64 = 34.0;
     const TITLE_H: f64 = 30.0;
     let rows = runs.len().div_ceil(COLUMNS).max(1);
+    let (curves_svg, curves_h) = summary.map(curves).unwrap_or_default();
     let width = COLUMNS as f64 * CELL_W;
-    let height = TITLE_H + rows as f64 * (THUMB_H + LABEL_H);
+    let top = TITLE_H + curves_h;
+    let height = top + rows as f64 * (THUMB_H + LABEL_H);
     let mut out = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" \
          viewBox=\"0 0 {width} {height}\">\n<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>\n\
@@ -813,12 +1014,14 @@ pub fn contact_sheet(suite: &str, runs: &[RunRecord], thumbnails: &[Option<Strin
         escape(suite),
         runs.len()
     );
+    if curves_h > 0.0 {
+        out.push_str(&format!(
+            "<g transform=\"translate(0 {TITLE_H})\">\n{curves_svg}</g>\n"
+        ));
+    }
     for (i, (run, thumb)) in runs.iter().zip(thumbnails).enumerate() {
         let (col, row) = (i % COLUMNS, i / COLUMNS);
-        let (x, y) = (
-            col as f64 * CELL_W,
-            TITLE_H + row as f64 * (THUMB_H + LABEL_H),
-        );
+        let (x, y) = (col as f64 * CELL_W, top + row as f64 * (THUMB_H + LABEL_H));
         out.push_str(&format!(
             "<g class=\"thumbnail\" data-run=\"{i}\" data-pass=\"{}\">\n",
             run.pass
@@ -919,9 +1122,11 @@ pub fn execute(args: &BenchArgs) -> Result<(), CommandError> {
         write_file(path, &(json + "\n"))?;
     }
     if let Some(path) = &args.svg {
+        // The curves of paper Fig. 14 when explorers are compared.
+        let summary = (report.explorers.len() > 1).then_some(&report.summary);
         write_file(
             path,
-            &contact_sheet(&report.suite, &report.runs, &thumbnails),
+            &contact_sheet_with(&report.suite, &report.runs, &thumbnails, summary),
         )?;
     }
     Ok(())
@@ -1060,6 +1265,40 @@ mod tests {
         assert_eq!(maze.error.map(|e| e.median), Some(0.5));
         assert_eq!(maze.time_to_90, None);
         assert_eq!(spread(Vec::<f64>::new()), None);
+    }
+
+    #[test]
+    fn bands_are_quartiles_over_the_seeds_on_the_curve_grid() {
+        let mut runs = Vec::new();
+        for (seed, (c, u)) in [(0.2, 1.0), (0.4, 2.0), (0.6, 3.0), (0.8, 4.0)]
+            .into_iter()
+            .enumerate()
+        {
+            let mut r = report(0.1, c, None);
+            r.coverage_curve = vec![[0.0, 0.0], [10.0, c], [20.0, c]];
+            // U_m exists from the first selection (t = 15) on.
+            r.utility_curve = vec![[15.0, u], [17.0, 2.0 * u]];
+            runs.push(record("lab", seed as u64 + 1, &KHEPERA, r));
+        }
+        let s = summarize(&runs);
+        let g = &s.groups[0];
+        assert_eq!(g.coverage_band.len(), 3);
+        let [t, q25, median, q75] = g.coverage_band[1];
+        assert_eq!(t, 10.0);
+        assert!((median - 0.5).abs() < 1e-12, "{median}");
+        assert!(
+            (q25 - 0.35).abs() < 1e-12 && (q75 - 0.65).abs() < 1e-12,
+            "{q25} {q75}"
+        );
+        // Before t = 15 no run has U_m: the band starts at 20 s with each run's last value.
+        assert_eq!(g.utility_band.len(), 1);
+        assert_eq!(g.utility_band[0][0], 20.0);
+        assert!((g.utility_band[0][2] - 5.0).abs() < 1e-12);
+        let (svg, height) = curves(&s);
+        assert_eq!(svg.matches("class=\"plot\"").count(), 2);
+        assert_eq!(svg.matches("class=\"median\"").count(), 2);
+        assert!(svg.contains("simulated time (s)") && svg.contains("active (median, quartiles)"));
+        assert!(height > 0.0);
     }
 
     #[test]
