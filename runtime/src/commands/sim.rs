@@ -464,6 +464,8 @@ pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError>
         // directory, not to the config file's.
         config.sim.world = match cogmap_config::builtin::world(world) {
             Some(_) => world.clone(),
+            // A generated world (`generated:ROBOT:SEED`) is no path.
+            None if world.starts_with("generated:") => world.clone(),
             None => std::path::absolute(world)
                 .map(|p| p.display().to_string())
                 .unwrap_or_else(|_| world.clone()),
