@@ -319,6 +319,23 @@ fn generated_worlds_are_deterministic_and_load() {
         "{}",
         String::from_utf8_lossy(&ideal.stdout)
     );
+    // `generated:ROBOT:SEED` names the same world wherever a world is named.
+    let sim = cogmap_in(
+        &dir,
+        &[
+            "sim",
+            "--world",
+            "generated:khepera:5",
+            "--duration",
+            "20",
+            "--report",
+            "g.json",
+        ],
+    );
+    assert!(sim.status.success(), "{}", stderr(&sim));
+    let g: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("g.json")).expect("g"))
+        .expect("JSON");
+    assert_eq!(g["world"], "generated-khepera-5");
     let bad = cogmap_in(
         &dir,
         &["worlds", "generate", "--robot", "r2d2", "--seed", "1"],
