@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use crate::schema::DriverKind;
 use crate::span::SpanIndex;
 use crate::validate::FieldError;
-use crate::{builtin, Config, ConfigError, RobotModel, World};
+use crate::{builtin, Config, ConfigError, RobotModel, Suite, World};
 
 pub use crate::span::line_col;
 
@@ -138,9 +138,30 @@ fn locate(
 }
 
 impl World {
-    /// A built-in world by name, or else a world file by path, relative
-    /// paths taken from `base_dir` (the current directory when `None`).
+    /// A built-in world by name, a generated one (`generated:ROBOT:SEED`,
+    /// see [`crate::generate`]), or else a world file by path, relative
+    /// paths (of the file or of the generator's robot file) taken from
+    /// `base_dir` (the current directory when `None`).
     pub fn resolve_in(name_or_path: &str, base_dir: Option<&Path>) -> Result<World, ConfigError> {
+        if let Some(spec) = name_or_path.strip_prefix("generated:") {
+            let unknown = |message: String| ConfigError::Unknown {
+                origin: "config".into(),
+                key: "sim.world".into(),
+                message,
+            };
+            let (robot, seed) = spec.rsplit_once(':').ok_or_else(|| {
+                unknown(format!(
+                    "`{name_or_path}`: a generated world is `generated:ROBOT:SEED` (e.g. generated:khepera:3)"
+                ))
+            })?;
+            let seed: u64 = seed.parse().map_err(|_| {
+                unknown(format!(
+                    "`{name_or_path}`: the seed `{seed}` is not a whole number"
+                ))
+            })?;
+            let model = RobotModel::resolve_in(robot, base_dir)?;
+            return Ok(crate::generate::generate(&model, seed));
+        }
         match locate(
             name_or_path,
             base_dir,
@@ -306,5 +327,40 @@ impl RobotModel {
     /// the current directory).
     pub fn resolve(name_or_path: &str) -> Result<RobotModel, ConfigError> {
         RobotModel::resolve_in(name_or_path, None)
+    }
+}
+
+impl Suite {
+    /// Parses and validates suite text; `origin` names it in errors.
+    pub fn from_toml_str(src: &str, origin: &str) -> Result<Suite, ConfigError> {
+        let suite: Suite = parse(src, origin)?;
+        suite.validate().map_err(|e| field_error(src, origin, e))?;
+        Ok(suite)
+    }
+
+    /// A shipped suite by name, or else a suite file by path; with the
+    /// directory its relative world and robot paths are taken from (the
+    /// file's; `None` for a shipped suite: the current directory).
+    pub fn resolve(name_or_path: &str) -> Result<(Suite, Option<PathBuf>), ConfigError> {
+        let names: Vec<&str> = builtin::SUITES.iter().map(|(n, _)| *n).collect();
+        match locate(
+            name_or_path,
+            None,
+            builtin::suite(name_or_path),
+            "suite",
+            &names,
+        )
+        .map_err(|e| with_key(e, "--suite"))?
+        {
+            Target::Builtin(text) => Ok((
+                Suite::from_toml_str(text, &format!("<shipped suite {name_or_path}>"))?,
+                None,
+            )),
+            Target::File(path) => {
+                let suite = Suite::from_toml_str(&read(&path)?, &path.display().to_string())?;
+                let dir = path.parent().map(Path::to_path_buf);
+                Ok((suite, dir))
+            }
+        }
     }
 }
