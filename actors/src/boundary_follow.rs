@@ -164,9 +164,9 @@ impl ModellerParams {
         ModellerParams {
             epsilon: map.epsilon,
             sampling_window: map.sampling_window,
-            point_sigma: map.point_sigma,
+            point_sigma: map.point_sigma_for(cell_size),
             acceptance: LineAcceptance::from_config(map),
-            d_epsilon: map.d_epsilon,
+            d_epsilon: map.d_epsilon_for(cell_size),
             cell_size,
             reach: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
             approach_speed: model.drive.max_speed * motion.cruise_speed_fraction,

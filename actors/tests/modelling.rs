@@ -24,8 +24,8 @@ use cogmap_drivers::sim::Simulator;
 fn robot_settings(model: &RobotModel) -> (MapSection, Duration) {
     if model.name == "nomad200" {
         let map = MapSection {
-            d_epsilon: 0.2,
-            point_sigma: 0.065,
+            d_epsilon: Some(0.2),
+            point_sigma: Some(0.065),
             ..MapSection::default()
         };
         (map, Duration::from_millis(200))

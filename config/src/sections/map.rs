@@ -25,16 +25,19 @@ pub enum PartitionStrategy {
 #[serde(deny_unknown_fields, default)]
 pub struct MapSection {
     /// A new line closer than this (metres) to an existing line of the same
-    /// orientation is moved onto it (the paper's d_ε).
-    pub d_epsilon: f64,
+    /// orientation is moved onto it (the paper's d_ε). Unset: 1.5 local-grid
+    /// cells of the robot (1.5 cm for the Khepera, 20 cm for the Nomad 200):
+    /// a fit is good to about a cell, and two faces of a wall thicker than
+    /// this stay two lines.
+    pub d_epsilon: Option<f64>,
     /// A local-grid cell is a boundary cell when P(occ) > 1 − epsilon.
     pub epsilon: f64,
     /// Width of the sampling window, in local-grid cells: how many columns
     /// along the boundary give one point each to the line fit.
     pub sampling_window: usize,
     /// Standard deviation of one boundary point across the line, metres
-    /// (the σ_i of the χ² fit; about half a local-grid cell).
-    pub point_sigma: f64,
+    /// (the σ_i of the χ² fit). Unset: half a local-grid cell of the robot.
+    pub point_sigma: Option<f64>,
     /// A fit with fewer points is not accepted.
     pub min_line_points: usize,
     /// A fit whose goodness Q is below this is rejected (NR: Q < 0.001 reject).
@@ -55,10 +58,10 @@ pub struct MapSection {
 impl Default for MapSection {
     fn default() -> Self {
         MapSection {
-            d_epsilon: 0.03,
+            d_epsilon: None,
             epsilon: 0.1,
             sampling_window: 6,
-            point_sigma: 0.005,
+            point_sigma: None,
             min_line_points: 4,
             min_goodness: 0.001,
             max_slope: 0.15,
@@ -70,14 +73,28 @@ impl Default for MapSection {
 }
 
 impl MapSection {
+    /// d_ε for a robot whose local grid has cells of `cell_size` metres:
+    /// the configured value, or 1.5 cells.
+    pub fn d_epsilon_for(&self, cell_size: f64) -> f64 {
+        self.d_epsilon.unwrap_or(1.5 * cell_size)
+    }
+
+    /// σ of a boundary point for cells of `cell_size` metres: the
+    /// configured value, or half a cell.
+    pub fn point_sigma_for(&self, cell_size: f64) -> f64 {
+        self.point_sigma.unwrap_or(0.5 * cell_size)
+    }
+
     /// Checks every value; the loader reports the error at the key's position.
     pub fn validate(&self) -> Result<(), FieldError> {
         let finite_non_negative = |v: f64| v.is_finite() && v >= 0.0;
-        ensure(
-            finite_non_negative(self.d_epsilon),
-            "d_epsilon",
-            format!("must be a finite distance >= 0 m, got {}", self.d_epsilon),
-        )?;
+        if let Some(d) = self.d_epsilon {
+            ensure(
+                finite_non_negative(d),
+                "d_epsilon",
+                format!("must be a finite distance >= 0 m, got {d}"),
+            )?;
+        }
         ensure(
             self.epsilon > 0.0 && self.epsilon < 0.5,
             "epsilon",
@@ -88,11 +105,13 @@ impl MapSection {
             "sampling_window",
             format!("must be at least 2 cells, got {}", self.sampling_window),
         )?;
-        ensure(
-            self.point_sigma.is_finite() && self.point_sigma > 0.0,
-            "point_sigma",
-            format!("must be a finite distance > 0 m, got {}", self.point_sigma),
-        )?;
+        if let Some(sigma) = self.point_sigma {
+            ensure(
+                sigma.is_finite() && sigma > 0.0,
+                "point_sigma",
+                format!("must be a finite distance > 0 m, got {sigma}"),
+            )?;
+        }
         ensure(
             self.min_line_points >= 3,
             "min_line_points",
@@ -150,7 +169,7 @@ mod tests {
         };
         assert_eq!(s.validate().unwrap_err().key, "min_line_points");
         let s = MapSection {
-            d_epsilon: f64::NAN,
+            d_epsilon: Some(f64::NAN),
             ..MapSection::default()
         };
         assert_eq!(s.validate().unwrap_err().key, "d_epsilon");
@@ -160,7 +179,7 @@ mod tests {
     fn strategy_parses_from_toml() {
         let s: MapSection = toml::from_str("strategy = \"minimal\"\nd_epsilon = 0.2").unwrap();
         assert_eq!(s.strategy, PartitionStrategy::Minimal);
-        assert_eq!(s.d_epsilon, 0.2);
+        assert_eq!(s.d_epsilon, Some(0.2));
         assert!(toml::from_str::<MapSection>("bogus = 1").is_err());
     }
 }
