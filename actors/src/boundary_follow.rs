@@ -1351,12 +1351,12 @@ mod tests {
 
     #[test]
     fn new_lines_align_with_the_maps_lines_within_d_epsilon() {
-        // The map already has the block's bottom edge 2 cm lower (< d_ε = 3 cm)
+        // The map already has the block's bottom edge 1 cm lower (< d_ε = 1.5 cm)
         // and a vertical line far from any edge.
         let known = vec![
             AxisLine {
                 orientation: Orientation::Horizontal,
-                offset: 0.38,
+                offset: 0.39,
                 from: 0.0,
                 to: 1.0,
             },
@@ -1372,7 +1372,7 @@ mod tests {
         trace(&mut modeller, &mut scene, &AROUND[..2]);
         let lines = modeller.lines();
         assert_eq!(lines.len(), 2);
-        assert_eq!(lines[0].offset, 0.38, "aligned with the map's line");
+        assert_eq!(lines[0].offset, 0.39, "aligned with the map's line");
         assert!(
             (lines[1].offset - 0.60).abs() <= 0.003,
             "kept: {}",
