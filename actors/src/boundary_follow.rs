@@ -825,6 +825,18 @@ impl ObstacleModeller {
         })
     }
 
+    /// Whether `line` is line `k` of this trace seen again: parallel and
+    /// within 2 d_ε. The closing tests use it beside d_ε alignment: the
+    /// first line, fitted from a grid integrated while the robot stood
+    /// still, is the least accurate one, and a trace that came round to it
+    /// just beyond d_ε would circle the obstacle again.
+    fn meets_trace_line(&self, line: &AxisLine, k: usize) -> bool {
+        self.lines.get(k).is_some_and(|l| {
+            l.orientation == line.orientation
+                && (l.offset - line.offset).abs() <= 2.0 * self.params.d_epsilon
+        })
+    }
+
     /// Aligns a line (d_ε), checks it against the previous one, applies the
     /// closing test and appends it.
     fn add_line(&mut self, line: AxisLine) -> Step {
@@ -858,7 +870,7 @@ impl ObstacleModeller {
             }
         }
         if let Some(first_again) = self.closing.take() {
-            if with == Some(1) {
+            if with == Some(1) || self.meets_trace_line(&line, 1) {
                 return match polygon_from_lines(&self.lines) {
                     Ok(polygon) => match self
                         .path_fits(&polygon)
@@ -880,7 +892,14 @@ impl ObstacleModeller {
             // The first test passed by coincidence (a collinear edge): trace on.
             self.lines.push(first_again);
         }
-        if self.lines.len() >= 4 && with == Some(0) {
+        let back_at_start = self.path.get(self.trace_path_start).is_some_and(|&(x, y)| {
+            self.path
+                .last()
+                .is_some_and(|&(px, py)| (px - x).hypot(py - y) <= self.params.max_corner_distance)
+        });
+        if self.lines.len() >= 4
+            && (with == Some(0) || (back_at_start && self.meets_trace_line(&line, 0)))
+        {
             self.closing = Some(line);
             return Step::NOTHING;
         }

@@ -197,7 +197,12 @@ fn khepera_in_clutter_aborts_rather_than_reporting_a_wrong_outline() {
         match model_episode("khepera", &world, seed, Duration::from_secs(300)) {
             ModellingOutcome::Modelled(m) => {
                 let err = corner_error(&m, &table);
-                assert_eq!(m.polygon.vertices().len(), 4, "seed {seed}");
+                assert_eq!(
+                    m.polygon.vertices().len(),
+                    4,
+                    "seed {seed}: {:?}",
+                    m.polygon.vertices()
+                );
                 assert!(
                     err <= KHEPERA_TOLERANCE,
                     "seed {seed}: wrong outline, error {err:.3} m"
