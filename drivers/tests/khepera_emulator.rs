@@ -235,6 +235,8 @@ async fn every_other_command_gets_its_reply() {
         .request(Command::SetSpeed { left: 3, right: -4 })
         .await
         .expect("D");
+    // `E` reports what the wheels measured over the last control period.
+    tokio::time::sleep(Duration::from_millis(50)).await;
     assert_eq!(
         driver.request(Command::ReadSpeed).await.expect("E"),
         Reply::Speed { left: 3, right: -4 }
@@ -253,6 +255,80 @@ async fn every_other_command_gets_its_reply() {
         panic!("O answered with another reply");
     };
     assert!(values.iter().all(|&v| v <= 1023));
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_emulated_robot_obeys_the_hardware_limit_not_the_daemons_max_speed() {
+    let (mut driver, emulator) = connect(simulator(9, exact()), 115_200).await;
+    // 127 units = 1.016 m/s, ten times the model's working max_speed (0.1 m/s,
+    // which the driver enforces on velocity commands, not the robot).
+    driver
+        .request(Command::SetSpeed {
+            left: 127,
+            right: 127,
+        })
+        .await
+        .expect("D");
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    assert_eq!(
+        driver.request(Command::ReadSpeed).await.expect("E"),
+        Reply::Speed {
+            left: 127,
+            right: 127
+        }
+    );
+    let Reply::Position { left, .. } = driver.request(Command::ReadPosition).await.expect("H")
+    else {
+        panic!("H answered with another reply");
+    };
+    // 127 pulses per 10 ms for ≥ 0.2 s.
+    assert!(left >= 2_540, "{left} pulses");
+    let Reply::MotionStatus { left, .. } =
+        driver.request(Command::ReadMotionStatus).await.expect("K")
+    else {
+        panic!("K answered with another reply");
+    };
+    assert_eq!(left.mode, ControlMode::Speed);
+    assert!(left.target_reached && left.error == 0, "{left:?}");
+    assert!(emulator.with_simulator(|s| s.true_pose().x) > 0.3);
+}
+
+#[tokio::test(start_paused = true)]
+async fn driven_into_a_wall_the_wheels_stall_and_e_and_k_say_so() {
+    let (mut driver, emulator) = connect(simulator(10, exact()), 115_200).await;
+    driver
+        .request(Command::SetSpeed { left: 40, right: 40 })
+        .await
+        .expect("D");
+    // 0.32 m/s against a wall 0.87 m ahead (less the body radius): there
+    // after 3 s, and pushing.
+    tokio::time::sleep(Duration::from_secs(4)).await;
+    let Reply::Position { left: a, .. } = driver.request(Command::ReadPosition).await.expect("H")
+    else {
+        panic!("H answered with another reply");
+    };
+    // (The emulator integrates the simulator when a request arrives.)
+    assert!(emulator.with_simulator(|s| s.in_contact()), "at the wall");
+    assert_eq!(
+        driver.request(Command::ReadSpeed).await.expect("E"),
+        Reply::Speed { left: 0, right: 0 },
+        "E reports the measured speed, not the commanded 40"
+    );
+    let Reply::MotionStatus { left, right } =
+        driver.request(Command::ReadMotionStatus).await.expect("K")
+    else {
+        panic!("K answered with another reply");
+    };
+    for wheel in [left, right] {
+        assert_eq!(wheel.mode, ControlMode::Speed);
+        assert!(!wheel.target_reached, "a stalled wheel: {wheel:?}");
+        assert_eq!(wheel.error, 40);
+    }
+    let Reply::Position { left: b, .. } = driver.request(Command::ReadPosition).await.expect("H")
+    else {
+        panic!("H answered with another reply");
+    };
+    assert_eq!(a, b, "the counters froze");
 }
 
 #[tokio::test(start_paused = true)]

@@ -6,10 +6,22 @@
 //! `N` from the IR readings (rounded, 0–1023), `H` from the encoder counts
 //! of the simulated wheels (32-bit, wrapping, offset by `G`), `D` sets the
 //! wheel speeds, `C` moves the wheels to counter targets with a 100 Hz
-//! position controller, `E`/`K` report speeds and controller status, `L`
-//! switches LEDs, `B` gives versions, `O` gives ambient light (the simulator
-//! has no light model: a constant dark-room level). A malformed command gets
-//! `z,Protocol error`.
+//! position controller, `L` switches LEDs, `B` gives versions, `O` gives
+//! ambient light (the simulator has no light model: a constant dark-room
+//! level). A malformed command gets `z,Protocol error`.
+//!
+//! `E` reports the wheels' *measured* speed over the last physics step, not
+//! the commanded one: driven into a wall the wheels stall and `E` says
+//! `e,0,0` while `H` stands still. `K` follows the actual motion too: in
+//! speed mode its error field is commanded − measured speed and the target
+//! flag is clear while they differ (a stall); in position mode it is the
+//! remaining counter distance. `K`'s mode flag is 1 = position mode, 0 =
+//! speed mode, after Player's REB driver (see [`ControlMode`]).
+//!
+//! The emulated robot obeys the hardware's limits only: `D` accepts up to
+//! ±127 units (the parser refuses more, with `z`) and the wheels turn at
+//! that speed. The model's working `max_speed`/`max_turn_rate` are the
+//! host's business: [`super::KheperaDriver`] limits its velocity commands.
 //!
 //! Wire time is modelled: after a request line arrives the emulator waits
 //! the time its characters took on the line (11 bits each at the baud rate,
@@ -41,7 +53,6 @@ use super::protocol::{
     wire_time, Command, ControlMode, LedAction, Reply, WheelStatus, MAX_SENSOR_VALUE, MAX_SPEED,
     SENSOR_COUNT,
 };
-use crate::robot::VelocityCmd;
 use crate::sim::kinematics::Drive;
 use crate::sim::Simulator;
 
@@ -175,16 +186,6 @@ impl EmulatorHandle {
                 "emulator task failed: {e}"
             )))),
         }
-    }
-}
-
-/// Wheel speeds in units as the body velocity the simulator takes; the
-/// simulator's own quantization gives the same units back.
-fn units_to_velocity(units: [i64; 2], speed_unit: f64, wheel_base: f64) -> VelocityCmd {
-    let [l, r] = units.map(|u| u as f64 * speed_unit);
-    VelocityCmd {
-        v: 0.5 * (l + r),
-        omega: (r - l) / wheel_base,
     }
 }
 
@@ -344,9 +345,8 @@ impl KheperaEmulator {
                     (self.state.target[i] - counts[i])
                         .clamp(-POSITION_MODE_SPEED, POSITION_MODE_SPEED)
                 });
-                let model = sim.model();
-                let cmd = units_to_velocity(units, model.drive.speed_unit, model.drive.wheel_base);
-                sim.set_command(cmd);
+                // Within ±POSITION_MODE_SPEED by the clamp above.
+                sim.set_wheel_units(units[0] as i32, units[1] as i32);
                 sim.advance_to(self.synced_to);
             }
         }
@@ -369,17 +369,13 @@ impl KheperaEmulator {
             Command::SetSpeed { left, right } => {
                 state.mode = ControlMode::Speed;
                 state.requested_units = [left, right];
-                let model = sim.model();
-                let cmd = units_to_velocity(
-                    [left.into(), right.into()],
-                    model.drive.speed_unit,
-                    model.drive.wheel_base,
-                );
-                sim.set_command(cmd);
+                // The hardware's limit only (|D| ≤ 127, checked by the
+                // parser): the daemon's working max speed is the driver's.
+                sim.set_wheel_units(left, right);
                 Reply::SpeedSet
             }
             Command::ReadSpeed => {
-                let (left, right) = wheel_units(&sim);
+                let (left, right) = measured_units(&sim);
                 Reply::Speed { left, right }
             }
             Command::SetPosition { left, right } => {
@@ -394,7 +390,7 @@ impl KheperaEmulator {
             }
             Command::ReadMotionStatus => {
                 let counts = counts(&sim);
-                let actual = wheel_units(&sim);
+                let actual = measured_units(&sim);
                 let status = |i: usize, actual: i32| match state.mode {
                     ControlMode::Position => {
                         let error = state.target[i] - counts[i];
@@ -404,11 +400,16 @@ impl KheperaEmulator {
                             error: error.clamp(i32::MIN.into(), i32::MAX.into()) as i32,
                         }
                     }
-                    ControlMode::Speed => WheelStatus {
-                        target_reached: true,
-                        mode: ControlMode::Speed,
-                        error: state.requested_units[i] - actual,
-                    },
+                    ControlMode::Speed => {
+                        // A stalled wheel (driven into a wall) shows as a
+                        // speed error and an unreached target.
+                        let error = state.requested_units[i] - actual;
+                        WheelStatus {
+                            target_reached: error == 0,
+                            mode: ControlMode::Speed,
+                            error,
+                        }
+                    }
                 };
                 Reply::MotionStatus {
                     left: status(0, actual.0),
@@ -466,11 +467,11 @@ fn counts(sim: &Simulator) -> [i64; 2] {
     }
 }
 
-/// The wheel speeds the simulator holds, units.
-fn wheel_units(sim: &Simulator) -> (i32, i32) {
+/// The wheels' measured speeds over the last physics step, units.
+fn measured_units(sim: &Simulator) -> (i32, i32) {
     match sim.drive() {
         Drive::Differential(d) => {
-            let (l, r) = d.wheel_units();
+            let (l, r) = d.measured_units();
             (
                 l.clamp(-MAX_SPEED, MAX_SPEED),
                 r.clamp(-MAX_SPEED, MAX_SPEED),
@@ -485,22 +486,4 @@ fn reported(sim: &Simulator, state: &RobotState) -> [i32; 2] {
     let counts = counts(sim);
     // Truncation to 32 bits is the counter's two's-complement wrap.
     [0, 1].map(|i| counts[i].wrapping_add(state.counter_offset[i]) as i32)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn units_round_trip_through_the_simulators_quantization() {
-        let model = cogmap_config::RobotModel::resolve("khepera").expect("preset");
-        let (unit, base) = (model.drive.speed_unit, model.drive.wheel_base);
-        for units in [[3, 3], [-5, 7], [12, -12], [0, 1]] {
-            let cmd = units_to_velocity(units, unit, base);
-            let half = 0.5 * base;
-            let left = crate::sim::kinematics::quantize_speed(cmd.v - cmd.omega * half, unit);
-            let right = crate::sim::kinematics::quantize_speed(cmd.v + cmd.omega * half, unit);
-            assert_eq!([i64::from(left), i64::from(right)], units);
-        }
-    }
 }

@@ -117,12 +117,17 @@ pub struct WheelStatus {
     pub error: i32,
 }
 
-/// The mode of a wheel's motion controller.
+/// The mode of a wheel's motion controller, the `M` field of `K`.
+///
+/// The flag follows Player's REB driver (`server/drivers/mixed/reb/reb.cc`,
+/// `REB::ReadStatus`: "mode is set to 1 if in position mode, 0 if velocity
+/// mode"; the REB speaks the Khepera's ASCII protocol); the KiKS simulator
+/// is reported to use the same flag. The emulator encodes it the same way.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ControlMode {
-    /// `0`: moving to a position target (`C`).
+    /// `1`: moving to a position target (`C`).
     Position,
-    /// `1`: holding a speed (`D`).
+    /// `0`: holding a speed (`D`).
     Speed,
 }
 
@@ -355,7 +360,7 @@ impl<'a> Fields<'a> {
 
     fn wheel_status(&self, first: usize) -> Result<WheelStatus, ParseError> {
         let target_reached = self.int(first, 0, 1)? == 1;
-        let mode = if self.int(first + 1, 0, 1)? == 0 {
+        let mode = if self.int(first + 1, 0, 1)? == 1 {
             ControlMode::Position
         } else {
             ControlMode::Speed
@@ -473,8 +478,8 @@ fn join(values: &[u16]) -> String {
 
 fn status_fields(s: &WheelStatus) -> String {
     let mode = match s.mode {
-        ControlMode::Position => 0,
-        ControlMode::Speed => 1,
+        ControlMode::Position => 1,
+        ControlMode::Speed => 0,
     };
     format!("{},{mode},{}", u8::from(s.target_reached), s.error)
 }
@@ -637,7 +642,7 @@ mod tests {
             })
         );
         assert_eq!(
-            Reply::parse("k,1,1,0,0,0,-12\r\n"),
+            Reply::parse("k,1,0,0,0,1,-12\r\n"),
             Ok(Reply::MotionStatus {
                 left: WheelStatus {
                     target_reached: true,

@@ -125,6 +125,11 @@ pub struct DifferentialDrive {
     units: [i32; 2],
     /// The step planned by `plan`: pulses each wheel turns over the whole step.
     planned_pulses: [f64; 2],
+    /// The planned step's length, seconds.
+    planned_dt: f64,
+    /// What the wheels really turned over the last step, pulses per second
+    /// (0 when blocked by a wall): the measured speed a Khepera reports.
+    measured_rate: [f64; 2],
     /// True wheel rotation since the start, in pulses (fractional).
     rotation: [f64; 2],
     /// Encoder counters: whole pulses of `rotation`.
@@ -161,6 +166,8 @@ impl DifferentialDrive {
             pulse_rate: [0.0; 2],
             units: [0; 2],
             planned_pulses: [0.0; 2],
+            planned_dt: 0.0,
+            measured_rate: [0.0; 2],
             rotation: [0.0; 2],
             counts: [0; 2],
         })
@@ -181,7 +188,23 @@ impl DifferentialDrive {
         }
     }
 
+    /// Sets the wheel speeds in command units directly, as the robot's own
+    /// `D,l,r` does: limited only by the hardware's ±127 units, not by the
+    /// model's working `max_speed` (which the host's driver enforces).
+    pub fn set_wheel_units(&mut self, left: i32, right: i32) {
+        for (i, units) in [left, right].into_iter().enumerate() {
+            let units = units.clamp(-MAX_SPEED_UNITS, MAX_SPEED_UNITS);
+            self.units[i] = units;
+            self.pulse_rate[i] = if self.speed_unit > 0.0 {
+                f64::from(units) * snap(self.speed_unit / self.encoder_resolution)
+            } else {
+                0.0
+            };
+        }
+    }
+
     fn plan(&mut self, dt: f64, rng: &mut impl Rng) -> Arc {
+        self.planned_dt = dt;
         let mut travel = [0.0; 2];
         for (i, travel) in travel.iter_mut().enumerate() {
             let pulses = snap(self.pulse_rate[i] * dt);
@@ -197,6 +220,11 @@ impl DifferentialDrive {
         let mut travel = [0.0; 2];
         for (i, travel) in travel.iter_mut().enumerate() {
             self.rotation[i] += self.planned_pulses[i] * fraction;
+            self.measured_rate[i] = if self.planned_dt > 0.0 {
+                self.planned_pulses[i] * fraction / self.planned_dt
+            } else {
+                0.0
+            };
             let count = self.rotation[i].floor() as i64;
             *travel = (count - self.counts[i]) as f64 * self.encoder_resolution;
             self.counts[i] = count;
@@ -207,6 +235,24 @@ impl DifferentialDrive {
     /// The commanded wheel speeds in command units (left, right).
     pub fn wheel_units(&self) -> (i32, i32) {
         (self.units[0], self.units[1])
+    }
+
+    /// The wheels' measured speeds over the last physics step in command
+    /// units (left, right), rounded: the commanded units while the wheels
+    /// turn freely, less (0 when driven straight into a wall) when blocked.
+    pub fn measured_units(&self) -> (i32, i32) {
+        let unit = |i: usize| {
+            if self.speed_unit > 0.0 {
+                let units = self.measured_rate[i] * self.encoder_resolution / self.speed_unit;
+                units.round().clamp(
+                    f64::from(-MAX_SPEED_UNITS),
+                    f64::from(MAX_SPEED_UNITS),
+                ) as i32
+            } else {
+                0
+            }
+        };
+        (unit(0), unit(1))
     }
 
     /// The encoder counters (left, right), pulses since the start.

@@ -114,6 +114,24 @@ impl Simulator {
         self.drive.set_command(cmd);
     }
 
+    /// Sets the wheel speeds of a differential drive in command units, as
+    /// a Khepera's `D,l,r`: limited by the hardware (±127 units), not by
+    /// the model's `max_speed`. No effect on another drive. The recorded
+    /// [`Simulator::command`] is the body velocity of those units.
+    pub fn set_wheel_units(&mut self, left: i32, right: i32) {
+        if let Drive::Differential(d) = &mut self.drive {
+            d.set_wheel_units(left, right);
+            let (l, r) = d.wheel_units();
+            let unit = self.model.drive.speed_unit;
+            let base = self.model.drive.wheel_base;
+            let (l, r) = (f64::from(l) * unit, f64::from(r) * unit);
+            self.command = VelocityCmd {
+                v: 0.5 * (l + r),
+                omega: if base > 0.0 { (r - l) / base } else { 0.0 },
+            };
+        }
+    }
+
     /// The last command given.
     pub fn command(&self) -> VelocityCmd {
         self.command
