@@ -76,4 +76,11 @@ pub trait RobotDriver: Send {
     fn stop(&mut self) -> BoxFuture<'_, Result<(), DriverError>> {
         self.command(VelocityCmd::STOP)
     }
+
+    /// The longest one exchange with the robot may take (`driver.timeout_ms`
+    /// on a serial link); `None` for a driver without a link (the
+    /// simulator). The runtime bounds each stop attempt by it.
+    fn request_timeout(&self) -> Option<Duration> {
+        None
+    }
 }

@@ -377,7 +377,7 @@ async fn a_nomad_cannot_be_emulated() {
 }
 
 /// A hand-written robot on the far end of a duplex: answers the opening
-/// `B` and `G`, then each next request with the next `(delay, reply)` of
+/// `D`, `B` and `G`, then each next request with the next `(delay, reply)` of
 /// the script, then keeps the line open answering nothing more.
 async fn scripted_robot(
     script: Vec<(Duration, &'static str)>,
@@ -387,6 +387,7 @@ async fn scripted_robot(
         let (read, mut write) = tokio::io::split(robot);
         let mut lines = BufReader::new(read).lines();
         let opening = [
+            (Duration::ZERO, "d\r\n"),
             (Duration::ZERO, "b,5.02,5.02\r\n"),
             (Duration::ZERO, "g\r\n"),
         ];
@@ -432,7 +433,7 @@ async fn a_late_reply_after_a_timeout_is_skipped() {
 #[tokio::test(start_paused = true)]
 async fn wrong_letters_z_and_garbage_are_protocol_errors() {
     for (reply, needle) in [
-        ("h,1,2\r\n", "expected a 'n' reply"),
+        ("h,1,2\r\n", "no 'n' reply to N within 500ms; the robot sent 1 unrelated line(s), the last \"h,1,2\""),
         ("z,Protocol error\r\n", "did not understand"),
         ("n,1,2,3\r\n", "takes 8 field(s)"),
         ("n,1,2,3,4,5,6,7,4000\n", "outside 0..=1023"),

@@ -6,19 +6,42 @@
 //! `Framed` link with [`KheperaCodec`]: `read_frame` sends `N` (proximity)
 //! and `H` (encoder counters), `command` sends `D,l,r`. Each exchange gets
 //! the configured timeout as a whole (sending and waiting for the reply);
-//! silence gives [`DriverError::Timeout`], a reply with the wrong letter or
-//! a `z` gives [`DriverError::Protocol`], an I/O failure or a closed line
-//! gives [`DriverError::Link`]. The link is cancel-safe: the `Framed` buffers
+//! silence gives [`DriverError::Timeout`], a `z` or a malformed reply a
+//! [`DriverError::Protocol`], an I/O failure or a closed line a
+//! [`DriverError::Link`]. The link is cancel-safe: the `Framed` buffers
 //! keep partial lines across a cancelled exchange, nothing is read or
-//! written with `read_exact`/`write_all`.
+//! written with `read_exact`/`write_all`, so the runtime may drop an
+//! exchange half-way to let a stop overtake it.
 //!
-//! After a timeout the late reply may still arrive. The driver counts such
-//! outstanding replies and discards, while waiting for the next reply, as
-//! many lines that do not answer the current command, so one slow answer
-//! does not desynchronise every later exchange. As the robot answers in
-//! order, the first genuine answer clears the count. (A late reply with the
-//! very letter of the next command is taken for its answer: one frame of
-//! stale data, and the next exchange reports a protocol error.)
+//! **Resynchronisation.** One unsolicited line must not desynchronise the
+//! driver (a real Khepera prints a banner when it resets; noise on the line
+//! makes garbage). So:
+//! - before sending a command the driver flushes whatever already arrived;
+//! - while waiting, it takes only a line with the command's reply letter
+//!   (or `z`) for the answer, and discards and counts every other line
+//!   ([`LinkStats::discarded`]); if the timeout passes with only unrelated
+//!   lines, the error is a protocol error naming the last of them;
+//! - an exchange that timed out or was abandoned (a stop overtook it) owes
+//!   its reply: the driver remembers the owed letters and counts such a
+//!   line as late ([`LinkStats::late`]) when it comes. A line with the
+//!   pending command's own letter is always taken as its answer, so an
+//!   owed reply that never comes (a robot that went silent) costs nothing;
+//!   the price is that a *late* reply with the very letter of the next
+//!   command is taken for that command's answer: one frame of stale data
+//!   (or a stop confirmed by the `d` of the command it overtook — the robot
+//!   still executes the `D,0,0`, which it received after it).
+//!
+//! `open` survives a reset banner and stale lines the same way, and every
+//! fresh link starts with `D,0,0`: the robot is stopped before anything else.
+//!
+//! **Reconnection.** A driver opened from a `[driver]` section reopens its
+//! port after a link failure (an unplugged USB adapter: the device
+//! disappears, EIO, hang-up). No attempt is made before a backoff that
+//! doubles from [`RECONNECT_INITIAL`] to [`RECONNECT_MAX`]; calls in between
+//! fail at once with [`DriverError::Link`] (so the supervisor's restart
+//! budget, not the driver, decides when to give up). A reconnection stops
+//! the robot FIRST (`D,0,0`), checks `B`, and reads `H` as the new odometry
+//! base, so odometry continues without a jump even if the robot was reset.
 //!
 //! Odometry is integrated on the host from the counter deltas with the
 //! model's nominal `encoder_resolution` and `wheel_base` (the robot knows
@@ -26,6 +49,7 @@
 //! wrap around. It starts at the origin when the driver opens (and zeroes
 //! the counters with `G,0,0`).
 
+use std::collections::VecDeque;
 use std::time::Duration;
 
 use cogmap_config::robot::DriveKind;
@@ -37,7 +61,7 @@ use tokio::time::Instant;
 use tokio_serial::SerialPortBuilderExt;
 use tokio_util::codec::Framed;
 
-use super::codec::KheperaCodec;
+use super::codec::{KheperaCodec, Line};
 use super::protocol::{Command, Reply, SENSOR_COUNT};
 use crate::robot::{BoxFuture, DriverError, RobotDriver, SensorFrame, VelocityCmd};
 use crate::sim::kinematics::{integrate_arc, quantize_speed, Arc};
@@ -140,6 +164,46 @@ impl WheelGeometry {
     }
 }
 
+/// Longest a reconnection waits after a failed attempt (the wait doubles
+/// from [`RECONNECT_INITIAL`] up to this).
+pub const RECONNECT_MAX: Duration = Duration::from_secs(2);
+/// The wait before the first reconnection attempt after the link failed.
+pub const RECONNECT_INITIAL: Duration = Duration::from_millis(50);
+/// Replies owed by abandoned exchanges that the driver remembers; older
+/// ones are forgotten (a robot that owes more is resynchronised by letter).
+const MAX_OWED: usize = 8;
+
+/// What the driver has seen of the link's health since it opened: read by
+/// the runtime for its counters and by tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkStats {
+    /// Lines discarded because they answered no pending command: stray or
+    /// garbage lines, a reset banner, replies to nothing.
+    pub discarded: u64,
+    /// Late replies to exchanges that timed out or were abandoned, skipped.
+    pub late: u64,
+    /// Exchanges that timed out.
+    pub timeouts: u64,
+    /// Times the link failed (I/O error, hang-up, port gone).
+    pub link_failures: u64,
+    /// Successful reconnections after a failure.
+    pub reconnects: u64,
+}
+
+/// How to open the port again after it failed (only for a driver opened
+/// from a `[driver]` section; one built on a stream cannot reconnect).
+#[derive(Debug, Clone)]
+struct Reopen {
+    /// Device path.
+    port: String,
+    /// Line speed.
+    baud: u32,
+    /// No attempt before this instant (backoff).
+    next_attempt: Instant,
+    /// The wait after the next failed attempt.
+    delay: Duration,
+}
+
 /// A Khepera over a serial line.
 pub struct KheperaDriver {
     /// The model the runtime and actors read (sensor order, body size).
@@ -147,8 +211,10 @@ pub struct KheperaDriver {
     /// The model's drive figures, validated at open.
     geometry: WheelGeometry,
     /// The line, boxed so that one driver type serves a serial port, a pty
-    /// or an in-memory stream.
-    link: Framed<Box<dyn ByteLink>, KheperaCodec>,
+    /// or an in-memory stream; `None` while the link is down.
+    link: Option<Framed<Box<dyn ByteLink>, KheperaCodec>>,
+    /// How to reconnect, if the driver can.
+    reopen: Option<Reopen>,
     /// Per-exchange deadline.
     timeout: Duration,
     /// `SensorFrame::t` counts from here.
@@ -157,8 +223,15 @@ pub struct KheperaDriver {
     odometry: Pose,
     /// The counters at the last frame, to integrate the next delta.
     counters: (i32, i32),
-    /// Replies still owed by exchanges that timed out; see the module doc.
-    outstanding: u32,
+    /// The reply letter of the exchange in progress, set once its command
+    /// is handed to the link and cleared when it is answered: still set at
+    /// the next exchange, it means that one was abandoned (timed out or
+    /// cancelled by a stop) and its reply is owed.
+    in_flight: Option<char>,
+    /// Reply letters owed by abandoned exchanges, oldest first; see the module doc.
+    owed: VecDeque<char>,
+    /// Link health counters.
+    stats: LinkStats,
     /// `(bios, protocol)` as the robot answered `B`.
     version: (String, String),
 }
@@ -168,17 +241,34 @@ impl std::fmt::Debug for KheperaDriver {
         f.debug_struct("KheperaDriver")
             .field("model", &self.model.name)
             .field("timeout", &self.timeout)
+            .field("link_up", &self.link.is_some())
             .field("odometry", &self.odometry)
             .field("counters", &self.counters)
+            .field("stats", &self.stats)
             .field("version", &self.version)
             .finish_non_exhaustive()
     }
 }
 
+fn open_port(port: &str, baud: u32) -> Result<Box<dyn ByteLink>, DriverError> {
+    let builder = tokio_serial::new(port, baud)
+        .data_bits(tokio_serial::DataBits::Eight)
+        .parity(tokio_serial::Parity::None)
+        .stop_bits(tokio_serial::StopBits::Two)
+        .flow_control(tokio_serial::FlowControl::None);
+    let stream = builder.open_native_async().map_err(|e| {
+        DriverError::Link(format!(
+            "cannot open serial port {port} at {baud} baud: {e}"
+        ))
+    })?;
+    Ok(Box::new(stream))
+}
+
 impl KheperaDriver {
     /// Opens the serial port of `section` (8 data bits, no parity, 2 stop
-    /// bits, no flow control), checks that a Khepera answers `B` and zeroes
-    /// its counters.
+    /// bits, no flow control), stops the robot (`D,0,0`), checks that a
+    /// Khepera answers `B` and zeroes its counters. If the link fails
+    /// later, the driver reopens the same port (see the module doc).
     pub async fn open(
         section: &DriverSection,
         model: RobotModel,
@@ -186,22 +276,22 @@ impl KheperaDriver {
         if section.baud == 0 {
             return Err(DriverError::Config("driver.baud must be positive".into()));
         }
-        let port = tokio_serial::new(&section.port, section.baud)
-            .data_bits(tokio_serial::DataBits::Eight)
-            .parity(tokio_serial::Parity::None)
-            .stop_bits(tokio_serial::StopBits::Two)
-            .flow_control(tokio_serial::FlowControl::None);
-        let stream = port.open_native_async().map_err(|e| {
-            DriverError::Link(format!(
-                "cannot open serial port {} at {} baud: {e}",
-                section.port, section.baud
-            ))
-        })?;
-        KheperaDriver::from_stream(stream, model, Duration::from_millis(section.timeout_ms)).await
+        let stream = open_port(&section.port, section.baud)?;
+        let mut driver =
+            KheperaDriver::from_stream(stream, model, Duration::from_millis(section.timeout_ms))
+                .await?;
+        driver.reopen = Some(Reopen {
+            port: section.port.clone(),
+            baud: section.baud,
+            next_attempt: Instant::now(),
+            delay: RECONNECT_INITIAL,
+        });
+        Ok(driver)
     }
 
-    /// Talks to a Khepera over any byte stream: checks that it answers `B`
-    /// and zeroes its counters (`G,0,0`). Each exchange may take `timeout`.
+    /// Talks to a Khepera over any byte stream: stops it (`D,0,0`), checks
+    /// that it answers `B` and zeroes its counters (`G,0,0`). Each exchange
+    /// may take `timeout`.
     pub async fn from_stream<S>(
         stream: S,
         model: RobotModel,
@@ -220,18 +310,18 @@ impl KheperaDriver {
         let mut driver = KheperaDriver {
             model,
             geometry,
-            link: Framed::new(boxed, KheperaCodec::default()),
+            link: Some(Framed::new(boxed, KheperaCodec::default())),
+            reopen: None,
             timeout,
             start: Instant::now(),
             odometry: Pose::new(0.0, 0.0, 0.0),
             counters: (0, 0),
-            outstanding: 0,
+            in_flight: None,
+            owed: VecDeque::new(),
+            stats: LinkStats::default(),
             version: (String::new(), String::new()),
         };
-        match driver.request(Command::ReadVersion).await? {
-            Reply::Version { bios, protocol } => driver.version = (bios, protocol),
-            other => return Err(unexpected(Command::ReadVersion, &other)),
-        }
+        driver.handshake().await?;
         driver
             .request(Command::SetPosition { left: 0, right: 0 })
             .await?;
@@ -245,6 +335,18 @@ impl KheperaDriver {
         Ok(driver)
     }
 
+    /// The first exchanges on a fresh link: the stop before anything else,
+    /// then the version check.
+    async fn handshake(&mut self) -> Result<(), DriverError> {
+        self.request_on_link(Command::SetSpeed { left: 0, right: 0 })
+            .await?;
+        match self.request_on_link(Command::ReadVersion).await? {
+            Reply::Version { bios, protocol } => self.version = (bios, protocol),
+            other => return Err(unexpected(Command::ReadVersion, &other)),
+        }
+        Ok(())
+    }
+
     /// The robot's `(bios, protocol)` versions, as it answered `B`.
     pub fn version(&self) -> (&str, &str) {
         (&self.version.0, &self.version.1)
@@ -255,42 +357,172 @@ impl KheperaDriver {
         self.odometry
     }
 
+    /// The link's health counters since open.
+    pub fn link_stats(&self) -> LinkStats {
+        self.stats
+    }
+
+    /// Whether the link is up (false after a failure until a reconnection).
+    pub fn link_up(&self) -> bool {
+        self.link.is_some()
+    }
+
     /// One exchange: sends `cmd` and waits for its reply, all within the
     /// timeout. A successful `G,l,r` also resets the counters the next
-    /// odometry delta counts from, so odometry stays continuous.
+    /// odometry delta counts from, so odometry stays continuous. While the
+    /// link is down, first reconnects (when the backoff allows; a
+    /// [`DriverError::Link`] otherwise).
     pub async fn request(&mut self, cmd: Command) -> Result<Reply, DriverError> {
-        match tokio::time::timeout(self.timeout, self.exchange(cmd)).await {
+        self.ensure_link().await?;
+        self.request_on_link(cmd).await
+    }
+
+    async fn request_on_link(&mut self, cmd: Command) -> Result<Reply, DriverError> {
+        let mut discarded_last = None;
+        let result =
+            tokio::time::timeout(self.timeout, self.exchange(cmd, &mut discarded_last)).await;
+        match result {
             Ok(Ok(reply)) => {
                 if let Command::SetPosition { left, right } = cmd {
                     self.counters = (left, right);
                 }
                 Ok(reply)
             }
-            Ok(Err(e)) => Err(e),
+            Ok(Err(e)) => {
+                if matches!(e, DriverError::Link(_)) {
+                    self.link_failed(&e);
+                }
+                Err(e)
+            }
             Err(_elapsed) => {
-                self.outstanding = self.outstanding.saturating_add(1);
+                self.stats.timeouts += 1;
                 tracing::warn!(command = %cmd, timeout = ?self.timeout, "khepera did not answer");
-                Err(DriverError::Timeout(self.timeout))
+                // The exchange stays `in_flight`: its reply is owed.
+                match discarded_last {
+                    // Lines came, just none that answered: say what came.
+                    Some(text) => Err(DriverError::Protocol(format!(
+                        "no '{}' reply to {cmd} within {:?}; the robot sent {text}",
+                        cmd.letter().to_ascii_lowercase(),
+                        self.timeout
+                    ))),
+                    None => Err(DriverError::Timeout(self.timeout)),
+                }
             }
         }
     }
 
-    async fn exchange(&mut self, cmd: Command) -> Result<Reply, DriverError> {
-        if self.outstanding > 0 {
-            // Late replies that already arrived are no answer to `cmd`.
-            while let Some(Some(Ok(_))) = self.link.next().now_or_never() {
-                self.outstanding -= 1;
-                if self.outstanding == 0 {
-                    break;
+    fn link_failed(&mut self, e: &DriverError) {
+        if self.link.take().is_some() {
+            self.stats.link_failures += 1;
+            tracing::error!(error = %e, "khepera link failed");
+            if let Some(reopen) = &mut self.reopen {
+                reopen.delay = RECONNECT_INITIAL;
+                reopen.next_attempt = Instant::now() + RECONNECT_INITIAL;
+            }
+        }
+        self.in_flight = None;
+        self.owed.clear();
+    }
+
+    /// Reconnects a failed link: reopens the port, stops the robot FIRST,
+    /// checks its version and takes its counters as the new odometry base
+    /// (the robot may have been reset), so odometry goes on without a jump.
+    async fn ensure_link(&mut self) -> Result<(), DriverError> {
+        if self.link.is_some() {
+            return Ok(());
+        }
+        let Some(reopen) = &mut self.reopen else {
+            return Err(DriverError::Link("the link to the robot is closed".into()));
+        };
+        let now = Instant::now();
+        if now < reopen.next_attempt {
+            return Err(DriverError::Link(format!(
+                "the link to the robot on {} is down; next reconnection attempt in {:?}",
+                reopen.port,
+                reopen.next_attempt - now
+            )));
+        }
+        // Doubling backoff, counted from this attempt.
+        let delay = reopen.delay;
+        reopen.delay = (delay * 2).min(RECONNECT_MAX);
+        reopen.next_attempt = now + delay;
+        let (port, baud) = (reopen.port.clone(), reopen.baud);
+        let stream = open_port(&port, baud)?;
+        self.link = Some(Framed::new(stream, KheperaCodec::default()));
+        let reconnect = async {
+            self.handshake().await?;
+            match self.request_on_link(Command::ReadPosition).await? {
+                Reply::Position { left, right } => Ok((left, right)),
+                other => Err(unexpected(Command::ReadPosition, &other)),
+            }
+        };
+        match reconnect.await {
+            Ok(counters) => {
+                self.counters = counters;
+                self.stats.reconnects += 1;
+                if let Some(reopen) = &mut self.reopen {
+                    reopen.delay = RECONNECT_INITIAL;
+                }
+                tracing::warn!(port = %port, "khepera link reconnected; robot stopped first");
+                Ok(())
+            }
+            Err(e) => {
+                // A half-open link (the port is back, the robot is not
+                // answering yet) is closed again for the next attempt.
+                self.link = None;
+                self.in_flight = None;
+                self.owed.clear();
+                Err(e)
+            }
+        }
+    }
+
+    async fn exchange(
+        &mut self,
+        cmd: Command,
+        discarded_last: &mut Option<String>,
+    ) -> Result<Reply, DriverError> {
+        let expected = cmd.letter().to_ascii_lowercase();
+        if let Some(abandoned) = self.in_flight.take() {
+            if self.owed.len() == MAX_OWED {
+                self.owed.pop_front();
+            }
+            self.owed.push_back(abandoned);
+        }
+        let Some(link) = self.link.as_mut() else {
+            return Err(DriverError::Link("the link to the robot is down".into()));
+        };
+        // Flush: whatever already arrived answers nothing we will ask now
+        // (late replies, a reset banner, stray lines).
+        while let Some(item) = link.next().now_or_never() {
+            match item {
+                Some(Ok(line)) => {
+                    if !take_owed(&mut self.owed, &mut self.stats, line_letter(&line)) {
+                        self.stats.discarded += 1;
+                        tracing::debug!(line = ?line, "discarded an unsolicited line");
+                    }
+                }
+                Some(Err(e)) => {
+                    return Err(DriverError::Link(format!("reading before {cmd}: {e}")))
+                }
+                None => {
+                    return Err(DriverError::Link(format!(
+                        "line closed before sending {cmd}"
+                    )))
                 }
             }
         }
-        self.link
-            .send(cmd)
+        link.feed(cmd)
+            .await
+            .map_err(|e| DriverError::Link(format!("sending {cmd}: {e}")))?;
+        // From here on the robot may answer; if this exchange is abandoned
+        // the reply is owed.
+        self.in_flight = Some(expected);
+        SinkExt::<Command>::flush(link)
             .await
             .map_err(|e| DriverError::Link(format!("sending {cmd}: {e}")))?;
         loop {
-            let line = match self.link.next().await {
+            let line = match link.next().await {
                 None => {
                     return Err(DriverError::Link(format!(
                         "line closed awaiting the reply to {cmd}"
@@ -303,31 +535,42 @@ impl KheperaDriver {
                 }
                 Some(Ok(line)) => line,
             };
-            let reply = match line {
-                Ok(text) => Reply::parse(&text)
-                    .map_err(|e| DriverError::Protocol(format!("reply to {cmd}: {text:?}: {e}"))),
-                Err(e) => Err(DriverError::Protocol(format!("reply to {cmd}: {e}"))),
+            let letter = line_letter(&line);
+            let text = match &line {
+                Ok(text) => text.clone(),
+                Err(e) => format!("<{e}>"),
             };
-            match reply {
-                Ok(reply) if cmd.is_answered_by(&reply) => {
-                    // The robot answers in order: whatever late replies were
-                    // owed came before this one, or will never come.
-                    self.outstanding = 0;
-                    return Ok(reply);
-                }
-                // A late answer to an exchange that timed out: skip it.
-                _ if self.outstanding > 0 => {
-                    self.outstanding -= 1;
-                    tracing::debug!(command = %cmd, "skipped a late reply");
-                }
-                Ok(Reply::ProtocolError) => {
-                    return Err(DriverError::Protocol(format!(
+            if letter == Some(expected) || letter == Some('z') {
+                // Ours (or the robot's refusal of it): whatever late replies
+                // were owed will never come.
+                self.in_flight = None;
+                self.owed.clear();
+                let reply = match &line {
+                    Ok(text) => Reply::parse(text).map_err(|e| {
+                        DriverError::Protocol(format!("reply to {cmd}: {text:?}: {e}"))
+                    })?,
+                    Err(e) => return Err(DriverError::Protocol(format!("reply to {cmd}: {e}"))),
+                };
+                return match reply {
+                    Reply::ProtocolError => Err(DriverError::Protocol(format!(
                         "the robot did not understand {cmd} (z,Protocol error)"
-                    )))
-                }
-                Ok(other) => return Err(unexpected(cmd, &other)),
-                Err(e) => return Err(e),
+                    ))),
+                    reply if cmd.is_answered_by(&reply) => Ok(reply),
+                    other => Err(unexpected(cmd, &other)),
+                };
             }
+            if take_owed(&mut self.owed, &mut self.stats, letter) {
+                tracing::debug!(command = %cmd, "skipped a late reply");
+                continue;
+            }
+            // Not an answer to anything pending: a stray line, a reset
+            // banner, garbage. Count it and wait on for ours.
+            self.stats.discarded += 1;
+            tracing::debug!(command = %cmd, line = %text, "discarded an unsolicited line");
+            *discarded_last = Some(format!(
+                "{} unrelated line(s), the last {text:?}",
+                self.stats.discarded
+            ));
         }
     }
 
@@ -361,6 +604,23 @@ impl KheperaDriver {
     }
 }
 
+/// Whether a line with `letter` is a late reply owed by an abandoned
+/// exchange; if so it is crossed off (with any owed before it, which the
+/// robot, answering in order, will not send any more).
+fn take_owed(owed: &mut VecDeque<char>, stats: &mut LinkStats, letter: Option<char>) -> bool {
+    let Some(at) = letter.and_then(|l| owed.iter().position(|&o| o == l)) else {
+        return false;
+    };
+    owed.drain(..=at);
+    stats.late += 1;
+    true
+}
+
+/// The letter a line starts with, if it is a line of text.
+fn line_letter(line: &Line) -> Option<char> {
+    line.as_ref().ok().and_then(|text| text.chars().next())
+}
+
 fn unexpected(cmd: Command, reply: &Reply) -> DriverError {
     DriverError::Protocol(format!(
         "expected a '{}' reply to {cmd}, got {reply}",
@@ -379,6 +639,10 @@ impl RobotDriver for KheperaDriver {
 
     fn command(&mut self, cmd: VelocityCmd) -> BoxFuture<'_, Result<(), DriverError>> {
         Box::pin(self.set_speed(cmd))
+    }
+
+    fn request_timeout(&self) -> Option<Duration> {
+        Some(self.timeout)
     }
 }
 

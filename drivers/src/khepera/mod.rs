@@ -49,7 +49,7 @@ pub mod protocol;
 pub mod pty;
 
 pub use codec::{KheperaCodec, LineError};
-pub use driver::{KheperaDriver, WheelGeometry};
+pub use driver::{KheperaDriver, LinkStats, WheelGeometry};
 pub use emulator::{EmulatorError, EmulatorHandle, EmulatorSummary, KheperaEmulator};
 pub use protocol::{Command, ParseError, Reply};
 pub use pty::{open_pty, PtyMaster};
