@@ -297,7 +297,10 @@ async fn the_emulated_robot_obeys_the_hardware_limit_not_the_daemons_max_speed()
 async fn driven_into_a_wall_the_wheels_stall_and_e_and_k_say_so() {
     let (mut driver, emulator) = connect(simulator(10, exact()), 115_200).await;
     driver
-        .request(Command::SetSpeed { left: 40, right: 40 })
+        .request(Command::SetSpeed {
+            left: 40,
+            right: 40,
+        })
         .await
         .expect("D");
     // 0.32 m/s against a wall 0.87 m ahead (less the body radius): there

@@ -231,3 +231,183 @@ async fn an_n_h_d_cycle_takes_about_90_ms_at_9600_baud() {
         "{wire:?}"
     );
 }
+
+#[tokio::test]
+async fn one_stray_line_does_not_desynchronise_the_driver() {
+    let (emulator, slave) = emulated(115_200);
+    let mut driver = KheperaDriver::open(&section(&slave, 115_200, 300), khepera())
+        .await
+        .expect("opens");
+    // The independent check's repro: one extra `b` line on the line.
+    emulator.inject(b"b,5.02,5.02\r\n");
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    for i in 0..10 {
+        driver
+            .read_frame()
+            .await
+            .unwrap_or_else(|e| panic!("frame {i} after a stray line: {e}"));
+    }
+    // Injected while no exchange was pending: flushed before the next command.
+    assert_eq!(driver.link_stats().discarded, 1);
+    driver.stop().await.expect("stop");
+}
+
+#[tokio::test]
+async fn open_survives_a_reset_banner_and_stale_lines_five_times_in_a_row() {
+    let (emulator, slave) = emulated(115_200);
+    for round in 0..5 {
+        // What a robot that was reset, or a previous session, left on the line.
+        emulator.reset();
+        emulator.inject(b"n,1,2,3,4,5,6,7,8\r\nh,0,0\r\nd\r\n");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        let mut driver = KheperaDriver::open(&section(&slave, 115_200, 300), khepera())
+            .await
+            .unwrap_or_else(|e| panic!("open {round} after a banner and stale lines: {e}"));
+        assert_eq!(driver.version(), ("5.02", "5.02"));
+        assert!(
+            driver.link_stats().discarded >= 3,
+            "{:?}",
+            driver.link_stats()
+        );
+        driver.read_frame().await.expect("a frame");
+    }
+    // Every open stopped the robot before anything else.
+    let received = emulator.received();
+    let opens: Vec<_> = received
+        .windows(2)
+        .filter(|w| w[1] == "B")
+        .map(|w| w[0].clone())
+        .collect();
+    assert_eq!(opens, vec!["D,0,0".to_string(); 5]);
+}
+
+#[tokio::test]
+async fn a_reset_while_driving_is_survived_and_leaves_the_motors_off() {
+    let (emulator, slave) = emulated(115_200);
+    let mut driver = KheperaDriver::open(&section(&slave, 115_200, 300), khepera())
+        .await
+        .expect("opens");
+    driver
+        .command(VelocityCmd {
+            v: 0.05,
+            omega: 0.0,
+        })
+        .await
+        .expect("D");
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let before = driver.read_frame().await.expect("frame");
+    emulator.reset();
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    let after = driver.read_frame().await.expect("frame after the reset");
+    assert!(
+        driver.link_stats().discarded >= 2,
+        "the banner was discarded"
+    );
+    // The reset zeroed the counters: the driver sees a big backwards delta
+    // (a reset robot cannot be told from one that drove back), but the
+    // motors are off as the emulator reports them.
+    assert_eq!(
+        driver.request(Command::ReadSpeed).await.expect("E"),
+        cogmap_drivers::khepera::Reply::Speed { left: 0, right: 0 }
+    );
+    assert!(before.odometry.x > 0.0 && after.t > before.t);
+}
+
+#[tokio::test]
+async fn noise_and_partial_lines_cost_single_exchanges_not_the_link() {
+    let (emulator, slave) = emulated(115_200);
+    let mut driver = KheperaDriver::open(&section(&slave, 115_200, 150), khepera())
+        .await
+        .expect("opens");
+    emulator.set_noise(3);
+    let mut failed = 0;
+    for _ in 0..30 {
+        match driver.read_frame().await {
+            Ok(frame) => assert_eq!(frame.readings.len(), 8),
+            Err(DriverError::Protocol(_) | DriverError::Timeout(_)) => failed += 1,
+            Err(e) => panic!("noise is no link failure: {e}"),
+        }
+    }
+    // Only the partial line (one noise line in five) corrupts a reply.
+    assert!(failed <= 6, "{failed} of 30 frames failed");
+    assert!(
+        driver.link_stats().discarded >= 10,
+        "{:?}",
+        driver.link_stats()
+    );
+    emulator.set_noise(0);
+    for _ in 0..5 {
+        driver.read_frame().await.expect("in step again");
+    }
+}
+
+#[tokio::test]
+async fn slow_replies_inside_the_timeout_are_no_error() {
+    let (emulator, slave) = emulated(115_200);
+    let mut driver = KheperaDriver::open(&section(&slave, 115_200, 300), khepera())
+        .await
+        .expect("opens");
+    emulator.set_reply_delay(Duration::from_millis(200));
+    for _ in 0..3 {
+        driver.read_frame().await.expect("slow but in time");
+    }
+    driver.stop().await.expect("stop");
+    assert_eq!(driver.link_stats().timeouts, 0);
+}
+
+#[tokio::test]
+async fn an_unplugged_port_that_comes_back_is_reopened_and_the_robot_stopped_first() {
+    let dir = std::env::temp_dir().join(format!("cogmap-pty-replug-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    // Like /dev/serial/by-id/…: a stable name for a device that comes and goes.
+    let port = dir.join("khepera");
+    let (first, slave) = emulated(115_200);
+    std::os::unix::fs::symlink(&slave, &port).expect("symlink");
+    let mut driver = KheperaDriver::open(&section(&port, 115_200, 300), khepera())
+        .await
+        .expect("opens");
+    driver
+        .command(VelocityCmd {
+            v: 0.05,
+            omega: 0.0,
+        })
+        .await
+        .expect("D");
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let before = driver.read_frame().await.expect("frame");
+
+    // Unplugged: the line hangs up, the device disappears.
+    first.close().await.expect("first robot");
+    std::fs::remove_file(&port).expect("unlink");
+    assert!(matches!(
+        driver.read_frame().await,
+        Err(DriverError::Link(_))
+    ));
+    assert!(!driver.link_up());
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    match driver.read_frame().await {
+        Err(DriverError::Link(msg)) => assert!(msg.contains("khepera"), "{msg}"),
+        other => panic!("no port, no frame: {other:?}"),
+    }
+
+    // Plugged in again (a new pty behind the same name).
+    let (second, slave) = emulated(115_200);
+    std::os::unix::fs::symlink(&slave, &port).expect("symlink");
+    let begin = Instant::now();
+    let after = loop {
+        match driver.read_frame().await {
+            Ok(frame) => break frame,
+            Err(DriverError::Link(_)) if begin.elapsed() < Duration::from_secs(3) => {
+                tokio::time::sleep(Duration::from_millis(20)).await
+            }
+            Err(e) => panic!("not reconnected: {e}"),
+        }
+    };
+    assert_eq!(driver.link_stats().reconnects, 1);
+    // The reconnected robot was stopped before anything else.
+    assert_eq!(second.received().first().map(String::as_str), Some("D,0,0"));
+    // Odometry continues from the new robot's counters (a fresh robot: 0).
+    assert!((after.odometry.x - before.odometry.x).abs() < 1e-9);
+    let _ = std::fs::remove_dir_all(&dir);
+}

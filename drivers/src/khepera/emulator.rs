@@ -33,9 +33,20 @@
 //! Simulated time follows the tokio clock (paused or real) from the moment
 //! the emulator is spawned, on from the simulator's own time. The `C`
 //! position controller reaches its targets exactly with the default 10 ms
-//! physics step (`sim.step_ms`); with a longer step it may overshoot. For fault injection the [`EmulatorHandle`]
-//! can make the robot go silent (it reads but never answers) and can close
-//! the line. Ground truth stays here; the driver sees only the protocol.
+//! physics step (`sim.step_ms`); with a longer step it may overshoot.
+//!
+//! **Fault injection** through the [`EmulatorHandle`]: the robot can go
+//! silent (it reads but never answers), answer late (an extra delay before
+//! every reply), [`reset`](EmulatorHandle::reset) (motors off, counters
+//! zeroed, a [`RESET_BANNER`] printed, as a real Khepera does on reset),
+//! write arbitrary bytes onto the line ([`inject`](EmulatorHandle::inject):
+//! stray lines, garbage, a partial line that corrupts the next reply),
+//! precede every n-th reply with such noise
+//! ([`set_noise`](EmulatorHandle::set_noise)), and hang the line up. It
+//! records every request line it receives, in order
+//! ([`received`](EmulatorHandle::received)), so tests can check what
+//! reached the robot and in which order (the stop first after a
+//! reconnection). Ground truth stays here; the driver sees only the protocol.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -43,8 +54,10 @@ use std::time::Duration;
 
 use futures::{SinkExt, StreamExt};
 use tokio::io::{AsyncRead, AsyncWrite};
+use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
+use tokio_util::bytes::BytesMut;
 use tokio_util::codec::Framed;
 use tokio_util::sync::CancellationToken;
 
@@ -68,6 +81,22 @@ pub const AMBIENT_DARK: u16 = 500;
 pub const CONTROL_PERIOD: Duration = Duration::from_millis(10);
 /// Largest wheel speed the position controller (`C`) uses, units.
 pub const POSITION_MODE_SPEED: i64 = 20;
+/// What the emulated robot prints when it resets (an approximation of the
+/// BIOS's start-up text: lines that answer no command).
+pub const RESET_BANNER: &str = "\r\nKhepera BIOS 5.02\r\nK-Team SA, serial protocol 5.02\r\n";
+/// The noise [`EmulatorHandle::set_noise`] cycles through: a stray reply,
+/// garbage, a non-ASCII line, a banner line, and a partial line without its
+/// terminator that corrupts the reply it precedes.
+pub const NOISE: [&[u8]; 5] = [
+    b"b,5.02,5.02\r\n",
+    b"#%&garbage%%\r\n",
+    b"\xff\xfe\x00\r\n",
+    b"Khepera BIOS 5.02\r\n",
+    b"n,12,3",
+];
+/// Request lines the emulator keeps for [`EmulatorHandle::received`]; later
+/// ones are counted but not kept.
+pub const RECEIVED_KEPT: usize = 100_000;
 
 /// Why the emulator cannot run or stopped.
 #[derive(Debug, thiserror::Error)]
@@ -110,8 +139,30 @@ struct RobotState {
 struct Control {
     /// Fault injection: read requests but answer none.
     silent: AtomicBool,
+    /// Fault injection: extra delay before every reply, microseconds.
+    reply_delay_us: AtomicU64,
+    /// Fault injection: every n-th reply is preceded by noise (0 = never).
+    noise_every: AtomicU64,
+    /// Fault injection: a reset is due (handled by the serving task).
+    reset: AtomicBool,
     /// Request lines received, readable while the emulator runs.
     requests: AtomicU64,
+    /// The first [`RECEIVED_KEPT`] request lines, as received (a line that
+    /// was not text is kept as `<error>`).
+    received: Mutex<Vec<String>>,
+}
+
+/// Raw bytes to put on the line as they are (fault injection).
+#[derive(Debug, Clone)]
+struct Raw(Vec<u8>);
+
+impl tokio_util::codec::Encoder<Raw> for KheperaCodec {
+    type Error = std::io::Error;
+
+    fn encode(&mut self, raw: Raw, dst: &mut BytesMut) -> Result<(), std::io::Error> {
+        dst.extend_from_slice(&raw.0);
+        Ok(())
+    }
 }
 
 /// A Khepera emulated over a byte stream; see the module doc.
@@ -148,6 +199,8 @@ pub struct EmulatorHandle {
     cancel: CancellationToken,
     /// The simulated robot, for ground truth.
     sim: Arc<Mutex<Simulator>>,
+    /// Bytes to write onto the line.
+    inject: mpsc::UnboundedSender<Raw>,
 }
 
 fn lock(sim: &Mutex<Simulator>) -> MutexGuard<'_, Simulator> {
@@ -164,6 +217,41 @@ impl EmulatorHandle {
     /// Request lines received so far.
     pub fn requests(&self) -> u64 {
         self.control.requests.load(Ordering::SeqCst)
+    }
+
+    /// The request lines received so far, in order (the first
+    /// [`RECEIVED_KEPT`]), without terminators.
+    pub fn received(&self) -> Vec<String> {
+        self.control
+            .received
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// Every reply waits this much longer than its wire time (a slow robot).
+    pub fn set_reply_delay(&self, delay: Duration) {
+        let us = u64::try_from(delay.as_micros()).unwrap_or(u64::MAX);
+        self.control.reply_delay_us.store(us, Ordering::SeqCst);
+    }
+
+    /// Every `n`-th reply is preceded by the next line of [`NOISE`]
+    /// (0 = no noise).
+    pub fn set_noise(&self, n: u64) {
+        self.control.noise_every.store(n, Ordering::SeqCst);
+    }
+
+    /// Writes `bytes` onto the line as they are, between replies.
+    pub fn inject(&self, bytes: &[u8]) {
+        // A stopped emulator has nobody to write them: nothing to do.
+        let _ = self.inject.send(Raw(bytes.to_vec()));
+    }
+
+    /// Resets the robot as its reset button does: motors off, counters
+    /// zeroed, speed mode, and the [`RESET_BANNER`] on the line.
+    pub fn reset(&self) {
+        self.control.reset.store(true, Ordering::SeqCst);
+        self.inject(RESET_BANNER.as_bytes());
     }
 
     /// Runs `f` on the simulator (ground truth: evaluation and tests only).
@@ -251,12 +339,14 @@ impl KheperaEmulator {
         let control = emulator.control.clone();
         let sim = emulator.sim.clone();
         let token = cancel.clone();
-        let task = tokio::spawn(async move { emulator.serve(stream, token).await });
+        let (inject, injected) = mpsc::unbounded_channel();
+        let task = tokio::spawn(async move { emulator.serve_with(stream, token, injected).await });
         Ok(EmulatorHandle {
             task,
             control,
             cancel,
             sim,
+            inject,
         })
     }
 
@@ -274,9 +364,23 @@ impl KheperaEmulator {
     /// Serves the protocol on `stream` until the peer closes it, an I/O
     /// error, or `cancel`. Simulated time runs from the call on.
     pub async fn serve<S>(
+        self,
+        stream: S,
+        cancel: CancellationToken,
+    ) -> Result<EmulatorSummary, EmulatorError>
+    where
+        S: AsyncRead + AsyncWrite + Send + Unpin,
+    {
+        // Nobody can inject: the sender is dropped at once.
+        let (_, injected) = mpsc::unbounded_channel();
+        self.serve_with(stream, cancel, injected).await
+    }
+
+    async fn serve_with<S>(
         mut self,
         stream: S,
         cancel: CancellationToken,
+        mut injected: mpsc::UnboundedReceiver<Raw>,
     ) -> Result<EmulatorSummary, EmulatorError>
     where
         S: AsyncRead + AsyncWrite + Send + Unpin,
@@ -284,10 +388,25 @@ impl KheperaEmulator {
         // Simulated time runs from here.
         self.start = Instant::now();
         let mut link = Framed::new(stream, KheperaCodec::default());
+        let mut replies: u64 = 0;
+        let mut injecting = true;
         loop {
             // Receiving a frame is cancel-safe: a partial line stays buffered.
             let line = tokio::select! {
                 _ = cancel.cancelled() => return Ok(self.summary),
+                raw = injected.recv(), if injecting => {
+                    match raw {
+                        Some(raw) => {
+                            self.apply_reset();
+                            tokio::select! {
+                                _ = cancel.cancelled() => return Ok(self.summary),
+                                sent = link.send(raw) => sent?,
+                            }
+                        }
+                        None => injecting = false,
+                    }
+                    continue;
+                }
                 line = link.next() => line,
             };
             let line = match line {
@@ -297,6 +416,19 @@ impl KheperaEmulator {
             };
             self.summary.requests += 1;
             self.control.requests.fetch_add(1, Ordering::SeqCst);
+            {
+                let mut received = self
+                    .control
+                    .received
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner());
+                if received.len() < RECEIVED_KEPT {
+                    received.push(match &line {
+                        Ok(text) => text.clone(),
+                        Err(e) => format!("<{e}>"),
+                    });
+                }
+            }
             let request_chars = match &line {
                 Ok(text) => text.len() + 1,
                 Err(_) => KheperaCodec::default().max_line() + 1,
@@ -319,16 +451,42 @@ impl KheperaEmulator {
                     Reply::ProtocolError
                 }
             };
-            let reply_done = request_done + wire_time(reply.encode().len(), self.baud);
+            let delay = Duration::from_micros(self.control.reply_delay_us.load(Ordering::SeqCst));
+            let reply_done = request_done + delay + wire_time(reply.encode().len(), self.baud);
             tokio::select! {
                 _ = cancel.cancelled() => return Ok(self.summary),
                 _ = tokio::time::sleep_until(reply_done) => {}
+            }
+            replies += 1;
+            let every = self.control.noise_every.load(Ordering::SeqCst);
+            if every > 0 && replies % every == 0 {
+                let noise = NOISE[((replies / every) % NOISE.len() as u64) as usize];
+                tokio::select! {
+                    _ = cancel.cancelled() => return Ok(self.summary),
+                    sent = link.send(Raw(noise.to_vec())) => sent?,
+                }
             }
             tokio::select! {
                 _ = cancel.cancelled() => return Ok(self.summary),
                 sent = link.send(&reply) => sent?,
             }
         }
+    }
+
+    /// A reset asked for by the handle: motors off, counters zeroed, speed mode.
+    fn apply_reset(&mut self) {
+        if !self.control.reset.swap(false, Ordering::SeqCst) {
+            return;
+        }
+        let sim = self.sim.clone();
+        let mut sim = lock(&sim);
+        self.sync(&mut sim);
+        sim.set_wheel_units(0, 0);
+        let counts = counts(&sim);
+        self.state.counter_offset = [-counts[0], -counts[1]];
+        self.state.mode = ControlMode::Speed;
+        self.state.requested_units = [0; 2];
+        self.state.target = counts;
     }
 
     /// Integrates the simulator to the tokio clock's now, running the

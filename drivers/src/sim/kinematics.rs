@@ -244,10 +244,10 @@ impl DifferentialDrive {
         let unit = |i: usize| {
             if self.speed_unit > 0.0 {
                 let units = self.measured_rate[i] * self.encoder_resolution / self.speed_unit;
-                units.round().clamp(
-                    f64::from(-MAX_SPEED_UNITS),
-                    f64::from(MAX_SPEED_UNITS),
-                ) as i32
+                units
+                    .round()
+                    .clamp(f64::from(-MAX_SPEED_UNITS), f64::from(MAX_SPEED_UNITS))
+                    as i32
             } else {
                 0
             }
