@@ -10,6 +10,8 @@
 //!   the one task that owns the robot driver ("actors with Tokio" style: an
 //!   mpsc of requests, each with a oneshot for its reply).
 
+use std::time::Duration;
+
 use tokio::sync::{mpsc, oneshot};
 
 pub use cogmap_drivers::{DriverError, SensorFrame, VelocityCmd};
@@ -111,26 +113,68 @@ pub enum HandleError {
 
 /// A cheap, cloneable handle to the driver actor. Every actor that reads
 /// sensors or commands the robot holds one; the driver itself is owned by
-/// exactly one task, so calls are serialised in arrival order.
+/// exactly one task, so calls are serialised in arrival order — except
+/// stops, which travel on their own lane when the driver actor has one and
+/// overtake every queued (and the in-flight) request.
 #[derive(Debug, Clone)]
 pub struct DriverHandle {
     /// Bounded: a driver that falls behind slows its callers rather than queueing without end.
     requests: mpsc::Sender<DriverRequest>,
+    /// The priority lane for stops, if the driver actor has one.
+    stops: Option<mpsc::Sender<DriverRequest>>,
+    /// The longest a stop may take before the driver actor gives up on it
+    /// (all its attempts together).
+    stop_budget: Duration,
 }
 
+/// The stop budget of a handle without a stop lane (tests' fake drivers).
+pub const DEFAULT_STOP_BUDGET: Duration = Duration::from_millis(500);
+
 impl DriverHandle {
-    /// A handle that sends on this channel (the driver actor owns the receiver).
+    /// A handle that sends everything, stops included, on this channel (the
+    /// driver actor owns the receiver).
     pub fn new(requests: mpsc::Sender<DriverRequest>) -> Self {
-        DriverHandle { requests }
+        DriverHandle {
+            requests,
+            stops: None,
+            stop_budget: DEFAULT_STOP_BUDGET,
+        }
+    }
+
+    /// A handle with a priority lane for stops, which the driver actor
+    /// serves before anything else and within `stop_budget`.
+    pub fn with_stop_lane(
+        requests: mpsc::Sender<DriverRequest>,
+        stops: mpsc::Sender<DriverRequest>,
+        stop_budget: Duration,
+    ) -> Self {
+        DriverHandle {
+            requests,
+            stops: Some(stops),
+            stop_budget,
+        }
+    }
+
+    /// The longest the driver actor spends on one stop request, all its
+    /// attempts included: what a caller should wait for its confirmation.
+    pub fn stop_budget(&self) -> Duration {
+        self.stop_budget
     }
 
     async fn call<T>(
         &self,
         make: impl FnOnce(oneshot::Sender<Result<T, DriverError>>) -> DriverRequest,
     ) -> Result<T, HandleError> {
+        self.call_on(&self.requests, make).await
+    }
+
+    async fn call_on<T>(
+        &self,
+        lane: &mpsc::Sender<DriverRequest>,
+        make: impl FnOnce(oneshot::Sender<Result<T, DriverError>>) -> DriverRequest,
+    ) -> Result<T, HandleError> {
         let (reply, answer) = oneshot::channel();
-        self.requests
-            .send(make(reply))
+        lane.send(make(reply))
             .await
             .map_err(|_| HandleError::Closed)?;
         Ok(answer.await.map_err(|_| HandleError::Closed)??)
@@ -146,9 +190,12 @@ impl DriverHandle {
         self.call(|reply| DriverRequest::Command(cmd, reply)).await
     }
 
-    /// Zero velocity, now.
+    /// Zero velocity, now: on the stop lane if there is one, so it
+    /// overtakes queued requests.
     pub async fn stop(&self, reason: StopReason) -> Result<(), HandleError> {
-        self.call(|reply| DriverRequest::Stop(reason, reply)).await
+        let lane = self.stops.as_ref().unwrap_or(&self.requests);
+        self.call_on(lane, |reply| DriverRequest::Stop(reason, reply))
+            .await
     }
 }
 

@@ -48,8 +48,6 @@ pub type ActorFuture = Pin<Box<dyn Future<Output = Result<(), ActorError>> + Sen
 /// A restartable actor: builds generation after generation from the same endpoints.
 pub type ActorFactory = Box<dyn FnMut(ActorContext) -> ActorFuture + Send>;
 
-/// The longest the supervisor waits for the driver to execute a stop.
-const STOP_TIMEOUT: Duration = Duration::from_millis(500);
 /// The longest cancelled actors get to finish before they are aborted.
 const DRAIN_TIMEOUT: Duration = Duration::from_millis(500);
 
@@ -266,8 +264,11 @@ impl Supervisor {
     /// Stops the robot; `false` if the driver failed or did not confirm in time.
     /// (Takes a handle clone rather than `&self`, so the future stays `Send`
     /// without making the supervisor `Sync`.)
+    /// The wait is the driver actor's own stop budget (its attempts, each
+    /// bounded by `driver.timeout_ms`), so a slow link is waited for.
     async fn stop_robot(driver: DriverHandle, reason: StopReason) -> bool {
-        match tokio::time::timeout(STOP_TIMEOUT, driver.stop(reason)).await {
+        let budget = driver.stop_budget();
+        match tokio::time::timeout(budget, driver.stop(reason)).await {
             Ok(Ok(())) => true,
             Ok(Err(e)) => {
                 tracing::error!(error = %e, "could not stop the robot");
@@ -275,7 +276,7 @@ impl Supervisor {
             }
             Err(_) => {
                 tracing::error!(
-                    timeout_ms = STOP_TIMEOUT.as_millis() as u64,
+                    timeout_ms = budget.as_millis() as u64,
                     "the robot did not confirm the stop in time"
                 );
                 false

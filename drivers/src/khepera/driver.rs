@@ -5,7 +5,9 @@
 //! Every call is a short sequence of request/reply exchanges on a
 //! `Framed` link with [`KheperaCodec`]: `read_frame` sends `N` (proximity)
 //! and `H` (encoder counters), `command` sends `D,l,r`. Each exchange gets
-//! the configured timeout as a whole (sending and waiting for the reply);
+//! the configured timeout as a whole (sending and waiting for the reply),
+//! twice that while the reply of an abandoned exchange is still owed (the
+//! robot answers in order, so ours comes after it);
 //! silence gives [`DriverError::Timeout`], a `z` or a malformed reply a
 //! [`DriverError::Protocol`], an I/O failure or a closed line a
 //! [`DriverError::Link`]. The link is cancel-safe: the `Framed` buffers
@@ -379,8 +381,15 @@ impl KheperaDriver {
 
     async fn request_on_link(&mut self, cmd: Command) -> Result<Reply, DriverError> {
         let mut discarded_last = None;
-        let result =
-            tokio::time::timeout(self.timeout, self.exchange(cmd, &mut discarded_last)).await;
+        // The robot answers in order: with the reply of an abandoned
+        // exchange still to come, ours may come one whole timeout later.
+        let owing = self.in_flight.is_some() || !self.owed.is_empty();
+        let deadline = if owing {
+            self.timeout * 2
+        } else {
+            self.timeout
+        };
+        let result = tokio::time::timeout(deadline, self.exchange(cmd, &mut discarded_last)).await;
         match result {
             Ok(Ok(reply)) => {
                 if let Command::SetPosition { left, right } = cmd {
@@ -396,16 +405,15 @@ impl KheperaDriver {
             }
             Err(_elapsed) => {
                 self.stats.timeouts += 1;
-                tracing::warn!(command = %cmd, timeout = ?self.timeout, "khepera did not answer");
+                tracing::warn!(command = %cmd, timeout = ?deadline, "khepera did not answer");
                 // The exchange stays `in_flight`: its reply is owed.
                 match discarded_last {
                     // Lines came, just none that answered: say what came.
                     Some(text) => Err(DriverError::Protocol(format!(
-                        "no '{}' reply to {cmd} within {:?}; the robot sent {text}",
+                        "no '{}' reply to {cmd} within {deadline:?}; the robot sent {text}",
                         cmd.letter().to_ascii_lowercase(),
-                        self.timeout
                     ))),
-                    None => Err(DriverError::Timeout(self.timeout)),
+                    None => Err(DriverError::Timeout(deadline)),
                 }
             }
         }
@@ -642,7 +650,8 @@ impl RobotDriver for KheperaDriver {
     }
 
     fn request_timeout(&self) -> Option<Duration> {
-        Some(self.timeout)
+        // An exchange behind one abandoned exchange may take two timeouts.
+        Some(self.timeout * 2)
     }
 }
 
