@@ -83,4 +83,10 @@ pub trait RobotDriver: Send {
     fn request_timeout(&self) -> Option<Duration> {
         None
     }
+
+    /// The runtime gave up on the link (a stop was not confirmed after all
+    /// its attempts): a driver with a link drops it, so the next call
+    /// reconnects from scratch (stopping the robot first) instead of
+    /// waiting out more timeouts on a dead line. No-op by default.
+    fn declare_link_dead(&mut self) {}
 }

@@ -23,8 +23,9 @@
 //!   times at most, each attempt bounded by the driver's own exchange
 //!   bound ([`RobotDriver::request_timeout`]: 2 × `driver.timeout_ms` for
 //!   the Khepera, whose stop may wait behind the reply of the exchange it
-//!   overtook); after that the link is declared dead for this stop and the
-//!   failure is reported. The
+//!   overtook); after that the link is declared dead
+//!   ([`RobotDriver::declare_link_dead`]: the Khepera driver drops it and
+//!   reconnects, stop first, at the next call) and the failure is reported. The
 //!   handle's [`DriverHandle::stop_budget`] is that whole bound, so the
 //!   supervisor's wait follows `driver.timeout_ms` too.
 //!
@@ -364,6 +365,7 @@ impl Serve {
             last = Some(error);
         }
         let error = last.unwrap_or(DriverError::Timeout(self.attempt));
+        self.driver.declare_link_dead();
         Err(DriverError::Link(format!(
             "the robot did not confirm the stop in {STOP_ATTEMPTS} attempts; \
              link declared dead: {error}"

@@ -649,6 +649,12 @@ impl RobotDriver for KheperaDriver {
         Box::pin(self.set_speed(cmd))
     }
 
+    fn declare_link_dead(&mut self) {
+        self.link_failed(&DriverError::Link(
+            "declared dead: the robot did not confirm a stop".into(),
+        ));
+    }
+
     fn request_timeout(&self) -> Option<Duration> {
         // An exchange behind one abandoned exchange may take two timeouts.
         Some(self.timeout * 2)

@@ -459,7 +459,7 @@ impl KheperaEmulator {
             }
             replies += 1;
             let every = self.control.noise_every.load(Ordering::SeqCst);
-            if every > 0 && replies % every == 0 {
+            if every > 0 && replies.is_multiple_of(every) {
                 let noise = NOISE[((replies / every) % NOISE.len() as u64) as usize];
                 tokio::select! {
                     _ = cancel.cancelled() => return Ok(self.summary),
