@@ -197,40 +197,43 @@ fn stop_latency(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(8));
     let mut round: u64 = 0;
-    group.bench_function("stop request -> D,0,0 on the wire, N+H+D in flight, 9600 baud", |b| {
-        b.iter_custom(|iters| {
-            runtime.block_on(async {
-                let mut total = Duration::ZERO;
-                for _ in 0..iters {
-                    round += 1;
-                    // 5, 17, 29, 41, 53, 65 ms into the cycle, in turn.
-                    let offset = Duration::from_millis(5 + 12 * (round % 6));
-                    let arrives = tokio::time::Instant::now() + offset;
-                    {
-                        let cycle = run_cycle(&mut driver);
-                        tokio::pin!(cycle);
-                        tokio::select! {
-                            biased;
-                            _ = tokio::time::sleep_until(arrives) => {}
-                            _ = &mut cycle => {}
+    group.bench_function(
+        "stop request -> D,0,0 on the wire, N+H+D in flight, 9600 baud",
+        |b| {
+            b.iter_custom(|iters| {
+                runtime.block_on(async {
+                    let mut total = Duration::ZERO;
+                    for _ in 0..iters {
+                        round += 1;
+                        // 5, 17, 29, 41, 53, 65 ms into the cycle, in turn.
+                        let offset = Duration::from_millis(5 + 12 * (round % 6));
+                        let arrives = tokio::time::Instant::now() + offset;
+                        {
+                            let cycle = run_cycle(&mut driver);
+                            tokio::pin!(cycle);
+                            tokio::select! {
+                                biased;
+                                _ = tokio::time::sleep_until(arrives) => {}
+                                _ = &mut cycle => {}
+                            }
                         }
+                        let requested = Instant::now();
+                        driver
+                            .request(Command::SetSpeed { left: 0, right: 0 })
+                            .await
+                            .expect("stop confirmed");
+                        let written = stop_written
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .take()
+                            .expect("the stop was written");
+                        total += written.saturating_duration_since(requested);
                     }
-                    let requested = Instant::now();
-                    driver
-                        .request(Command::SetSpeed { left: 0, right: 0 })
-                        .await
-                        .expect("stop confirmed");
-                    let written = stop_written
-                        .lock()
-                        .unwrap_or_else(|e| e.into_inner())
-                        .take()
-                        .expect("the stop was written");
-                    total += written.saturating_duration_since(requested);
-                }
-                total
+                    total
+                })
             })
-        })
-    });
+        },
+    );
     group.finish();
 }
 
