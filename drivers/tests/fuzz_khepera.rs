@@ -55,7 +55,7 @@ fn random_line(rng: &mut Pcg64) -> Vec<u8> {
         1 => {
             let mut line = vec![b"bdeghklnocz"[rng.random_range(0..11)]];
             for _ in 0..rng.random_range(0..12) {
-                line.push(b',');
+                line.extend_from_slice(b",");
                 for _ in 0..rng.random_range(0..12) {
                     line.push(ALPHABET[rng.random_range(0..ALPHABET.len())]);
                 }
