@@ -8,5 +8,5 @@ pub mod khepera;
 pub mod robot;
 pub mod sim;
 
-pub use robot::{DriverError, RobotDriver, SensorFrame, VelocityCmd};
+pub use robot::{DriverError, LinkStats, RobotDriver, SensorFrame, VelocityCmd};
 pub use sim::{open_sim, GroundTruthProbe, SimDriver};

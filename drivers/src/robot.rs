@@ -61,6 +61,23 @@ pub enum DriverError {
     Config(String),
 }
 
+/// What a driver with a link (a serial line) has seen of the link's health
+/// since it opened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkStats {
+    /// Lines discarded because they answered no pending command: stray or
+    /// garbage lines, a reset banner, replies to nothing.
+    pub discarded: u64,
+    /// Late replies to exchanges that timed out or were abandoned, skipped.
+    pub late: u64,
+    /// Exchanges that timed out.
+    pub timeouts: u64,
+    /// Times the link failed (I/O error, hang-up, port gone, declared dead).
+    pub link_failures: u64,
+    /// Successful reconnections after a failure.
+    pub reconnects: u64,
+}
+
 /// A robot: sensors, encoder odometry, velocity commands and stop.
 pub trait RobotDriver: Send {
     /// The model this driver drives (sensor order, body size).
@@ -81,6 +98,12 @@ pub trait RobotDriver: Send {
     /// on a serial link); `None` for a driver without a link (the
     /// simulator). The runtime bounds each stop attempt by it.
     fn request_timeout(&self) -> Option<Duration> {
+        None
+    }
+
+    /// The link's health counters, for a driver with a link (`None`: the
+    /// simulator).
+    fn link_stats(&self) -> Option<LinkStats> {
         None
     }
 

@@ -40,7 +40,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use cogmap_actors::msg::{DriverHandle, DriverRequest};
-use cogmap_drivers::{DriverError, RobotDriver};
+use cogmap_drivers::{DriverError, LinkStats, RobotDriver};
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
@@ -153,6 +153,33 @@ pub struct DriverCounters {
     errors: AtomicU64,
     /// Sensor frame handed out → next velocity command executed.
     frame_to_command: LatencyHistogram,
+    /// The driver's link counters, copied after every request.
+    link: LinkCounters,
+}
+
+/// [`LinkStats`] as atomics.
+#[derive(Debug, Default)]
+struct LinkCounters {
+    discarded: AtomicU64,
+    late: AtomicU64,
+    timeouts: AtomicU64,
+    link_failures: AtomicU64,
+    reconnects: AtomicU64,
+}
+
+/// The serial link's health as the driver counted it (all 0 for the simulator).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct LinkCounts {
+    /// Lines discarded as answering nothing pending (stray, garbage, banner).
+    pub discarded_lines: u64,
+    /// Late replies of abandoned exchanges, skipped.
+    pub late_replies: u64,
+    /// Exchanges that timed out.
+    pub timeouts: u64,
+    /// Link failures (I/O error, hang-up, port gone, declared dead).
+    pub link_failures: u64,
+    /// Reconnections after a failure.
+    pub reconnects: u64,
 }
 
 /// A snapshot of [`DriverCounters`].
@@ -173,6 +200,8 @@ pub struct DriverCounts {
     /// Time from a sensor frame being handed out to the next velocity
     /// command reaching the driver.
     pub frame_to_command: LatencySummary,
+    /// The serial link's health.
+    pub link: LinkCounts,
 }
 
 impl DriverCounters {
@@ -186,7 +215,24 @@ impl DriverCounters {
             superseded: self.superseded.load(Ordering::Relaxed),
             errors: self.errors.load(Ordering::Relaxed),
             frame_to_command: self.frame_to_command.summary(),
+            link: LinkCounts {
+                discarded_lines: self.link.discarded.load(Ordering::Relaxed),
+                late_replies: self.link.late.load(Ordering::Relaxed),
+                timeouts: self.link.timeouts.load(Ordering::Relaxed),
+                link_failures: self.link.link_failures.load(Ordering::Relaxed),
+                reconnects: self.link.reconnects.load(Ordering::Relaxed),
+            },
         }
+    }
+
+    fn copy_link(&self, stats: Option<LinkStats>) {
+        let Some(s) = stats else { return };
+        let l = &self.link;
+        l.discarded.store(s.discarded, Ordering::Relaxed);
+        l.late.store(s.late, Ordering::Relaxed);
+        l.timeouts.store(s.timeouts, Ordering::Relaxed);
+        l.link_failures.store(s.link_failures, Ordering::Relaxed);
+        l.reconnects.store(s.reconnects, Ordering::Relaxed);
     }
 }
 
@@ -279,6 +325,7 @@ impl Serve {
             };
             self.serve(next, &mut requests, &mut stops, &mut stops_open)
                 .await;
+            self.counters.copy_link(self.driver.link_stats());
         }
         self.driver
     }

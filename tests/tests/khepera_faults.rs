@@ -128,6 +128,8 @@ async fn an_unplugged_port_that_comes_back_is_reconnected_and_the_robot_stopped_
         summary.actor_restarts() >= 1,
         "the unplug failed some actor"
     );
+    let link = summary.driver.link;
+    assert!(link.link_failures >= 1 && link.reconnects >= 1, "{link:?}");
     let received = second.received();
     // Stopped before anything else, then the version check.
     assert_eq!(
@@ -247,6 +249,10 @@ async fn garbage_stray_lines_and_partial_lines_do_not_stop_the_daemon() {
     let summary = run.await.expect("daemon task").expect("rode out the noise");
     assert!(summary.robot_stopped);
     assert!(panics(&summary).is_empty());
+    // Counted, not fatal: the stray lines, the banner, the garbage.
+    let link = summary.driver.link;
+    assert!(link.discarded_lines >= 10, "{link:?}");
+    assert_eq!(link.reconnects, 0, "noise is no link failure");
     // Most frames got through: 10 Hz for 3.5 s.
     assert!(summary.driver.reads >= 20, "reads {}", summary.driver.reads);
     assert!(

@@ -65,7 +65,7 @@ use tokio_util::codec::Framed;
 
 use super::codec::{KheperaCodec, Line};
 use super::protocol::{Command, Reply, SENSOR_COUNT};
-use crate::robot::{BoxFuture, DriverError, RobotDriver, SensorFrame, VelocityCmd};
+use crate::robot::{BoxFuture, DriverError, LinkStats, RobotDriver, SensorFrame, VelocityCmd};
 use crate::sim::kinematics::{integrate_arc, quantize_speed, Arc};
 
 /// Any byte stream the driver can talk over.
@@ -174,23 +174,6 @@ pub const RECONNECT_INITIAL: Duration = Duration::from_millis(50);
 /// Replies owed by abandoned exchanges that the driver remembers; older
 /// ones are forgotten (a robot that owes more is resynchronised by letter).
 const MAX_OWED: usize = 8;
-
-/// What the driver has seen of the link's health since it opened: read by
-/// the runtime for its counters and by tests.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct LinkStats {
-    /// Lines discarded because they answered no pending command: stray or
-    /// garbage lines, a reset banner, replies to nothing.
-    pub discarded: u64,
-    /// Late replies to exchanges that timed out or were abandoned, skipped.
-    pub late: u64,
-    /// Exchanges that timed out.
-    pub timeouts: u64,
-    /// Times the link failed (I/O error, hang-up, port gone).
-    pub link_failures: u64,
-    /// Successful reconnections after a failure.
-    pub reconnects: u64,
-}
 
 /// How to open the port again after it failed (only for a driver opened
 /// from a `[driver]` section; one built on a stream cannot reconnect).
@@ -647,6 +630,10 @@ impl RobotDriver for KheperaDriver {
 
     fn command(&mut self, cmd: VelocityCmd) -> BoxFuture<'_, Result<(), DriverError>> {
         Box::pin(self.set_speed(cmd))
+    }
+
+    fn link_stats(&self) -> Option<LinkStats> {
+        Some(self.stats)
     }
 
     fn declare_link_dead(&mut self) {

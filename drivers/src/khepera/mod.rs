@@ -48,8 +48,9 @@ pub mod emulator;
 pub mod protocol;
 pub mod pty;
 
+pub use crate::robot::LinkStats;
 pub use codec::{KheperaCodec, LineError};
-pub use driver::{KheperaDriver, LinkStats, WheelGeometry};
+pub use driver::{KheperaDriver, WheelGeometry};
 pub use emulator::{EmulatorError, EmulatorHandle, EmulatorSummary, KheperaEmulator};
 pub use protocol::{Command, ParseError, Reply};
 pub use pty::{open_pty, PtyMaster};
