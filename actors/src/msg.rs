@@ -8,7 +8,8 @@
 //! - [`Mode`] / [`ModeCause`]: the supervisor's mode machine, published on a `watch`.
 //! - [`DriverRequest`] / [`DriverHandle`]: the protocol of the driver actor,
 //!   the one task that owns the robot driver ("actors with Tokio" style: an
-//!   mpsc of requests, each with a oneshot for its reply).
+//!   mpsc of requests, each with a oneshot for its reply, and a second mpsc,
+//!   the stop lane, on which stops overtake everything queued).
 
 use std::time::Duration;
 

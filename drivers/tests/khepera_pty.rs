@@ -2,7 +2,10 @@
 //! master side, the driver opens the slave device with tokio-serial (8N2,
 //! the real serial stack). Real time (a pty is kernel I/O, which a paused
 //! clock would race), so each test stays short: 115200 baud except where
-//! the 9600-baud cycle itself is measured.
+//! the 9600-baud cycle itself is measured. The fault-injecting emulator
+//! checks resynchronisation (a stray line, a reset banner and stale lines
+//! before `open`, noise and partial lines), slow replies, and reconnection
+//! after the port was unplugged and came back under the same name.
 
 use std::path::Path;
 use std::time::Duration;
