@@ -48,6 +48,7 @@ pub mod emulator;
 pub mod protocol;
 pub mod pty;
 
+pub use crate::robot::LinkStats;
 pub use codec::{KheperaCodec, LineError};
 pub use driver::{KheperaDriver, WheelGeometry};
 pub use emulator::{EmulatorError, EmulatorHandle, EmulatorSummary, KheperaEmulator};
