@@ -147,6 +147,11 @@ struct RangeSensor {
     x: f64,
     y: f64,
     heading: f64,
+    /// Its calibration (robot file): a raw IR reading is `gain × response +
+    /// offset`; undone before the nominal table is inverted, so a sensor
+    /// with a high ambient floor does not read as an obstacle. Sonars: 1, 0.
+    gain: f64,
+    offset: f64,
 }
 
 /// Finds obstacle points in raw readings that the map does not explain.
@@ -175,6 +180,16 @@ impl IncoherencyDetector {
                 x: s.x,
                 y: s.y,
                 heading: s.heading_deg.to_radians(),
+                gain: if s.kind == SensorKind::Ir && s.gain > 0.0 {
+                    s.gain
+                } else {
+                    1.0
+                },
+                offset: if s.kind == SensorKind::Ir {
+                    s.offset
+                } else {
+                    0.0
+                },
             })
             .collect();
         IncoherencyDetector {
@@ -202,8 +217,11 @@ impl IncoherencyDetector {
             if !r.is_finite() {
                 continue;
             }
+            let calibrated = (r - s.offset) / s.gain;
             let range = match s.kind {
-                SensorKind::Ir if r > self.params.ir_near_counts => ir_distance(&self.params.ir, r),
+                SensorKind::Ir if calibrated > self.params.ir_near_counts => {
+                    ir_distance(&self.params.ir, calibrated)
+                }
                 SensorKind::Sonar
                     if r < self.params.sonar_near_m && r >= self.params.sonar_min_m =>
                 {

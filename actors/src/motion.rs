@@ -88,6 +88,11 @@ struct ProximitySensor {
     /// tell the two sides apart.
     sin: f64,
     cos: f64,
+    /// The sensor's calibration (robot file): a raw IR reading is
+    /// `gain × response + offset`, so `(raw − offset) / gain` reads on the
+    /// nominal table the scale was made from. Sonars: 1 and 0.
+    gain: f64,
+    offset: f64,
 }
 
 /// What the controller is doing; the shell logs every change.
@@ -236,7 +241,13 @@ impl ReactiveController {
                     sy += s.y / r;
                 }
                 let bearing = sy.atan2(sx);
+                let (gain, offset) = match s.kind {
+                    SensorKind::Ir if s.gain > 0.0 => (s.gain, s.offset),
+                    _ => (1.0, 0.0),
+                };
                 ProximitySensor {
+                    gain,
+                    offset,
                     scale,
                     sin: bearing.sin(),
                     cos: bearing.cos(),
@@ -291,7 +302,9 @@ impl ReactiveController {
             ..Surroundings::default()
         };
         for (sensor, reading) in self.sensors.iter().zip(&frame.readings) {
-            let a = sensor.scale.activation(*reading);
+            let a = sensor
+                .scale
+                .activation((*reading - sensor.offset) / sensor.gain);
             s.lateral += a * sensor.sin;
             // Everything within ±45° of straight ahead is fully "in the way";
             // the weight falls to 0 at ±90°.

@@ -1,0 +1,100 @@
+//! The learning loop over a small matrix of the `khepera` bench suite,
+//! through the real binary (`cogmap bench`): the lab, a test world of the
+//! neural interpretation, a generated world, the lab at 1.5× and started
+//! at another heading, and a robot with other sensor gains (its own trained
+//! network) — three seeds each, 3,600 simulated s, judged by the suite's
+//! criteria (coverage ≥ 0.9, e ≤ 0.15).
+//!
+//! The bounds are regression guards at the level `cogmap bench --suite
+//! khepera --seeds 10` measures today (README, "The learned maps"), not the
+//! issue's goals: a change that makes the loop fail on more seeds, or
+//! learn worse maps where it succeeds, fails here. Not one known-good
+//! seed: every group has three, and the bounds are on pass counts and
+//! medians.
+
+use std::process::Command;
+
+use cogmap_tests::{cogmap_binary, scratch_dir};
+use serde_json::Value;
+
+const SUITE: &str = r#"
+name = "learning-matrix"
+description = "a small matrix of the khepera suite for the test command"
+robot = "khepera"
+duration = 3600.0
+seeds = 3
+worlds = ["lab", "khepera-test-b", "generated:khepera:11"]
+
+[criteria]
+min_coverage = 0.9
+max_error = 0.15
+
+[[variation]]
+name = "base"
+
+[[variation]]
+name = "scale-1.5"
+worlds = ["lab"]
+scale = 1.5
+
+[[variation]]
+name = "heading-0.3"
+worlds = ["lab"]
+heading = 0.3
+
+[[variation]]
+name = "khepera-spread"
+worlds = ["lab"]
+robot = "khepera-spread"
+"#;
+
+#[test]
+fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
+    let dir = scratch_dir("learning-matrix");
+    std::fs::write(dir.join("suite.toml"), SUITE).expect("suite file");
+    let out = Command::new(cogmap_binary())
+        .current_dir(&dir)
+        .args([
+            "bench",
+            "--suite",
+            "suite.toml",
+            "--jobs",
+            "2",
+            "--report",
+            "r.json",
+        ])
+        .output()
+        .expect("run cogmap bench");
+    let table = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{}\n{table}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).expect("report"))
+            .expect("JSON");
+    let summary = &report["summary"];
+    assert_eq!(summary["runs"].as_u64(), Some(6 * 3), "{table}");
+
+    // Every group: at least 2 of its 3 seeds pass, and the median e of the
+    // group is under the criterion.
+    let groups = summary["groups"].as_array().expect("groups");
+    assert_eq!(groups.len(), 6, "{table}");
+    for g in groups {
+        let name = format!("{} / {}", g["world"], g["variation"]);
+        let passed = g["passed"].as_u64().expect("passed");
+        assert!(passed >= 2, "{name}: {passed} of 3 passed\n{table}");
+        let median = g["error"]["median"].as_f64().expect("median e");
+        assert!(median <= 0.15, "{name}: median e {median}\n{table}");
+    }
+    // The whole matrix: at least 15 of the 18 runs pass, and no run's
+    // trajectory touched an obstacle more than a few times.
+    let passed = summary["passed"].as_u64().expect("passed");
+    assert!(passed >= 15, "{passed} of 18 passed\n{table}");
+    for run in report["runs"].as_array().expect("runs") {
+        let r = &run["report"];
+        assert!(!r["escalated"].as_bool().unwrap_or(true), "{r}");
+        assert_eq!(r["actor_restarts"].as_u64(), Some(0), "{r}");
+    }
+}
