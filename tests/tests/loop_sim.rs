@@ -60,9 +60,11 @@ async fn the_loop_learns_a_map_of_the_lab_and_a_seed_repeats_it() {
         "some partition is occupied"
     );
     assert_eq!(r.partitions as usize, run.map.len());
-    // The learned map covers most of the room and beats an empty map (e = 1).
-    assert!(r.coverage > 0.5, "coverage {}", r.coverage);
-    assert!(r.error < 0.5, "error {}", r.error);
+    // The goals for the lab in 1,800 s: coverage ≥ 0.95 and e ≤
+    // 0.10 (the paper's real Khepera: 0.1275). Seed 1 today: 0.990, 0.026;
+    // tests/learning_matrix.rs and `cogmap bench` hold the other seeds.
+    assert!(r.coverage >= 0.95, "coverage {}", r.coverage);
+    assert!(r.error <= 0.10, "error {}", r.error);
     // Once partitions exist the explorer selects targets and U_m is recorded.
     let curve = &r.utility_curve;
     assert!(curve.len() >= 3, "{curve:?}");

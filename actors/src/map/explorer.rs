@@ -41,9 +41,17 @@ impl Explorer {
     }
 
     /// U_e of a counter.
+    ///
+    /// The paper's 1/c(p) is capped at K (the documented rule for the
+    /// anomaly of unbounded decay): as its counter decays a visited
+    /// partition's utility recovers up to that of a never-visited one, never
+    /// beyond — an old visit comes to count as no visit, not as less than
+    /// none. So a partition passed over for many selections does not outrank
+    /// unvisited ones, and U_e and U_m stay within (0, K] for ever (the
+    /// uncapped 1/c grew without bound as λ^n, up to inf).
     pub fn utility(&self, visits: f64) -> f64 {
         if visits > 0.0 {
-            1.0 / visits
+            (1.0 / visits).min(self.k)
         } else {
             self.k
         }
@@ -113,6 +121,43 @@ mod tests {
 
     fn room() -> Partitioning {
         crate::map::fixtures::room()
+    }
+
+    #[test]
+    fn utilities_stay_within_k_after_a_million_selections() {
+        let mut p = room();
+        let ex = Explorer {
+            lambda: 0.9,
+            k: 2.0,
+        };
+        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        // Visit one partition once, then select a million times without
+        // visiting: its 1/c would reach 0.9^-1e6 (inf) uncapped.
+        p.record_visit(free[0]).unwrap();
+        let mut last = None;
+        for _ in 0..1_000_000 {
+            last = ex.select_target(&mut p, &|_| true);
+            let s = last.expect("a target");
+            assert!(s.utility.is_finite() && s.utility > 0.0 && s.utility <= 2.0);
+            assert!(s.mean_utility.is_finite() && s.mean_utility <= 2.0);
+        }
+        assert_eq!(last.map(|s| s.utility), Some(2.0));
+        // Visited and passed over for 14 selections (λ = 0.95): 1/c would
+        // be 2.05 > K; capped, it ties with the never-visited partitions and
+        // the smallest id among them wins, not it for being "more unknown".
+        let mut p = room();
+        let ex = Explorer {
+            lambda: 0.95,
+            k: 2.0,
+        };
+        let last_id = *free.last().expect("free");
+        p.record_visit(last_id).unwrap();
+        for _ in 0..14 {
+            ex.select_target(&mut p, &|id| id == last_id);
+        }
+        assert_eq!(ex.utility(p.get(last_id).unwrap().visits), 2.0);
+        let s = ex.select_target(&mut p, &|_| true).expect("a target");
+        assert_eq!(s.target, free[0]);
     }
 
     #[test]
