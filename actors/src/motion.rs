@@ -556,11 +556,13 @@ pub async fn run(
     let mut frames = frames.resubscribe();
     let mut goals = goals.lock_owned().await;
     let start = tokio::time::Instant::now();
-    // Decide half a period out of phase with a sensor-poll started at the
-    // same time: at equal rates every decision then sees a frame half a
-    // period old rather than a whole one (the controller copes with either).
-    let mut ticks = tokio::time::interval_at(start + control_period / 2, control_period);
-    ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    // Decide on every frame, at once (the frame-to-command latency is the
+    // controller's run time, not a tick's phase); the ticks only decide when
+    // no frame came for a whole control period (the deadman, and a motion
+    // rate above the poll rate), and each decision pushes the next tick a
+    // period out.
+    let mut ticks = tokio::time::interval_at(start + control_period, control_period);
+    ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut goals_open = true;
     let mut last_activity: Option<Activity> = None;
     tracing::info!(
@@ -572,7 +574,11 @@ pub async fn run(
             biased;
             _ = cancel.cancelled() => return Ok(()),
             frame = frames.recv() => match frame {
-                Ok(frame) => controller.on_frame(start.elapsed(), frame),
+                Ok(frame) => {
+                    controller.on_frame(start.elapsed(), frame);
+                    act(&mut controller, start.elapsed(), &mut last_activity, &driver).await?;
+                    ticks.reset();
+                }
                 Err(broadcast::error::RecvError::Lagged(missed)) => {
                     tracing::debug!(missed, "motion lagged behind the sensor frames");
                 }
@@ -587,27 +593,37 @@ pub async fn run(
                 None => goals_open = false,
             },
             _ = ticks.tick() => {
-                let decision = controller.decide(start.elapsed());
-                let previous = last_activity.replace(decision.activity);
-                if previous != Some(decision.activity) {
-                    tracing::debug!(activity = ?decision.activity, "motion activity");
-                }
-                if decision.activity.is_deadman() {
-                    // Fire once, when a generation that was driving loses its
-                    // inputs. Before its first frame a generation has not
-                    // moved the robot (the supervisor stopped it before
-                    // restarting us), so there is nothing to stop.
-                    let was_driving = previous.is_some_and(|a| !a.is_deadman());
-                    if was_driving {
-                        tracing::warn!(activity = ?decision.activity, "motion deadman: stopping the robot");
-                        driver.stop(StopReason::Deadman).await?;
-                    }
-                } else {
-                    driver.command(decision.cmd).await?;
-                }
+                act(&mut controller, start.elapsed(), &mut last_activity, &driver).await?;
             }
         }
     }
+}
+
+/// One decision at `now`, sent to the driver: the command, or the deadman's
+/// stop (once, when a generation that was driving loses its inputs).
+async fn act(
+    controller: &mut ReactiveController,
+    now: Duration,
+    last_activity: &mut Option<Activity>,
+    driver: &DriverHandle,
+) -> Result<(), MotionError> {
+    let decision = controller.decide(now);
+    let previous = last_activity.replace(decision.activity);
+    if previous != Some(decision.activity) {
+        tracing::debug!(activity = ?decision.activity, "motion activity");
+    }
+    if decision.activity.is_deadman() {
+        // Before its first frame a generation has not moved the robot (the
+        // supervisor stopped it before restarting us): nothing to stop.
+        let was_driving = previous.is_some_and(|a| !a.is_deadman());
+        if was_driving {
+            tracing::warn!(activity = ?decision.activity, "motion deadman: stopping the robot");
+            driver.stop(StopReason::Deadman).await?;
+        }
+    } else {
+        driver.command(decision.cmd).await?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -1055,7 +1071,7 @@ mod tests {
     }
 
     #[tokio::test(start_paused = true)]
-    async fn the_shell_commands_each_period_and_its_deadman_stops_once_when_frames_stop() {
+    async fn the_shell_commands_on_each_frame_and_its_deadman_stops_once_when_frames_stop() {
         let (driver_tx, driver_rx) = mpsc::channel(8);
         let calls = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         tokio::spawn(recording_driver(driver_rx, calls.clone()));
@@ -1087,11 +1103,10 @@ mod tests {
             .filter(|(_, c)| matches!(c, Call::Command(cmd) if cmd.v > 0.0))
             .map(|(t, _)| *t)
             .collect();
-        // One per period, half a period after the frames, while the latest
-        // frame (0.9 s) is within the 300 ms deadline.
-        let expected: Vec<Duration> = (0..12)
-            .map(|k| Duration::from_millis(50 + 100 * k))
-            .collect();
+        // One at each frame (no tick phase between frame and command), then
+        // one per period from the ticks while the latest frame (0.9 s) is
+        // within the 300 ms deadline.
+        let expected: Vec<Duration> = (0..13).map(|k| Duration::from_millis(100 * k)).collect();
         assert_eq!(commands, expected, "{calls:?}");
         let stops: Vec<&(Duration, Call)> = calls
             .iter()
@@ -1099,8 +1114,8 @@ mod tests {
             .collect();
         assert_eq!(stops.len(), 1, "{calls:?}");
         assert_eq!(stops[0].1, Call::Stop(StopReason::Deadman));
-        // Last frame at 0.9 s; stale after 1.2 s; the tick at 1.25 s stops.
-        assert_eq!(stops[0].0, Duration::from_millis(1_250));
+        // Last frame at 0.9 s; stale after 1.2 s; the tick at 1.3 s stops.
+        assert_eq!(stops[0].0, Duration::from_millis(1_300));
         assert_eq!(
             calls.last().map(|(_, c)| c),
             Some(&Call::Stop(StopReason::Deadman))
