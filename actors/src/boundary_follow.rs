@@ -97,6 +97,9 @@ pub const SETTLE_FRAMES: usize = 5;
 /// obstacle, for the Nomad's 3.6 m grid) is taken for this one.
 pub const REACH_BODY_RADII: f64 = 4.0;
 
+/// Lines an outline may have before modelling gives up.
+const MAX_LINES: usize = 64;
+
 /// Stand-off samples kept (frames of `Following`): enough for a stable
 /// median over a few edges.
 const STAND_OFF_SAMPLES: usize = 256;
@@ -155,9 +158,11 @@ pub struct ModellerParams {
 
 impl ModellerParams {
     /// The parameters for `model` with the `[map]` and `[motion]` sections.
-    /// Budgets (no config key exists for them): 10 minutes, 64 lines (a
-    /// room's walls with the obstacles against them have a few dozen edges),
-    /// and 20 grid widths of travel in search of one line.
+    /// Budgets (no config key exists for them): 64 lines (a room's walls
+    /// with the obstacles against them have a few dozen edges), the time to
+    /// run that many edges of three grid widths each at the approach speed
+    /// (9 minutes for the Khepera, 47 for the Nomad 200), and 20 grid widths
+    /// of travel in search of one line.
     pub fn new(model: &RobotModel, map: &MapSection, motion: &MotionSection) -> ModellerParams {
         let cell_size = model.local_grid.cell_size;
         let extent = model.local_grid.cells as f64 * cell_size;
@@ -174,8 +179,12 @@ impl ModellerParams {
                 + 4.0 * model.body_radius,
             max_jog: model.body_radius,
             default_side: WallSide::Right,
-            max_duration: Duration::from_secs(600),
-            max_lines: 64,
+            max_duration: {
+                let travel = MAX_LINES as f64 * 3.0 * extent;
+                let speed = model.drive.max_speed * motion.cruise_speed_fraction;
+                Duration::try_from_secs_f64(travel / speed).unwrap_or(Duration::from_secs(600))
+            },
+            max_lines: MAX_LINES,
             max_seek_travel: 20.0 * extent,
             max_unseen_travel: (4.0 * extent).min(20.0 * model.body_radius),
         }
