@@ -558,9 +558,9 @@ pub async fn run(
     let start = tokio::time::Instant::now();
     // Decide on every frame, at once (the frame-to-command latency is the
     // controller's run time, not a tick's phase); the ticks only decide when
-    // no frame came for a whole control period (the deadman, and a motion
-    // rate above the poll rate), and each decision pushes the next tick a
-    // period out.
+    // no frame came for one and a half control periods (the deadman, and a
+    // motion rate above the poll rate), each frame pushing the next tick
+    // that far out.
     let mut ticks = tokio::time::interval_at(start + control_period, control_period);
     ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut goals_open = true;
@@ -577,7 +577,11 @@ pub async fn run(
                 Ok(frame) => {
                     controller.on_frame(start.elapsed(), frame);
                     act(&mut controller, start.elapsed(), &mut last_activity, &driver).await?;
-                    ticks.reset();
+                    // The next frame is due a period from now, a little
+                    // after the tick would be (sensor-poll reads the driver
+                    // first): the tick waits half a period more, so frames
+                    // that keep coming are decided on exactly once.
+                    ticks.reset_at(tokio::time::Instant::now() + control_period + control_period / 2);
                 }
                 Err(broadcast::error::RecvError::Lagged(missed)) => {
                     tracing::debug!(missed, "motion lagged behind the sensor frames");
@@ -1104,9 +1108,10 @@ mod tests {
             .map(|(t, _)| *t)
             .collect();
         // One at each frame (no tick phase between frame and command), then
-        // one per period from the ticks while the latest frame (0.9 s) is
-        // within the 300 ms deadline.
-        let expected: Vec<Duration> = (0..13).map(|k| Duration::from_millis(100 * k)).collect();
+        // from the ticks, 1.5 periods after the last frame (0.9 s) and a
+        // period apart, while it is within the 300 ms deadline.
+        let mut expected: Vec<Duration> = (0..10).map(|k| Duration::from_millis(100 * k)).collect();
+        expected.extend([1_050, 1_150].map(Duration::from_millis));
         assert_eq!(commands, expected, "{calls:?}");
         let stops: Vec<&(Duration, Call)> = calls
             .iter()
@@ -1114,8 +1119,8 @@ mod tests {
             .collect();
         assert_eq!(stops.len(), 1, "{calls:?}");
         assert_eq!(stops[0].1, Call::Stop(StopReason::Deadman));
-        // Last frame at 0.9 s; stale after 1.2 s; the tick at 1.3 s stops.
-        assert_eq!(stops[0].0, Duration::from_millis(1_300));
+        // Last frame at 0.9 s; stale after 1.2 s; the tick at 1.25 s stops.
+        assert_eq!(stops[0].0, Duration::from_millis(1_250));
         assert_eq!(
             calls.last().map(|(_, c)| c),
             Some(&Call::Stop(StopReason::Deadman))
