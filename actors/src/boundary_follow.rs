@@ -664,17 +664,7 @@ impl ObstacleModeller {
     /// (outside an obstacle, inside an enclosure) but for points within a
     /// cell of the boundary, where the lines' own error decides the side.
     fn path_fits(&self, polygon: &RectilinearPolygon) -> Result<(), String> {
-        let distance_to_boundary = |(x, y): Point| {
-            polygon
-                .edges()
-                .map(|e| {
-                    let ((x0, y0), (x1, y1)) = e.endpoints();
-                    let cx = x.clamp(x0.min(x1), x0.max(x1));
-                    let cy = y.clamp(y0.min(y1), y0.max(y1));
-                    (x - cx).hypot(y - cy)
-                })
-                .fold(f64::INFINITY, f64::min)
-        };
+        let distance_to_boundary = |p: Point| distance_to_outline(polygon, p);
         let (mut inside, mut outside) = (0usize, 0usize);
         let trace = self.path.get(self.trace_path_start..).unwrap_or_default();
         for &p in trace {
@@ -709,15 +699,7 @@ impl ObstacleModeller {
         let Some((x, y)) = self.target else {
             return Ok(());
         };
-        let d = polygon
-            .edges()
-            .map(|e| {
-                let ((x0, y0), (x1, y1)) = e.endpoints();
-                let cx = x.clamp(x0.min(x1), x0.max(x1));
-                let cy = y.clamp(y0.min(y1), y0.max(y1));
-                (x - cx).hypot(y - cy)
-            })
-            .fold(f64::INFINITY, f64::min);
+        let d = distance_to_outline(polygon, (x, y));
         let robot_inside = self
             .path
             .last()
@@ -928,6 +910,19 @@ impl ObstacleModeller {
         }
         Step::NOTHING
     }
+}
+
+/// The distance from `(x, y)` to the nearest edge of `polygon`.
+fn distance_to_outline(polygon: &RectilinearPolygon, (x, y): Point) -> f64 {
+    polygon
+        .edges()
+        .map(|e| {
+            let ((x0, y0), (x1, y1)) = e.endpoints();
+            let cx = x.clamp(x0.min(x1), x0.max(x1));
+            let cy = y.clamp(y0.min(y1), y0.max(y1));
+            (x - cx).hypot(y - cy)
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Why the boundary-follow actor ended.
