@@ -414,3 +414,42 @@ async fn an_unplugged_port_that_comes_back_is_reopened_and_the_robot_stopped_fir
     assert!((after.odometry.x - before.odometry.x).abs() < 1e-9);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[tokio::test]
+async fn a_driver_dropped_while_driving_stops_the_robot() {
+    // A panic unwinding the driver actor drops the driver without the
+    // supervisor's stop: the drop itself writes D,0,0.
+    let (emulator, slave) = emulated(115_200);
+    let mut driver = KheperaDriver::open(&section(&slave, 115_200, 500), khepera())
+        .await
+        .expect("opens");
+    driver
+        .command(VelocityCmd {
+            v: 0.064,
+            omega: 0.0,
+        })
+        .await
+        .expect("D");
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    drop(driver);
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let received = emulator.received();
+    let driving = received
+        .iter()
+        .rposition(|l| l == "D,8,8")
+        .expect("the drive command reached the robot");
+    assert_eq!(
+        received.get(driving + 1).map(String::as_str),
+        Some("D,0,0"),
+        "{received:?}"
+    );
+    // And the robot stood still from then on.
+    let at = emulator.with_simulator(|s| s.true_pose().x);
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let later = emulator.with_simulator(|s| s.true_pose().x);
+    assert!(
+        (later - at).abs() < 1e-6,
+        "moved {} m after the drop",
+        later - at
+    );
+}

@@ -221,6 +221,27 @@ pub struct KheperaDriver {
     version: (String, String),
 }
 
+/// The last stop, on every way out that skips the supervisor's: a panic
+/// unwinding the driver actor, the process ending while the robot drives.
+/// A real Khepera keeps its last wheel speeds until told otherwise, so the
+/// driver writes `D,0,0` once, without blocking (the OS takes seven bytes
+/// at once on a live port) and without waiting for the reply. A link that
+/// is down, or a write the OS refuses, is left as it is: there is nothing
+/// more a destructor can do.
+impl Drop for KheperaDriver {
+    fn drop(&mut self) {
+        let Some(link) = self.link.as_mut() else {
+            return;
+        };
+        let stop = Command::SetSpeed { left: 0, right: 0 }.encode();
+        let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+        let port = std::pin::Pin::new(link.get_mut());
+        if let std::task::Poll::Ready(Ok(_)) = port.poll_write(&mut cx, stop.as_bytes()) {
+            let _ = std::pin::Pin::new(link.get_mut()).poll_flush(&mut cx);
+        }
+    }
+}
+
 impl std::fmt::Debug for KheperaDriver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("KheperaDriver")
