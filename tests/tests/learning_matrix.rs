@@ -6,8 +6,9 @@
 //! criteria (coverage ≥ 0.9, e ≤ 0.15).
 //!
 //! The bounds are regression guards a margin below what this matrix
-//! measures today (14 of 18 pass; README, "The learned maps", has the
-//! whole suite), not the issue's goals: a change that makes the loop fail
+//! measures today (14 of 18 pass in release and in the test build, though
+//! one khepera-test-b seed takes another course in the two; README, "The
+//! learned maps", has the whole suite), not the issue's goals: a change that makes the loop fail
 //! on more seeds, or learn worse maps where it succeeds, fails here. Not
 //! one known-good seed: every group has three, and the bounds are on pass
 //! counts and medians.
@@ -77,25 +78,34 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
     let summary = &report["summary"];
     assert_eq!(summary["runs"].as_u64(), Some(6 * 3), "{table}");
 
-    // Every group learns on at least one seed, with a median e within a
-    // third of the criterion; the lab itself on at least two of three,
-    // with a median e under the paper's 0.1275 (today: 3 of 3, 0.026).
+    // Every group learns on at least one seed; the lab itself on at least
+    // two of three, with a median e under the paper's 0.1275 (today: 3 of
+    // 3, 0.076).
     let groups = summary["groups"].as_array().expect("groups");
     assert_eq!(groups.len(), 6, "{table}");
     for g in groups {
         let name = format!("{} / {}", g["world"], g["variation"]);
         let passed = g["passed"].as_u64().expect("passed");
-        let median = g["error"]["median"].as_f64().expect("median e");
         assert!(passed >= 1, "{name}: {passed} of 3 passed\n{table}");
-        assert!(median <= 0.2, "{name}: median e {median}\n{table}");
         if g["world"] == "lab" && g["variation"] == "base" {
+            let median = g["error"]["median"].as_f64().expect("median e");
             assert!(passed >= 2, "{name}: {passed} of 3 passed\n{table}");
             assert!(median <= 0.1275, "{name}: median e {median}\n{table}");
         }
     }
-    // The whole matrix: at least 12 of the 18 runs pass (today 14).
+    // The whole matrix: at least 12 of the 18 runs pass (today 14), and the
+    // median e over all 18 is under 0.10 (today about 0.06).
     let passed = summary["passed"].as_u64().expect("passed");
     assert!(passed >= 12, "{passed} of 18 passed\n{table}");
+    let mut errors: Vec<f64> = report["runs"]
+        .as_array()
+        .expect("runs")
+        .iter()
+        .map(|r| r["report"]["error"].as_f64().expect("e"))
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let median = (errors[8] + errors[9]) / 2.0;
+    assert!(median <= 0.10, "median e {median} over the matrix\n{table}");
     for run in report["runs"].as_array().expect("runs") {
         let r = &run["report"];
         assert!(!r["escalated"].as_bool().unwrap_or(true), "{r}");
