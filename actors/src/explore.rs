@@ -251,9 +251,6 @@ impl ExploreCore {
         let mut out = Vec::new();
         let mut failed = false;
         let mut unreached = None;
-        // The trip made no progress for `progress_timeout` (blocked by what
-        // the map does not model, or an odometry-shifted passage).
-        let mut stuck = None;
         if let Phase::Travelling {
             plan,
             route,
@@ -301,7 +298,6 @@ impl ExploreCore {
                                     to,
                                 }));
                             }
-                            stuck = Some(*target);
                             failed = true;
                         }
                     }
@@ -311,17 +307,6 @@ impl ExploreCore {
         if failed {
             // Finished or given up; a target never entered is left alone a while.
             if let Some(target) = unreached {
-                self.tabu.insert(target, t + self.params.unreached_tabu);
-            }
-            // A target whose route got stuck is left alone a while too, even
-            // if the robot got into it: selecting it again at once sends the
-            // same route, and every selection decays every counter.
-            if let Some(target) = stuck {
-                tracing::warn!(
-                    target = %target,
-                    at_mm = ?((here.0 * 1000.0).round(), (here.1 * 1000.0).round()),
-                    "no progress towards the next waypoint: another target for a while"
-                );
                 self.tabu.insert(target, t + self.params.unreached_tabu);
             }
             self.phase = Phase::Idle;
