@@ -251,6 +251,11 @@ impl ExploreCore {
         let mut out = Vec::new();
         let mut failed = false;
         let mut unreached = None;
+        // A trip into its target that made no progress for the timeout:
+        // planned again from here rather than replaced by a new selection
+        // (each selection decays every counter: re-selecting the same
+        // target every few seconds drove U_m to K).
+        let mut stuck_inside = None;
         if let Phase::Travelling {
             plan,
             route,
@@ -298,6 +303,9 @@ impl ExploreCore {
                                     to,
                                 }));
                             }
+                            if *reached {
+                                stuck_inside = Some(*target);
+                            }
                             failed = true;
                         }
                     }
@@ -309,7 +317,17 @@ impl ExploreCore {
             if let Some(target) = unreached {
                 self.tabu.insert(target, t + self.params.unreached_tabu);
             }
-            self.phase = Phase::Idle;
+            self.phase = match stuck_inside {
+                Some(target) => {
+                    tracing::warn!(
+                        target = %target,
+                        at_mm = ?((here.0 * 1000.0).round(), (here.1 * 1000.0).round()),
+                        "no progress inside the target: covering it again from here"
+                    );
+                    Phase::Resume { target }
+                }
+                None => Phase::Idle,
+            };
         }
         if let Phase::Resume { target } = self.phase {
             self.phase = Phase::Idle;
