@@ -79,13 +79,13 @@ async fn opens_and_reads_a_frame_over_the_serial_stack() {
     assert!(o.x.abs() < 1e-9 && o.y.abs() < 1e-9 && o.theta.abs() < 1e-9);
 }
 
-#[tokio::test]
-async fn driving_forward_moves_odometry_forward_as_commanded() {
+/// An emulated robot at 115200 baud, opened and driving straight at
+/// 0.064 m/s (8 units per wheel: `D,8,8`).
+async fn driving() -> (EmulatorHandle, KheperaDriver) {
     let (emulator, slave) = emulated(115_200);
     let mut driver = KheperaDriver::open(&section(&slave, 115_200, 500), khepera())
         .await
         .expect("opens");
-    // 0.064 m/s = 8 units per wheel.
     driver
         .command(VelocityCmd {
             v: 0.064,
@@ -93,6 +93,12 @@ async fn driving_forward_moves_odometry_forward_as_commanded() {
         })
         .await
         .expect("D");
+    (emulator, driver)
+}
+
+#[tokio::test]
+async fn driving_forward_moves_odometry_forward_as_commanded() {
+    let (emulator, mut driver) = driving().await;
     let since = Instant::now();
     tokio::time::sleep(Duration::from_millis(800)).await;
     let frame = driver.read_frame().await.expect("frame");
@@ -419,17 +425,7 @@ async fn an_unplugged_port_that_comes_back_is_reopened_and_the_robot_stopped_fir
 async fn a_driver_dropped_while_driving_stops_the_robot() {
     // A panic unwinding the driver actor drops the driver without the
     // supervisor's stop: the drop itself writes D,0,0.
-    let (emulator, slave) = emulated(115_200);
-    let mut driver = KheperaDriver::open(&section(&slave, 115_200, 500), khepera())
-        .await
-        .expect("opens");
-    driver
-        .command(VelocityCmd {
-            v: 0.064,
-            omega: 0.0,
-        })
-        .await
-        .expect("D");
+    let (emulator, driver) = driving().await;
     tokio::time::sleep(Duration::from_millis(200)).await;
     drop(driver);
     tokio::time::sleep(Duration::from_millis(300)).await;
