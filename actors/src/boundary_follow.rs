@@ -67,8 +67,8 @@ use crate::interpret::{InterpretError, Interpreter};
 use crate::map::lines::{align, corner, fit_boundary, polygon_from_lines};
 use crate::map::{AxisLine, LineAcceptance, Orientation, Point, RectilinearPolygon};
 use crate::msg::{
-    AbortReason, MapSnapshot, Mode, ModellingOutcome, MotionGoal, ObstacleModelled, PoseCorrection,
-    SensorFrame, VelocityCmd, WallSide,
+    AbortReason, MapSnapshot, Mode, ModeReceiver, ModellingOutcome, MotionGoal, ObstacleModelled,
+    PoseCorrection, SensorFrame, VelocityCmd, WallSide,
 };
 use crate::neural::grid::OccupancyGrid;
 
@@ -952,7 +952,7 @@ pub struct BoundaryFollowEndpoints {
     /// Sensor frames from sensor-poll.
     pub frames: broadcast::Receiver<SensorFrame>,
     /// The supervisor's mode: the actor works only while `ModellingObstacle`.
-    pub mode: watch::Receiver<Mode>,
+    pub mode: ModeReceiver,
     /// The latest map from map-update (None before the first one), for line alignment.
     pub map: watch::Receiver<Option<MapSnapshot>>,
     /// Goals to the motion actor.
@@ -992,7 +992,7 @@ pub async fn run(
         tokio::select! {
             biased;
             _ = cancel.cancelled() => return Ok(()),
-            waited = mode.wait_for(|m| *m == Mode::ModellingObstacle) => {
+            waited = mode.wait_for(|m| m == Mode::ModellingObstacle) => {
                 waited.map_err(|_| BoundaryFollowError::ModeClosed)?;
             }
         }
@@ -1017,14 +1017,21 @@ pub async fn run(
                 _ = cancel.cancelled() => return Ok(()),
                 changed = mode.changed() => {
                     changed.map_err(|_| BoundaryFollowError::ModeClosed)?;
-                    if *mode.borrow() != Mode::ModellingObstacle {
+                    if mode.current() != Mode::ModellingObstacle {
                         tracing::info!("modelling interrupted by a mode change");
                         break;
                     }
                 }
                 frame = frames.recv() => match frame {
                     Ok(frame) => {
-                        let grid = interpreter.on_frame(&frame)?;
+                        // Along an accepted line the edge is followed on raw
+                        // readings and odometry (paper §III-B): the network is
+                        // not run, and the grid starts afresh at the edge's end.
+                        let grid = if matches!(modeller.phase(), Phase::Following { .. }) {
+                            interpreter.grid()
+                        } else {
+                            interpreter.on_frame(&frame)?
+                        };
                         let step = modeller.on_frame(&frame, grid);
                         if let Some(delta) = modeller.take_heading_correction() {
                             let at = (frame.odometry.x, frame.odometry.y);
@@ -1063,7 +1070,7 @@ pub async fn run(
             tokio::select! {
                 biased;
                 _ = cancel.cancelled() => return Ok(()),
-                waited = mode.wait_for(|m| *m != Mode::ModellingObstacle) => {
+                waited = mode.wait_for(|m| m != Mode::ModellingObstacle) => {
                     waited.map_err(|_| BoundaryFollowError::ModeClosed)?;
                 }
             }
@@ -1075,6 +1082,7 @@ pub async fn run(
 mod tests {
     use super::*;
     use crate::map::geom::Orientation;
+    use crate::msg::{mode_channel, ModeSender};
 
     fn khepera() -> RobotModel {
         RobotModel::resolve("khepera").expect("preset")
@@ -1603,7 +1611,7 @@ mod tests {
     /// The shell's channel ends, with the supervisor's sides.
     struct Harness {
         frames: broadcast::Sender<SensorFrame>,
-        mode: watch::Sender<Mode>,
+        mode: ModeSender,
         goals: mpsc::Receiver<MotionGoal>,
         outcomes: mpsc::Receiver<ModellingOutcome>,
         cancel: CancellationToken,
@@ -1614,7 +1622,7 @@ mod tests {
         let model = khepera();
         let interpreter = Interpreter::shipped(&model, 4.6).expect("shipped network");
         let (frames, frames_rx) = broadcast::channel(16);
-        let (mode, mode_rx) = watch::channel(Mode::Exploring);
+        let (mode, mode_rx) = mode_channel(Mode::Exploring);
         let (_map, map_rx) = watch::channel(None);
         let (goals_tx, goals) = mpsc::channel(16);
         let (outcomes_tx, outcomes) = mpsc::channel(4);
@@ -1669,7 +1677,7 @@ mod tests {
         // Exploring: frames are ignored.
         feed(&h, 0).await;
         assert!(h.goals.try_recv().is_err());
-        h.mode.send(Mode::ModellingObstacle).expect("mode");
+        h.mode.send(Mode::ModellingObstacle);
         tokio::time::sleep(Duration::from_millis(10)).await;
         feed(&h, 100).await;
         assert_eq!(h.goals.try_recv().ok(), Some(MotionGoal::Stop));
@@ -1687,15 +1695,15 @@ mod tests {
         }
         assert!(h.outcomes.try_recv().is_err());
         // Back to exploring, then modelling again: a fresh episode starts.
-        h.mode.send(Mode::Exploring).expect("mode");
+        h.mode.send(Mode::Exploring);
         tokio::time::sleep(Duration::from_millis(10)).await;
         while h.goals.try_recv().is_ok() {}
-        h.mode.send(Mode::ModellingObstacle).expect("mode");
+        h.mode.send(Mode::ModellingObstacle);
         tokio::time::sleep(Duration::from_millis(10)).await;
         feed(&h, 5000).await;
         assert_eq!(h.goals.try_recv().ok(), Some(MotionGoal::Stop));
         // Interrupted by the supervisor: no outcome.
-        h.mode.send(Mode::Exploring).expect("mode");
+        h.mode.send(Mode::Exploring);
         tokio::time::sleep(Duration::from_millis(10)).await;
         assert!(h.outcomes.try_recv().is_err());
         h.cancel.cancel();
@@ -1706,7 +1714,7 @@ mod tests {
     #[tokio::test(start_paused = true)]
     async fn shell_fails_on_frames_that_do_not_fit_the_grid() {
         let h = start_shell(params());
-        h.mode.send(Mode::ModellingObstacle).expect("mode");
+        h.mode.send(Mode::ModellingObstacle);
         tokio::time::sleep(Duration::from_millis(10)).await;
         let mut bad = quiet_frame(0);
         bad.readings.pop();

@@ -34,7 +34,7 @@ use tokio_util::sync::CancellationToken;
 
 use crate::map::planner::{shortest_path, start_partition, waypoints};
 use crate::map::{Explorer, PartitionId, Partitioning, Plan, Point, Selection};
-use crate::msg::{MapFeedback, MapSnapshot, Mode, MotionGoal, SensorFrame};
+use crate::msg::{MapFeedback, MapSnapshot, Mode, ModeReceiver, MotionGoal, SensorFrame};
 
 /// How targets are chosen (paper Fig. 14 compares the two).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -510,7 +510,7 @@ pub struct ExploreEndpoints {
     /// The latest map from map-update (None before its first).
     pub snapshots: watch::Receiver<Option<MapSnapshot>>,
     /// The supervisor's mode: explore acts only while exploring.
-    pub mode: watch::Receiver<Mode>,
+    pub mode: ModeReceiver,
     /// Goals for motion.
     pub goals: mpsc::Sender<MotionGoal>,
     /// Decay and failed crossings for map-update.
@@ -556,7 +556,6 @@ pub async fn run(
             _ = cancel.cancelled() => return Ok(()),
             changed = mode.changed() => {
                 changed.map_err(|_| ExploreError::Closed("mode"))?;
-                mode.borrow_and_update();
                 core.reset();
             }
             frame = frames.recv() => match frame {
@@ -566,7 +565,7 @@ pub async fn run(
                     // explore then sees does not depend on which task the
                     // runtime happened to poll first, so a seed gives one run.
                     tokio::time::sleep(SETTLE).await;
-                    if *mode.borrow() != Mode::Exploring {
+                    if mode.current() != Mode::Exploring {
                         continue;
                     }
                     let Some(map) = snapshots.borrow().clone() else { continue };

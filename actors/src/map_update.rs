@@ -27,8 +27,8 @@ use crate::map::{
     Point, TopologicalGraph,
 };
 use crate::msg::{
-    Incoherency, MapFeedback, MapSnapshot, Mode, ModeCause, ModellingOutcome, ObstacleModelled,
-    SensorFrame,
+    Incoherency, MapFeedback, MapSnapshot, Mode, ModeCause, ModeReceiver, ModellingOutcome,
+    ObstacleModelled, SensorFrame,
 };
 
 /// Why the map-update actor failed.
@@ -545,7 +545,7 @@ pub struct MapUpdateEndpoints {
     /// Incoherencies and modelling results for the supervisor's mode machine.
     pub causes: mpsc::Sender<ModeCause>,
     /// The current mode (detection runs only while exploring).
-    pub mode: watch::Receiver<Mode>,
+    pub mode: ModeReceiver,
     /// Where the map is persisted and resumed from.
     pub store: Arc<dyn MapStore>,
     /// Obstacles inserted in this run, across generations (for the report).
@@ -594,7 +594,7 @@ pub async fn run(
     let mut outcomes = outcomes.lock_owned().await;
     let mut feedback = feedback.lock_owned().await;
     let start = tokio::time::Instant::now();
-    let mut modelling_since: Option<tokio::time::Instant> = match *mode.borrow() {
+    let mut modelling_since: Option<tokio::time::Instant> = match mode.current() {
         Mode::ModellingObstacle => Some(start),
         Mode::Exploring => None,
     };
@@ -649,8 +649,7 @@ pub async fn run(
                 }
             }
             changed = mode.changed() => {
-                changed.map_err(|_| MapUpdateError::ModeClosed)?;
-                let now_mode = *mode.borrow_and_update();
+                let now_mode = changed.map_err(|_| MapUpdateError::ModeClosed)?;
                 modelling_since = match now_mode {
                     Mode::ModellingObstacle => Some(tokio::time::Instant::now()),
                     Mode::Exploring => {
@@ -677,7 +676,7 @@ pub async fn run(
             frame = frames.recv() => match frame {
                 Ok(frame) => {
                     last_t = frame.t;
-                    let detect = params.report_incoherency && *mode.borrow() == Mode::Exploring;
+                    let detect = params.report_incoherency && mode.current() == Mode::Exploring;
                     let effect = core.on_frame(&frame, detect);
                     if effect.visited.is_some() {
                         store.save(&core.state())?;

@@ -5,7 +5,8 @@
 //!   re-exported; frames travel on a `broadcast` channel from sensor-poll.
 //! - [`MotionGoal`]: what the motion actor should do; explore and
 //!   boundary-follow send them on the motion actor's `mpsc`.
-//! - [`Mode`] / [`ModeCause`]: the supervisor's mode machine, published on a `watch`.
+//! - [`Mode`] / [`ModeCause`]: the supervisor's mode machine, published on a
+//!   [`mode_channel`] (latest value plus change events in a fixed order).
 //! - [`DriverRequest`] / [`DriverHandle`]: the protocol of the driver actor,
 //!   the one task that owns the robot driver ("actors with Tokio" style: an
 //!   mpsc of requests, each with a oneshot for its reply, and a second mpsc,
@@ -13,7 +14,7 @@
 
 use std::time::Duration;
 
-use tokio::sync::{mpsc, oneshot};
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
 pub use cogmap_drivers::{DriverError, SensorFrame, VelocityCmd};
 
@@ -54,6 +55,111 @@ pub enum Mode {
     Exploring,
     /// Modelling a newly met obstacle by following its boundary.
     ModellingObstacle,
+}
+
+/// How many mode changes a receiver may fall behind before it skips to the
+/// latest (it reads the latest value anyway; the events only wake it).
+const MODE_EVENTS: usize = 16;
+
+/// The publishing end of the mode (the supervisor's).
+///
+/// Why not a plain `tokio::sync::watch`: a watch wakes its waiters in an
+/// order drawn from the runtime's random generator, so after every mode
+/// change the actors would run — and then queue on the frame broadcast —
+/// in a different order from one run to the next, and a simulated run with
+/// a given seed would not give one map. Here the latest value sits in a
+/// watch (read without waiting) and the changes go out on a broadcast,
+/// whose waiters wake in the order they queued.
+#[derive(Debug, Clone)]
+pub struct ModeSender {
+    latest: std::sync::Arc<watch::Sender<Mode>>,
+    events: broadcast::Sender<Mode>,
+}
+
+/// A receiving end of the mode: cheap to clone, one per actor.
+#[derive(Debug)]
+pub struct ModeReceiver {
+    latest: watch::Receiver<Mode>,
+    events: broadcast::Receiver<Mode>,
+}
+
+/// Every sender of a mode channel is gone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the mode channel is closed")]
+pub struct ModeClosed;
+
+/// A mode channel starting at `initial`.
+pub fn mode_channel(initial: Mode) -> (ModeSender, ModeReceiver) {
+    let (latest, latest_rx) = watch::channel(initial);
+    let (events, events_rx) = broadcast::channel(MODE_EVENTS);
+    (
+        ModeSender {
+            latest: std::sync::Arc::new(latest),
+            events,
+        },
+        ModeReceiver {
+            latest: latest_rx,
+            events: events_rx,
+        },
+    )
+}
+
+impl ModeSender {
+    /// Publishes `mode` (also when it equals the current one: a receiver
+    /// waiting in [`ModeReceiver::changed`] wakes either way).
+    pub fn send(&self, mode: Mode) {
+        self.latest.send_replace(mode);
+        // No receiver is not an error: the mode is still recorded.
+        let _ = self.events.send(mode);
+    }
+
+    /// A new receiver; it sees changes from now on.
+    pub fn subscribe(&self) -> ModeReceiver {
+        ModeReceiver {
+            latest: self.latest.subscribe(),
+            events: self.events.subscribe(),
+        }
+    }
+
+    /// The current mode.
+    pub fn current(&self) -> Mode {
+        *self.latest.borrow()
+    }
+}
+
+impl Clone for ModeReceiver {
+    fn clone(&self) -> Self {
+        ModeReceiver {
+            latest: self.latest.clone(),
+            events: self.events.resubscribe(),
+        }
+    }
+}
+
+impl ModeReceiver {
+    /// The latest mode published.
+    pub fn current(&self) -> Mode {
+        *self.latest.borrow()
+    }
+
+    /// Waits for the next change; returns the mode then current.
+    pub async fn changed(&mut self) -> Result<Mode, ModeClosed> {
+        match self.events.recv().await {
+            Ok(_) | Err(broadcast::error::RecvError::Lagged(_)) => Ok(self.current()),
+            Err(broadcast::error::RecvError::Closed) => Err(ModeClosed),
+        }
+    }
+
+    /// Waits until the mode satisfies `accept` (at once if it does now).
+    pub async fn wait_for(&mut self, accept: impl Fn(Mode) -> bool) -> Result<Mode, ModeClosed> {
+        loop {
+            let mode = self.current();
+            if accept(mode) {
+                return Ok(mode);
+            }
+            self.changed().await?;
+        }
+    }
 }
 
 /// Why the mode changed; logged with every transition.
@@ -528,5 +634,75 @@ mod tests {
         names.sort_unstable();
         names.dedup();
         assert_eq!(names.len(), EpisodeOutcome::ALL.len());
+    }
+
+    /// The order in which a mode change wakes its waiters is the order in
+    /// which they subscribed, in every runtime (a `watch` draws it at
+    /// random per runtime, which made seeded runs differ).
+    #[test]
+    fn a_mode_change_wakes_its_waiters_in_one_order_in_every_runtime() {
+        let wake_order = || {
+            let runtime = tokio::runtime::Builder::new_current_thread()
+                .enable_time()
+                .start_paused(true)
+                .build()
+                .expect("runtime");
+            runtime.block_on(async {
+                let (tx, rx) = mode_channel(Mode::Exploring);
+                let woken = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+                let mut tasks = Vec::new();
+                for k in 0..8 {
+                    let mut rx = rx.clone();
+                    let woken = woken.clone();
+                    tasks.push(tokio::spawn(async move {
+                        let mode = rx.changed().await.expect("open");
+                        woken.lock().expect("lock").push((k, mode));
+                    }));
+                }
+                // Let every task queue its waiter.
+                tokio::task::yield_now().await;
+                tx.send(Mode::ModellingObstacle);
+                for t in tasks {
+                    t.await.expect("task");
+                }
+                let order = woken.lock().expect("lock").clone();
+                order
+            })
+        };
+        let first = wake_order();
+        assert_eq!(first.len(), 8);
+        assert!(first.iter().all(|(_, m)| *m == Mode::ModellingObstacle));
+        for _ in 0..20 {
+            assert_eq!(wake_order(), first);
+        }
+    }
+
+    #[test]
+    fn a_mode_receiver_reads_the_latest_and_waits_for_a_mode() {
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .build()
+            .expect("runtime");
+        runtime.block_on(async {
+            let (tx, mut rx) = mode_channel(Mode::Exploring);
+            assert_eq!(rx.current(), Mode::Exploring);
+            tx.send(Mode::ModellingObstacle);
+            tx.send(Mode::Exploring);
+            // Both changes are events; the value read is the latest.
+            assert_eq!(rx.changed().await, Ok(Mode::Exploring));
+            assert_eq!(
+                rx.wait_for(|m| m == Mode::Exploring).await,
+                Ok(Mode::Exploring)
+            );
+            let mut late = tx.subscribe();
+            tx.send(Mode::ModellingObstacle);
+            assert_eq!(
+                late.wait_for(|m| m == Mode::ModellingObstacle).await,
+                Ok(Mode::ModellingObstacle)
+            );
+            drop(tx);
+            // The change it accepted without waiting is still queued, then the end.
+            assert_eq!(late.changed().await, Ok(Mode::ModellingObstacle));
+            assert_eq!(late.changed().await, Err(ModeClosed));
+        });
     }
 }

@@ -17,7 +17,8 @@ use cogmap_actors::map_update::{
     MapUpdater, MemoryStore,
 };
 use cogmap_actors::msg::{
-    MapFeedback, MapSnapshot, Mode, ModeCause, ModellingOutcome, ObstacleModelled, SensorFrame,
+    mode_channel, MapFeedback, MapSnapshot, Mode, ModeCause, ModeSender, ModellingOutcome,
+    ObstacleModelled, SensorFrame,
 };
 use cogmap_config::{Pose, Rect, RobotModel, World};
 use tokio::sync::{broadcast, mpsc, watch, Mutex};
@@ -341,7 +342,7 @@ struct Harness {
     outcomes: mpsc::Sender<ModellingOutcome>,
     causes: mpsc::Receiver<ModeCause>,
     snapshots: watch::Receiver<Option<MapSnapshot>>,
-    mode: watch::Sender<Mode>,
+    mode: ModeSender,
     task: tokio::task::JoinHandle<Result<(), map_update::MapUpdateError>>,
     cancel: CancellationToken,
 }
@@ -363,7 +364,7 @@ fn start(store: Arc<dyn MapStore>, snapshots_tx: watch::Sender<Option<MapSnapsho
     let (outcomes, outcomes_rx) = mpsc::channel(4);
     let (_feedback, feedback_rx) = mpsc::channel(4);
     let (causes_tx, causes) = mpsc::channel(4);
-    let (mode, mode_rx) = watch::channel(Mode::Exploring);
+    let (mode, mode_rx) = mode_channel(Mode::Exploring);
     let snapshots = snapshots_tx.subscribe();
     let cancel = CancellationToken::new();
     let endpoints = MapUpdateEndpoints {
@@ -404,7 +405,7 @@ async fn the_actor_inserts_reports_persists_and_a_restart_resumes() {
         .expect("a subscriber");
     tokio::time::sleep(Duration::from_millis(10)).await;
     // Boundary-follow reports the room, then the table.
-    h.mode.send_replace(Mode::ModellingObstacle);
+    h.mode.send(Mode::ModellingObstacle);
     h.outcomes
         .send(ModellingOutcome::Modelled(modelled(ROOM)))
         .await
@@ -464,7 +465,7 @@ async fn the_actor_reports_an_incoherency_only_while_exploring_and_aborts_a_sile
     tokio::time::sleep(Duration::from_millis(10)).await;
     let pose = Pose::new(0.1, 0.1, 0.0);
     // While modelling, obstacles are boundary-follow's business.
-    h.mode.send_replace(Mode::ModellingObstacle);
+    h.mode.send(Mode::ModellingObstacle);
     for k in 0..10 {
         h.frames
             .send(frame(k as f64 * 0.1, pose, front(800.0)))
@@ -481,7 +482,7 @@ async fn the_actor_reports_an_incoherency_only_while_exploring_and_aborts_a_sile
         h.causes.try_recv().is_err(),
         "no incoherency while modelling"
     );
-    h.mode.send_replace(Mode::Exploring);
+    h.mode.send(Mode::Exploring);
     tokio::time::sleep(Duration::from_millis(10)).await;
     // After the cooldown, exploring, an obstacle with P = ∅ is reported.
     for k in 0..5 {

@@ -25,9 +25,11 @@ use std::pin::Pin;
 use std::sync::Arc;
 use std::time::Duration;
 
-use cogmap_actors::msg::{DriverHandle, Mode, ModeCause, StopReason};
+use cogmap_actors::msg::{
+    mode_channel, DriverHandle, ModeCause, ModeReceiver, ModeSender, StopReason,
+};
 use cogmap_config::schema::{RestartPolicy, SupervisorSection};
-use tokio::sync::{mpsc, watch};
+use tokio::sync::mpsc;
 use tokio::task::JoinSet;
 use tokio_util::sync::CancellationToken;
 use tracing::Instrument;
@@ -129,7 +131,7 @@ pub struct Supervisor {
     /// The current mode and its transition rule.
     mode: ModeMachine,
     /// Publishes the mode to whoever subscribes.
-    mode_tx: watch::Sender<Mode>,
+    mode_tx: ModeSender,
     /// Handed to actors that report incoherencies and modelling results.
     causes_tx: mpsc::Sender<ModeCause>,
     /// Where those reports arrive.
@@ -141,7 +143,7 @@ impl Supervisor {
     /// and journaling into `journal` (whose clock is the run's clock).
     pub fn new(section: &SupervisorSection, driver: DriverHandle, journal: Journal) -> Self {
         let mode = ModeMachine::default();
-        let (mode_tx, _) = watch::channel(mode.mode());
+        let (mode_tx, _) = mode_channel(mode.mode());
         let (causes_tx, causes_rx) = mpsc::channel(16);
         Supervisor {
             children: Vec::new(),
@@ -199,7 +201,7 @@ impl Supervisor {
     }
 
     /// The mode, as published.
-    pub fn mode(&self) -> watch::Receiver<Mode> {
+    pub fn mode(&self) -> ModeReceiver {
         self.mode_tx.subscribe()
     }
 
@@ -288,7 +290,7 @@ impl Supervisor {
         match self.mode.apply(cause.clone()) {
             Some(t) => {
                 tracing::info!(from = ?t.from, to = ?t.to, cause = ?t.cause, "mode transition");
-                self.mode_tx.send_replace(t.to);
+                self.mode_tx.send(t.to);
             }
             None => {
                 tracing::debug!(mode = ?self.mode.mode(), ?cause, "mode cause ignored in this mode")
@@ -509,6 +511,7 @@ fn panic_message(payload: Box<dyn std::any::Any + Send>) -> String {
 mod tests {
     use super::*;
     use crate::driver_actor;
+    use cogmap_actors::msg::Mode;
     use cogmap_config::{Pose, RobotModel};
     use cogmap_drivers::robot::BoxFuture;
     use cogmap_drivers::{DriverError, RobotDriver, SensorFrame, VelocityCmd};
@@ -717,16 +720,16 @@ mod tests {
         let causes = sup.mode_causes();
         let shutdown = CancellationToken::new();
         let run = tokio::spawn(sup.run(shutdown.clone()));
-        assert_eq!(*mode.borrow(), Mode::Exploring);
+        assert_eq!(mode.current(), Mode::Exploring);
         causes.send(ModeCause::Incoherency).await.expect("open");
-        mode.changed().await.expect("published");
-        assert_eq!(*mode.borrow_and_update(), Mode::ModellingObstacle);
+        let now = mode.changed().await.expect("published");
+        assert_eq!(now, Mode::ModellingObstacle);
         causes
             .send(ModeCause::ObstacleModelled)
             .await
             .expect("open");
-        mode.changed().await.expect("published");
-        assert_eq!(*mode.borrow(), Mode::Exploring);
+        let now = mode.changed().await.expect("published");
+        assert_eq!(now, Mode::Exploring);
         shutdown.cancel();
         assert_eq!(run.await.expect("no panic").end, End::Shutdown);
     }

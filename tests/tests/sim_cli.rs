@@ -297,3 +297,42 @@ fn the_log_filter_comes_from_the_config_unless_rust_log_is_set() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A seeded run is one run, also through mode changes: four runs of a
+/// world and seed whose course once depended on the order in which a mode
+/// change woke the actors (it differed in about one run in three) give the
+/// same report, apart from the wall-clock fields.
+#[test]
+fn runs_through_obstacle_episodes_repeat_exactly() {
+    let dir = temp_dir("repeat");
+    let reports: Vec<Value> = (0..4)
+        .map(|k| {
+            let name = format!("r{k}.json");
+            let out = Command::new(cogmap())
+                .current_dir(&dir)
+                .args(["sim", "--world", "khepera-test-b", "--seed", "2"])
+                .args(["--duration", "300", "--report", &name])
+                .env_remove("RUST_LOG")
+                .output()
+                .expect("cogmap runs");
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let mut r = report(&dir.join(&name));
+            let obj = r.as_object_mut().expect("object");
+            obj.remove("wall_time_s");
+            obj.remove("speedup");
+            r
+        })
+        .collect();
+    assert!(
+        reports[0]["obstacles_modelled"].as_u64().unwrap_or(0) >= 2,
+        "the run must pass through several mode changes: {}",
+        reports[0]
+    );
+    for r in &reports[1..] {
+        assert_eq!(r, &reports[0]);
+    }
+}
