@@ -4,10 +4,14 @@
 //!
 //! - [`map`]: boundary lines, the variable-resolution partitioning, the
 //!   database of negative experiences, the topological graph, the planner,
-//!   the explorer utility, evaluation and pictures (paper §III-B to §III-E).
+//!   the explorer utility (paper §III-B to §III-E).
 //! - [`neural`]: the sensor-interpretation network, its training and the
 //!   local occupancy grid (paper §III-A).
 //! - [`motion`]: the reactive module.
+//!
+//! The learner never sees ground truth: this crate depends on the robot
+//! interface (`cogmap-robot`) and the config, never on the simulator, so it
+//! cannot name a world or a true pose (docs/architecture.md, "Crates").
 
 #![warn(missing_docs)]
 

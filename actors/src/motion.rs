@@ -1014,38 +1014,6 @@ mod tests {
         assert!(d.cmd.v > 0.03, "drives on along the wall, got {}", d.cmd.v);
     }
 
-    fn wander_with_one_period_latency(world: &str, seed: u64, seconds: u32) -> (f64, u64) {
-        let mut config = cogmap_config::Config::default();
-        config.sim.world = world.into();
-        config.sim.seed = seed;
-        let model = config.robot_model().expect("model");
-        let mut sim = cogmap_drivers::sim::Simulator::new(
-            model.clone(),
-            config.world().expect("world"),
-            &config.sim,
-        )
-        .expect("simulator");
-        let mut c = ReactiveController::new(&model, &config.motion, PERIOD);
-        for k in 0..seconds * 10 {
-            let t = PERIOD * k;
-            sim.advance_to(t);
-            let frame = sim.sense(t);
-            let decision = c.decide(t);
-            c.on_frame(t, frame);
-            sim.set_command(decision.cmd);
-        }
-        (sim.distance_travelled(), sim.collisions())
-    }
-
-    #[test]
-    fn wanders_lab_and_office_without_contact_despite_a_period_of_latency() {
-        for (world, seed) in [("lab", 1), ("lab", 2), ("office", 1)] {
-            let (distance, collisions) = wander_with_one_period_latency(world, seed, 600);
-            assert_eq!(collisions, 0, "{world} seed {seed}");
-            assert!(distance > 15.0, "{world} seed {seed}: only {distance} m");
-        }
-    }
-
     /// What the shell asked of a stand-in driver actor, with paused-clock times.
     #[derive(Debug, PartialEq)]
     enum Call {

@@ -16,7 +16,7 @@ use std::time::Duration;
 
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
-pub use cogmap_drivers::{DriverError, SensorFrame, VelocityCmd};
+pub use cogmap_robot::{DriverError, SensorFrame, VelocityCmd};
 
 /// Which side of the robot a wall is kept on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

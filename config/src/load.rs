@@ -1,21 +1,21 @@
-//! Loading and validating configuration, robot and world files.
+//! Loading and validating configuration, robot and suite files.
 //!
 //! Parsing maps TOML errors to [`ConfigError::Invalid`] with line and column;
 //! validation then checks values (ranges, known names) and reports them the
-//! same way.
+//! same way. The helpers are public so that the crates owning other files
+//! (the simulator's world files) report their errors the same way.
 
 use std::path::{Path, PathBuf};
 
-use crate::schema::DriverKind;
 use crate::span::SpanIndex;
 use crate::validate::FieldError;
-use crate::{builtin, Config, ConfigError, RobotModel, Suite, World};
+use crate::{builtin, Config, ConfigError, RobotModel, Suite};
 
 pub use crate::span::line_col;
 
 /// Deserializes `src` into `T`, turning a TOML or serde error into
 /// [`ConfigError::Invalid`] with its line, column and dotted key.
-fn parse<T: serde::de::DeserializeOwned>(src: &str, origin: &str) -> Result<T, ConfigError> {
+pub fn parse<T: serde::de::DeserializeOwned>(src: &str, origin: &str) -> Result<T, ConfigError> {
     toml::from_str(src).map_err(|e| de_error(src, origin, &e))
 }
 
@@ -68,7 +68,7 @@ pub fn invalid_at(src: &str, origin: &str, key: &str, message: impl Into<String>
 }
 
 /// A validation error of `src`, placed at the value of its (dotted) key.
-pub(crate) fn field_error(src: &str, origin: &str, err: FieldError) -> ConfigError {
+pub fn field_error(src: &str, origin: &str, err: FieldError) -> ConfigError {
     let span = SpanIndex::new(src).value_span(&err.key);
     let (line, column) = span.map_or((1, 1), |s| line_col(src, s.start));
     ConfigError::Invalid {
@@ -80,7 +80,8 @@ pub(crate) fn field_error(src: &str, origin: &str, err: FieldError) -> ConfigErr
     }
 }
 
-fn read(path: &Path) -> Result<String, ConfigError> {
+/// The text of the file at `path`, or [`ConfigError::Io`] naming it.
+pub fn read(path: &Path) -> Result<String, ConfigError> {
     std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
         path: path.to_path_buf(),
         source,
@@ -102,18 +103,19 @@ fn resolve_path(reference: &str, base_dir: Option<&Path>) -> PathBuf {
     }
 }
 
-/// What a robot or world reference names.
-enum Target {
+/// What a robot, world or suite reference names.
+pub enum Target {
     /// A compiled-in file: its TOML text.
     Builtin(&'static str),
     /// A file to read.
     File(PathBuf),
 }
 
-/// Resolves a reference: a built-in name first, then an existing file, then
-/// anything path-like (so that a missing file reports as such); a bare word
-/// that is neither is an unknown name.
-fn locate(
+/// Resolves a reference: a built-in name first (`builtin`, its text when
+/// `reference` names one), then an existing file, then anything path-like
+/// (so that a missing file reports as such); a bare word that is neither is
+/// an unknown `what`, the message listing the `known` names.
+pub fn locate(
     reference: &str,
     base_dir: Option<&Path>,
     builtin: Option<&'static str>,
@@ -135,48 +137,6 @@ fn locate(
             known.join(", ")
         ),
     })
-}
-
-impl World {
-    /// A built-in world by name, a generated one (`generated:ROBOT:SEED`,
-    /// see [`crate::generate`]), or else a world file by path, relative
-    /// paths (of the file or of the generator's robot file) taken from
-    /// `base_dir` (the current directory when `None`).
-    pub fn resolve_in(name_or_path: &str, base_dir: Option<&Path>) -> Result<World, ConfigError> {
-        if let Some(spec) = name_or_path.strip_prefix("generated:") {
-            let unknown = |message: String| ConfigError::Unknown {
-                origin: "config".into(),
-                key: "sim.world".into(),
-                message,
-            };
-            let (robot, seed) = spec.rsplit_once(':').ok_or_else(|| {
-                unknown(format!(
-                    "`{name_or_path}`: a generated world is `generated:ROBOT:SEED` (e.g. generated:khepera:3)"
-                ))
-            })?;
-            let seed: u64 = seed.parse().map_err(|_| {
-                unknown(format!(
-                    "`{name_or_path}`: the seed `{seed}` is not a whole number"
-                ))
-            })?;
-            let model = RobotModel::resolve_in(robot, base_dir)?;
-            return Ok(crate::generate::generate(&model, seed));
-        }
-        match locate(
-            name_or_path,
-            base_dir,
-            builtin::world(name_or_path),
-            "world",
-            &builtin::world_names(),
-        )
-        .map_err(|e| with_key(e, "sim.world"))?
-        {
-            Target::Builtin(text) => {
-                World::from_toml_str(text, &format!("<built-in world {name_or_path}>"))
-            }
-            Target::File(path) => World::from_toml_str(&read(&path)?, &path.display().to_string()),
-        }
-    }
 }
 
 impl RobotModel {
@@ -206,7 +166,7 @@ impl RobotModel {
 }
 
 /// Fills in the config key of an [`ConfigError::Unknown`] made without one.
-fn with_key(e: ConfigError, key: &str) -> ConfigError {
+pub fn with_key(e: ConfigError, key: &str) -> ConfigError {
     match e {
         ConfigError::Unknown {
             origin,
@@ -236,30 +196,73 @@ fn at_reference(src: &str, origin: &str, key: &str, e: ConfigError) -> ConfigErr
     field_error(src, origin, FieldError::new(key, message))
 }
 
+/// A check of a parsed config that this crate cannot make, because the
+/// world files belong to the simulator (`cogmap_sim::check_world`): that
+/// `sim.world` resolves to a valid world and, in simulation, that the robot
+/// fits at its start pose.
+pub type WorldCheck = fn(&Config, &RobotModel) -> Result<(), WorldFault>;
+
+/// What a [`WorldCheck`] found wrong.
+#[derive(Debug)]
+pub enum WorldFault {
+    /// `sim.world` does not resolve: an unknown name, an unreadable or an
+    /// invalid world file.
+    World(ConfigError),
+    /// The world resolves, but the robot does not fit at its start pose.
+    Start(ConfigError),
+}
+
 impl Config {
     /// Parses and validates configuration text; `origin` names it in
-    /// errors. Relative robot and world paths are taken from the current
-    /// directory. Besides every value, checks that `robot.model` and
-    /// `sim.world` resolve to valid files and that, in simulation, the
-    /// robot fits at the world's start pose.
+    /// errors. Relative robot paths are taken from the current directory.
+    /// Besides every value, checks that `robot.model` resolves to a valid
+    /// robot; `sim.world` is only checked not to be empty (see
+    /// [`Config::from_toml_str_with`]).
     pub fn from_toml_str(src: &str, origin: &str) -> Result<Config, ConfigError> {
-        Config::parse_checked(src, origin, None)
+        Config::parse_checked(src, origin, None, None)
+    }
+
+    /// [`Config::from_toml_str`], and `check` on `sim.world`, its failure
+    /// reported at the key's value.
+    pub fn from_toml_str_with(
+        src: &str,
+        origin: &str,
+        check: WorldCheck,
+    ) -> Result<Config, ConfigError> {
+        Config::parse_checked(src, origin, None, Some(check))
     }
 
     /// Reads, parses and validates a configuration file; relative robot and
-    /// world paths in it are taken from the file's directory.
+    /// world paths in it are taken from the file's directory. `sim.world`
+    /// is only checked not to be empty (see [`Config::load_with`]).
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        Config::load_checked(path, None)
+    }
+
+    /// [`Config::load`], and `check` on `sim.world`, its failure reported at
+    /// the key's value in the file.
+    pub fn load_with(path: &Path, check: WorldCheck) -> Result<Config, ConfigError> {
+        Config::load_checked(path, Some(check))
+    }
+
+    fn load_checked(path: &Path, check: Option<WorldCheck>) -> Result<Config, ConfigError> {
         let base_dir = match path.parent() {
             Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
             _ => PathBuf::from("."),
         };
-        Config::parse_checked(&read(path)?, &path.display().to_string(), Some(base_dir))
+        Config::parse_checked(
+            &read(path)?,
+            &path.display().to_string(),
+            Some(base_dir),
+            check,
+        )
     }
 
     fn parse_checked(
         src: &str,
         origin: &str,
         base_dir: Option<PathBuf>,
+        check: Option<WorldCheck>,
     ) -> Result<Config, ConfigError> {
         let mut config: Config = parse(src, origin)?;
         config.base_dir = base_dir;
@@ -267,22 +270,24 @@ impl Config {
         let robot = config
             .robot_model()
             .map_err(|e| at_reference(src, origin, "robot.model", e))?;
-        let world = config
-            .world()
-            .map_err(|e| at_reference(src, origin, "sim.world", e))?;
-        if config.driver.kind == DriverKind::Sim {
-            // Blame whichever of the two the file names, the world first.
-            let index = SpanIndex::new(src);
-            let key = if index.value_span("sim.world").is_none()
-                && index.value_span("robot.model").is_some()
-            {
-                "robot.model"
-            } else {
-                "sim.world"
-            };
-            world
-                .check_start_clearance(robot.body_radius)
-                .map_err(|e| at_reference(src, origin, key, e))?;
+        let Some(check) = check else {
+            return Ok(config);
+        };
+        match check(&config, &robot) {
+            Ok(()) => {}
+            Err(WorldFault::World(e)) => return Err(at_reference(src, origin, "sim.world", e)),
+            Err(WorldFault::Start(e)) => {
+                // Blame whichever of the two the file names, the world first.
+                let index = SpanIndex::new(src);
+                let key = if index.value_span("sim.world").is_none()
+                    && index.value_span("robot.model").is_some()
+                {
+                    "robot.model"
+                } else {
+                    "sim.world"
+                };
+                return Err(at_reference(src, origin, key, e));
+            }
         }
         Ok(config)
     }
@@ -291,27 +296,6 @@ impl Config {
     /// file (relative to the config file's directory).
     pub fn robot_model(&self) -> Result<RobotModel, ConfigError> {
         RobotModel::resolve_in(&self.robot.model, self.base_dir.as_deref())
-    }
-
-    /// The world `sim.world` names: a built-in world, else a world file
-    /// (relative to the config file's directory).
-    pub fn world(&self) -> Result<World, ConfigError> {
-        World::resolve_in(&self.sim.world, self.base_dir.as_deref())
-    }
-}
-
-impl World {
-    /// Parses and validates world text; `origin` names it in errors.
-    pub fn from_toml_str(src: &str, origin: &str) -> Result<World, ConfigError> {
-        let world: World = parse(src, origin)?;
-        world.validate().map_err(|e| field_error(src, origin, e))?;
-        Ok(world)
-    }
-
-    /// A built-in world by name, or else a world file by path (relative to
-    /// the current directory).
-    pub fn resolve(name_or_path: &str) -> Result<World, ConfigError> {
-        World::resolve_in(name_or_path, None)
     }
 }
 

@@ -239,15 +239,12 @@ mod tests {
     use crate::builtin;
 
     #[test]
-    fn the_shipped_suites_load_and_name_known_worlds_and_robots() {
+    fn the_shipped_suites_load_and_name_known_robots() {
         for (name, _) in builtin::SUITES {
             let (suite, dir) = Suite::resolve(name).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(dir, None);
             assert_eq!(suite.name, *name);
             for v in suite.variations() {
-                for w in suite.worlds_of(&v) {
-                    crate::World::resolve(w).unwrap_or_else(|e| panic!("{name}/{}: {e}", v.name));
-                }
                 if let Some(robot) = &v.robot {
                     crate::RobotModel::resolve(robot).unwrap_or_else(|e| panic!("{e}"));
                     assert!(crate::networks::shipped(robot).is_some(), "{robot}");

@@ -54,7 +54,19 @@ fn check(name: &str, src: &str) -> usize {
 #[test]
 fn value_spans_hold_the_values_of_every_shipped_file() {
     let mut checked = 0;
-    for (name, text) in builtin::ROBOT_PRESETS.iter().chain(builtin::WORLDS) {
+    // The simulator's built-in worlds are TOML files of the same kind.
+    let worlds = [
+        ("lab", include_str!("../../drivers/sim/worlds/lab.toml")),
+        (
+            "office",
+            include_str!("../../drivers/sim/worlds/office.toml"),
+        ),
+        (
+            "corridor",
+            include_str!("../../drivers/sim/worlds/corridor.toml"),
+        ),
+    ];
+    for (name, text) in builtin::ROBOT_PRESETS.iter().chain(&worlds) {
         checked += check(name, text);
     }
     for (name, text) in [

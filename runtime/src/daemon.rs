@@ -45,9 +45,10 @@ use cogmap_actors::msg::{
 use cogmap_actors::sensor_poll::{self, poll_period};
 use cogmap_config::schema::DriverKind;
 use cogmap_config::{Config, RobotModel};
-use cogmap_drivers::khepera::KheperaDriver;
-use cogmap_drivers::sim::{GroundTruthProbe, SimDriver};
-use cogmap_drivers::{DriverError, RobotDriver};
+use cogmap_khepera::KheperaDriver;
+use cogmap_robot::{DriverError, RobotDriver};
+use cogmap_sim::World;
+use cogmap_sim::{GroundTruthProbe, SimDriver};
 use std::sync::atomic::{AtomicU32, Ordering};
 use tokio::sync::{broadcast, mpsc, watch, Mutex};
 use tokio_util::sync::CancellationToken;
@@ -218,7 +219,7 @@ pub fn open_simulator(
     config: &Config,
     model: &RobotModel,
 ) -> Result<(SimDriver, GroundTruthProbe), CommandError> {
-    let world = config.world()?;
+    let world = World::of_config(config)?;
     SimDriver::new(model.clone(), world, &config.sim).map_err(driver_error)
 }
 
@@ -235,7 +236,7 @@ pub struct RunOptions {
 /// the simulator) or `state.site` (a real robot; `"default"` when unset).
 pub fn map_identity(config: &Config, model: &RobotModel) -> Result<MapIdentity, CommandError> {
     let frame = match config.driver.kind {
-        DriverKind::Sim => config.world()?.name,
+        DriverKind::Sim => World::of_config(config)?.name,
         DriverKind::KheperaSerial => config
             .state
             .site

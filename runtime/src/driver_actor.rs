@@ -40,7 +40,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use cogmap_actors::msg::{DriverHandle, DriverRequest};
-use cogmap_drivers::{DriverError, LinkStats, RobotDriver};
+use cogmap_robot::{DriverError, LinkStats, RobotDriver};
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
@@ -462,10 +462,11 @@ mod tests {
     use super::*;
     use cogmap_actors::msg::StopReason;
     use cogmap_config::schema::{DriverKind, DriverSection, SimSection};
-    use cogmap_config::{RobotModel, World};
-    use cogmap_drivers::khepera::{KheperaDriver, KheperaEmulator};
-    use cogmap_drivers::sim::Simulator;
-    use cogmap_drivers::VelocityCmd;
+    use cogmap_config::RobotModel;
+    use cogmap_khepera::{KheperaDriver, KheperaEmulator};
+    use cogmap_robot::VelocityCmd;
+    use cogmap_sim::Simulator;
+    use cogmap_sim::World;
 
     #[test]
     fn histogram_percentiles_are_bucket_upper_bounds() {

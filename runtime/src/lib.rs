@@ -7,6 +7,9 @@
 //! - [`supervisor`]: restarts actors (bookkeeping in the pure [`restart`]),
 //!   holds the [`mode`] machine, stops the robot first, escalates.
 //! - [`daemon`]: the wiring of `cogmap run` and `cogmap sim`.
+//! - [`evaluation`]: the learned map against the true world (e, coverage,
+//!   p_min, the ideal map, pictures); ground truth is read only here and in
+//!   the simulator.
 //! - [`driver_actor`]: the one task owning the robot driver.
 //! - [`journal`]: the ordered record of supervision events.
 //! - [`persist`]: state written on every exit path.
@@ -21,6 +24,7 @@ pub mod commands;
 pub mod daemon;
 pub mod driver_actor;
 pub mod error;
+pub mod evaluation;
 pub mod fault;
 pub mod journal;
 pub mod logging;

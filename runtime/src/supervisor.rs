@@ -513,8 +513,8 @@ mod tests {
     use crate::driver_actor;
     use cogmap_actors::msg::Mode;
     use cogmap_config::{Pose, RobotModel};
-    use cogmap_drivers::robot::BoxFuture;
-    use cogmap_drivers::{DriverError, RobotDriver, SensorFrame, VelocityCmd};
+    use cogmap_robot::BoxFuture;
+    use cogmap_robot::{DriverError, RobotDriver, SensorFrame, VelocityCmd};
     use std::sync::atomic::{AtomicU32, Ordering};
 
     /// A driver that returns empty frames and remembers nothing: the

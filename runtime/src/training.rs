@@ -10,7 +10,7 @@
 //! rotated with the robot — intersects an obstacle or the outside of the
 //! bounds (an exact separating-axis test; touching does not count).
 //!
-//! The worlds are `cogmap_config::builtin::training_worlds` for training and
+//! The worlds are `cogmap_sim::builtin::training_worlds` for training and
 //! `test_worlds` (distinct ones) for evaluation. This is ground truth: only
 //! training and evaluation see it, never the learner.
 
@@ -23,9 +23,10 @@ use std::path::{Path, PathBuf};
 
 use cogmap_actors::neural::file::NetworkFileError;
 use cogmap_config::geom::Rect;
-use cogmap_config::{Config, Pose, RobotModel, World};
-use cogmap_drivers::sim::scene::Scene;
-use cogmap_drivers::sim::sensors::SensorSuite;
+use cogmap_config::{Config, Pose, RobotModel};
+use cogmap_sim::scene::Scene;
+use cogmap_sim::sensors::SensorSuite;
+use cogmap_sim::World;
 use rand::Rng;
 
 /// Why patterns could not be generated.
@@ -120,7 +121,7 @@ pub fn worlds_for(
     model: &RobotModel,
     test: bool,
 ) -> Result<Vec<World>, cogmap_config::ConfigError> {
-    use cogmap_config::builtin;
+    use cogmap_sim::builtin;
     let by_name = if test {
         builtin::test_worlds(&model.name)
     } else {
@@ -351,7 +352,7 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cogmap_config::world::Obstacle;
+    use cogmap_sim::Obstacle;
     use rand::SeedableRng;
     use rand_pcg::Pcg64;
 
@@ -389,7 +390,7 @@ mod tests {
     fn patterns_come_from_free_poses_with_both_classes() {
         let model = RobotModel::resolve("khepera").expect("preset");
         let layout = GridLayout::new(&model).expect("layout");
-        let worlds = cogmap_config::builtin::training_worlds("khepera").expect("built-in");
+        let worlds = cogmap_sim::builtin::training_worlds("khepera").expect("built-in");
         let source = PatternSource::new(&model, &layout, worlds).expect("worlds");
         let mut rng = Pcg64::seed_from_u64(1);
         let patterns = source

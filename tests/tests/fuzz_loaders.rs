@@ -12,9 +12,10 @@
 //! PROPTEST_CASES=200000 cargo test --release -p cogmap-tests --test fuzz_loaders
 //! ```
 
-use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
 use cogmap_actors::map::{MapState, PartitionParams};
-use cogmap_config::{Config, ConfigError, World};
+use cogmap_config::{Config, ConfigError};
+use cogmap_runtime::evaluation::ideal::{ideal_map, InsertionOrder};
+use cogmap_sim::World;
 use proptest::prelude::*;
 use proptest::test_runner::{Config as RunnerConfig, RngAlgorithm, TestRng, TestRunner};
 
@@ -25,9 +26,9 @@ const CONFIGS: [&str; 3] = [
     include_str!("../../config/examples/khepera-serial.toml"),
 ];
 const WORLDS: [&str; 3] = [
-    include_str!("../../config/worlds/lab.toml"),
-    include_str!("../../config/worlds/office.toml"),
-    include_str!("../../config/worlds/corridor.toml"),
+    include_str!("../../drivers/sim/worlds/lab.toml"),
+    include_str!("../../drivers/sim/worlds/office.toml"),
+    include_str!("../../drivers/sim/worlds/corridor.toml"),
 ];
 
 /// Bytes that make TOML (and JSON) go wrong in interesting ways.

@@ -4,9 +4,9 @@
 
 use std::path::Path;
 
-use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
 use cogmap_actors::map::{MapState, PartitionParams};
-use cogmap_config::World;
+use cogmap_runtime::evaluation::ideal::{ideal_map, InsertionOrder};
+use cogmap_sim::World;
 
 use cogmap_tests::{run_cogmap as run, scratch_dir};
 

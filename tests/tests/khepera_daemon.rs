@@ -6,10 +6,11 @@
 use std::time::Duration;
 
 use cogmap_config::schema::DriverKind;
-use cogmap_config::{Config, World};
-use cogmap_drivers::khepera::KheperaEmulator;
-use cogmap_drivers::sim::Simulator;
-use cogmap_drivers::VelocityCmd;
+use cogmap_config::Config;
+use cogmap_khepera::KheperaEmulator;
+use cogmap_robot::VelocityCmd;
+use cogmap_sim::Simulator;
+use cogmap_sim::World;
 
 fn state_dir(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("cogmap-{name}-{}", std::process::id()));

@@ -13,13 +13,14 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use cogmap_config::schema::{DriverKind, SimSection};
-use cogmap_config::{Config, RobotModel, World};
-use cogmap_drivers::khepera::{EmulatorHandle, KheperaEmulator};
-use cogmap_drivers::sim::Simulator;
-use cogmap_drivers::VelocityCmd;
+use cogmap_config::{Config, RobotModel};
+use cogmap_khepera::{EmulatorHandle, KheperaEmulator};
+use cogmap_robot::VelocityCmd;
 use cogmap_runtime::daemon::{self, RunSummary};
 use cogmap_runtime::error::CommandError;
 use cogmap_runtime::journal::RuntimeEvent;
+use cogmap_sim::Simulator;
+use cogmap_sim::World;
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 

@@ -7,12 +7,13 @@
 
 use std::time::Duration;
 
-use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
 use cogmap_actors::map::{MapState, PartitionParams, Partitioning};
-use cogmap_config::{Config, World};
+use cogmap_config::Config;
 use cogmap_runtime::commands::sim::{run_batch, BatchOptions, BatchRun, Explorer};
 use cogmap_runtime::daemon;
+use cogmap_runtime::evaluation::ideal::{ideal_map, InsertionOrder};
 use cogmap_runtime::persist::read_map_file;
+use cogmap_sim::World;
 use cogmap_tests::scratch_dir;
 
 fn paused_config(tag: &str, seed: u64) -> Config {

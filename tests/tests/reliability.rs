@@ -12,10 +12,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
 use cogmap_actors::map::{MapState, PartitionParams};
-use cogmap_config::World;
+use cogmap_runtime::evaluation::ideal::{ideal_map, InsertionOrder};
 use cogmap_runtime::persist::{map_json, MapIdentity, StateLock, SAVE_DELAY_ENV};
+use cogmap_sim::World;
 use cogmap_tests::{cogmap_binary as cogmap, scratch_dir};
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;

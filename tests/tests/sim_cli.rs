@@ -151,7 +151,7 @@ fn the_report_has_the_design_fields_and_the_same_seed_gives_the_same_report() {
     let svg = std::fs::read_to_string(dir.join("run.svg")).expect("svg written");
     assert!(svg.contains("<svg") && svg.contains("<polyline"), "{svg}");
     // Every obstacle of the lab is drawn (the map is empty: no partitions).
-    let lab = cogmap_config::World::resolve("lab").expect("built-in");
+    let lab = cogmap_sim::World::resolve("lab").expect("built-in");
     assert!(svg.contains("id=\"world\""), "{svg}");
     assert!(svg.matches("<rect").count() > lab.obstacles.len(), "{svg}");
 

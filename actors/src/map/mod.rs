@@ -9,29 +9,29 @@
 //! - [`graph`]: the topological graph; [`planner`]: Dijkstra on it and the
 //!   low-level axis-parallel waypoints.
 //! - [`explorer`]: counter-based exploration with decay.
-//! - [`mod@evaluate`]: error, coverage and p_min against a world; [`ideal`]:
-//!   the map perfect perception would build; [`picture`]: SVG drawings.
+//! - [`regions`]: solid rectangles on a compressed grid (areas, p_min,
+//!   free-region outlines), the geometry that evaluation against a world
+//!   uses; the evaluation itself (error, coverage, the ideal map, pictures
+//!   over the truth) is not here but in `cogmap-runtime`, because the
+//!   learner never sees a world.
 //! - [`state`]: the serializable [`MapState`] the map-update actor persists.
 //!
 //! No tokio and no I/O here: the actors and commands do that around it.
 
-pub mod evaluate;
 pub mod explorer;
 #[cfg(test)]
 pub(crate) mod fixtures;
 pub mod geom;
 pub mod graph;
 pub(crate) mod grid;
-pub mod ideal;
 pub mod lines;
 pub(crate) mod minimal;
 pub mod negative;
 pub mod partition;
-pub mod picture;
 pub mod planner;
+pub mod regions;
 pub mod state;
 
-pub use evaluate::{evaluate, p_min, Evaluation};
 pub use explorer::{Explorer, Selection};
 pub use geom::{AxisSegment, Orientation, Point, RectilinearPolygon};
 pub use graph::TopologicalGraph;
@@ -39,6 +39,7 @@ pub use lines::{AxisLine, BoundaryFit, LineAcceptance, LineFit};
 pub use negative::{NegativeExperience, NegativeExperiences};
 pub use partition::{BoundaryKind, Label, Partition, PartitionId, PartitionParams, Partitioning};
 pub use planner::Plan;
+pub use regions::{FreeRegion, SolidGrid};
 pub use state::MapState;
 
 /// What can go wrong in the map core.
@@ -68,7 +69,8 @@ pub enum MapError {
     /// A persisted map that cannot be used.
     #[error("bad map state: {0}")]
     State(String),
-    /// A world whose free space cannot be outlined.
+    /// A region (in evaluation, a true world) whose free space cannot be
+    /// outlined ([`regions::SolidGrid::free_region`]).
     #[error("world: {0}")]
-    World(String),
+    Region(String),
 }

@@ -19,10 +19,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use cogmap_actors::map::picture::{render_svg, Picture};
+use crate::evaluation::picture::{render_svg, Picture};
 use cogmap_actors::map::TopologicalGraph;
 use cogmap_config::suite::{Criteria, Variation};
-use cogmap_config::{builtin, Config, Pose, RobotModel, Suite, World};
+use cogmap_config::{builtin, Config, Pose, RobotModel, Suite};
+use cogmap_sim::World;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 

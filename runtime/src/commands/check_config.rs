@@ -2,7 +2,7 @@
 //! way the daemon would (every section, the robot model and world it names,
 //! the robot's room at the start pose) and reports the outcome.
 //!
-//! Beyond what [`Config::load`] checks, it also tries what the daemon would
+//! Beyond what [`cogmap_sim::load_config`] checks, it also tries what the daemon would
 //! only find out later: that `log.filter` is a valid tracing filter, that the
 //! sensor-interpretation network (`neural.network`, else the shipped one)
 //! loads for the robot, that `state.dir` passes the daemon's checks (not a
@@ -16,8 +16,9 @@ use std::path::PathBuf;
 
 use cogmap_config::load::invalid_at;
 use cogmap_config::schema::DriverKind;
-use cogmap_config::{Config, RobotModel, SensorKind, World};
-use cogmap_drivers::khepera::driver::WheelGeometry;
+use cogmap_config::{Config, RobotModel, SensorKind};
+use cogmap_khepera::driver::WheelGeometry;
+use cogmap_sim::World;
 use tracing_subscriber::EnvFilter;
 
 use crate::commands::worlds::metres;
@@ -33,11 +34,11 @@ pub struct CheckConfigArgs {
 
 /// Runs `cogmap check-config`.
 pub fn execute(args: &CheckConfigArgs) -> Result<(), CommandError> {
-    let config = Config::load(&args.file)?;
+    let config = cogmap_sim::load_config(&args.file)?;
     let robot = config.robot_model()?;
-    let world = config.world()?;
+    let world = World::of_config(&config)?;
     let origin = args.file.display().to_string();
-    // `Config::load` has read the file; reading it again only fails if it
+    // `load_config` has read the file; reading it again only fails if it
     // vanished in between, and then there is no text to place errors in.
     let src = std::fs::read_to_string(&args.file).unwrap_or_default();
     let at =

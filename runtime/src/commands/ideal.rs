@@ -7,12 +7,14 @@
 
 use std::path::PathBuf;
 
-use cogmap_actors::map::ideal::{ideal_map, InsertionOrder};
-use cogmap_actors::map::picture::{render_svg, Picture};
-use cogmap_actors::map::{evaluate, planner, PartitionParams, Partitioning, TopologicalGraph};
+use crate::evaluation::evaluate;
+use crate::evaluation::ideal::{ideal_map, InsertionOrder};
+use crate::evaluation::picture::{render_svg, Picture};
+use cogmap_actors::map::{planner, PartitionParams, Partitioning, TopologicalGraph};
 use cogmap_config::schema::MapSection;
 use cogmap_config::sections::map::PartitionStrategy;
-use cogmap_config::{RobotModel, World};
+use cogmap_config::RobotModel;
+use cogmap_sim::World;
 use serde::Serialize;
 
 use crate::error::CommandError;

@@ -4,10 +4,11 @@
 
 use std::path::PathBuf;
 
-use cogmap_actors::map::picture::{render_svg, Picture};
+use crate::evaluation::picture::{render_svg, Picture};
 use cogmap_actors::map::TopologicalGraph;
 use cogmap_config::schema::MapSection;
-use cogmap_config::{RobotModel, World};
+use cogmap_config::RobotModel;
+use cogmap_sim::World;
 
 use crate::error::CommandError;
 

@@ -35,7 +35,7 @@ pub struct RunArgs {
 /// The configuration of a command: the file given, or the embedded default.
 pub fn load_config(path: Option<&Path>) -> Result<Config, CommandError> {
     match path {
-        Some(p) => Ok(Config::load(p)?),
+        Some(p) => Ok(cogmap_sim::load_config(p)?),
         None => Ok(Config::embedded_default()),
     }
 }

@@ -34,12 +34,14 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
+use crate::evaluation::evaluate;
+use crate::evaluation::picture::{render_svg, Picture};
 use cogmap_actors::explore::Strategy;
-use cogmap_actors::map::picture::{render_svg, Picture};
-use cogmap_actors::map::{evaluate, PartitionParams, Partitioning, TopologicalGraph};
+use cogmap_actors::map::{PartitionParams, Partitioning, TopologicalGraph};
 use cogmap_actors::msg::{EpisodeOutcome, MapSnapshot};
-use cogmap_config::{Config, World};
-use cogmap_drivers::sim::GroundTruth;
+use cogmap_config::Config;
+use cogmap_sim::GroundTruth;
+use cogmap_sim::World;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
@@ -570,10 +572,10 @@ pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError>
     let mut config = load_config(args.config.as_deref())?;
     if let Some(world) = &args.world {
         // Checked here so that a bad name blames the flag, not `sim.world`.
-        cogmap_config::World::resolve(world).map_err(|e| super::from_flag(e, "--world"))?;
+        cogmap_sim::World::resolve(world).map_err(|e| super::from_flag(e, "--world"))?;
         // A world file on the command line is relative to the current
         // directory, not to the config file's.
-        config.sim.world = match cogmap_config::builtin::world(world) {
+        config.sim.world = match cogmap_sim::builtin::world(world) {
             Some(_) => world.clone(),
             // A generated world (`generated:ROBOT:SEED`) is no path.
             None if world.starts_with("generated:") => world.clone(),

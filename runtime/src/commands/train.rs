@@ -40,7 +40,7 @@ pub struct TrainArgs {
 /// The configuration of `--config`, or the embedded default.
 pub(crate) fn load_config(path: Option<&PathBuf>) -> Result<Config, CommandError> {
     match path {
-        Some(p) => Ok(Config::load(p)?),
+        Some(p) => Ok(cogmap_sim::load_config(p)?),
         None => Ok(Config::embedded_default()),
     }
 }

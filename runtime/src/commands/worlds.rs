@@ -4,14 +4,15 @@
 //! neural sensor interpretation.
 //!
 //! `cogmap worlds generate --robot R --seed N [--out FILE]` writes a random
-//! rectilinear world at the robot's scale ([`cogmap_config::generate`]);
+//! rectilinear world at the robot's scale ([`cogmap_sim::generate`]);
 //! the same world is available anywhere a world is named as
 //! `generated:R:N`.
 
 use std::path::PathBuf;
 
-use cogmap_config::builtin::{self, FileSet};
-use cogmap_config::{generate, RobotModel};
+use cogmap_config::RobotModel;
+use cogmap_sim::builtin::{self, FileSet};
+use cogmap_sim::generate;
 
 use crate::error::CommandError;
 

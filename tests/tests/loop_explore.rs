@@ -1,0 +1,370 @@
+//! The explore core on hand-made maps: the straight run while P = ∅, the
+//! target selection order, axis-parallel waypoints, failed crossings, and a
+//! closed loop with the map-update core on the ideal lab map (a virtual
+//! robot that drives the waypoints exactly) where active exploration visits
+//! every free partition and its U_m falls, and lies below a random walk's
+//! (paper Fig. 14).
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use cogmap_actors::explore::{coverage_route, ExploreCore, ExploreOutput, ExploreParams, Strategy};
+use cogmap_actors::map::{
+    Explorer, Label, MapState, PartitionParams, Partitioning, Point, TopologicalGraph,
+};
+use cogmap_actors::map_update::{IncoherencyDetector, IncoherencyParams, MapUpdater};
+use cogmap_actors::msg::{MapFeedback, MapSnapshot, MotionGoal, SensorFrame};
+use cogmap_config::{Pose, Rect, RobotModel};
+use cogmap_runtime::evaluation::ideal::{ideal_map, InsertionOrder};
+use cogmap_sim::World;
+
+const MIN_PASSAGE: f64 = 0.065;
+const RADIUS: f64 = 0.0275;
+
+fn params(strategy: Strategy, seed: u64) -> ExploreParams {
+    ExploreParams::for_robot(
+        Explorer {
+            lambda: 0.95,
+            k: 2.0,
+        },
+        strategy,
+        RADIUS,
+        seed,
+    )
+}
+
+fn lab() -> Partitioning {
+    let world = World::resolve("lab").expect("built-in");
+    ideal_map(&world, PartitionParams::default(), InsertionOrder::Given, 0)
+        .expect("ideal map")
+        .0
+}
+
+fn snapshot(p: &Partitioning) -> MapSnapshot {
+    MapSnapshot {
+        incoherency: None,
+        revision: 1,
+        partitioning: Arc::new(p.clone()),
+        graph: Arc::new(TopologicalGraph::build(p, MIN_PASSAGE)),
+        lines: Arc::new(Vec::new()),
+    }
+}
+
+fn at(s: f64) -> Duration {
+    Duration::from_secs_f64(s)
+}
+
+fn goals(out: &[ExploreOutput]) -> Vec<&MotionGoal> {
+    out.iter()
+        .filter_map(|o| match o {
+            ExploreOutput::Goal(g) => Some(g),
+            _ => None,
+        })
+        .collect()
+}
+
+fn axis_parallel(from: Point, route: &[Point]) -> bool {
+    let mut prev = from;
+    route.iter().all(|&p| {
+        let ok = (p.0 - prev.0).abs() < 1e-9 || (p.1 - prev.1).abs() < 1e-9;
+        prev = p;
+        ok
+    })
+}
+
+#[test]
+fn with_p_empty_it_drives_straight_then_wanders_when_blocked() {
+    let empty = snapshot(&Partitioning::new(PartitionParams::default()));
+    let mut core = ExploreCore::new(params(Strategy::Active, 7));
+    let pose = Pose::new(0.1, 0.1, 0.0);
+    let out = core.step(at(0.0), pose, &empty);
+    let [MotionGoal::Waypoints(w)] = goals(&out)[..] else {
+        panic!("one straight goal: {out:?}")
+    };
+    assert_eq!(w.len(), 1);
+    let far = (w[0].0 - 0.1).hypot(w[0].1 - 0.1);
+    assert!(far > 10.0, "far ahead: {far}");
+    // Moving: nothing new.
+    for k in 1..30 {
+        let p = Pose::new(0.1 + 0.005 * k as f64, 0.1, 0.0);
+        assert!(core.step(at(0.1 * k as f64), p, &empty).is_empty());
+    }
+    // Blocked for longer than the timeout: the reactive wander takes over.
+    let stuck = Pose::new(0.245, 0.1, 0.0);
+    let mut handed_over = false;
+    for k in 0..100 {
+        let out = core.step(at(3.0 + 0.1 * k as f64), stuck, &empty);
+        if goals(&out) == vec![&MotionGoal::Wander] {
+            handed_over = true;
+            break;
+        }
+        assert!(out.is_empty(), "{out:?}");
+    }
+    assert!(handed_over);
+    // Another seed, another direction.
+    let mut other = ExploreCore::new(params(Strategy::Active, 8));
+    let out2 = other.step(at(0.0), pose, &empty);
+    assert_ne!(goals(&out2), goals(&out));
+}
+
+#[test]
+fn the_first_target_is_the_lowest_id_unvisited_partition_with_axis_parallel_waypoints() {
+    let map = lab();
+    let snap = snapshot(&map);
+    let mut core = ExploreCore::new(params(Strategy::Active, 1));
+    let start = (0.1, 0.1);
+    let out = core.step(at(0.0), Pose::new(start.0, start.1, 0.0), &snap);
+    let selection = out
+        .iter()
+        .find_map(|o| match o {
+            ExploreOutput::Selected(s) => Some(*s),
+            _ => None,
+        })
+        .expect("a selection");
+    // Every counter is 0: U_e = K everywhere, ties → the smallest id.
+    let lowest = map.free_partitions().map(|p| p.id).min().expect("free");
+    assert_eq!(selection.target, lowest);
+    assert_eq!(selection.utility, 2.0);
+    assert_eq!(selection.mean_utility, 2.0);
+    assert!(
+        out.contains(&ExploreOutput::Feedback(MapFeedback::TargetSelected {
+            lambda: 0.95
+        }))
+    );
+    let [MotionGoal::Waypoints(route)] = goals(&out)[..] else {
+        panic!("one route: {out:?}")
+    };
+    assert!(!route.is_empty());
+    assert!(axis_parallel(start, route), "{route:?}");
+    // The route ends covering the target.
+    let target = map.get(lowest).expect("exists").rect;
+    assert!(route
+        .iter()
+        .rev()
+        .take(4)
+        .all(|&(x, y)| target.contains(x, y)));
+    assert_eq!(core.utility_curve(), &[[0.0, 2.0]]);
+}
+
+#[test]
+fn coverage_visits_the_inset_corners_axis_parallel() {
+    let r = Rect::from([0.0, 0.0, 0.4, 0.2]);
+    let entry = (0.2, 0.1);
+    let route = coverage_route(&r, entry, 0.05);
+    assert!(axis_parallel(entry, &route), "{route:?}");
+    for corner in [(0.05, 0.05), (0.35, 0.05), (0.35, 0.15), (0.05, 0.15)] {
+        assert!(
+            route
+                .iter()
+                .any(|&p| (p.0 - corner.0).abs() < 1e-12 && (p.1 - corner.1).abs() < 1e-12),
+            "{corner:?} missing from {route:?}"
+        );
+    }
+    // A partition narrower than twice the clearance: its centre line.
+    let thin = Rect::from([0.0, 0.0, 0.06, 0.5]);
+    let route = coverage_route(&thin, (0.03, 0.25), 0.05);
+    assert!(
+        route.iter().all(|p| (p.0 - 0.03).abs() < 1e-12),
+        "{route:?}"
+    );
+}
+
+#[test]
+fn a_crossing_without_progress_is_reported_as_failed() {
+    let map = lab();
+    let snap = snapshot(&map);
+    let mut core = ExploreCore::new(params(Strategy::Active, 1));
+    let start = Pose::new(0.1, 0.1, 0.0);
+    let from = map.partition_at(0.1, 0.1).expect("free").id;
+    // Pick a selection whose path leaves the start partition.
+    let mut t = 0.0;
+    let mut out = core.step(at(t), start, &snap);
+    let mut guard = 0;
+    while out
+        .iter()
+        .any(|o| matches!(o, ExploreOutput::Selected(s) if s.target == from))
+    {
+        // The target is the start partition: finish it and select again.
+        guard += 1;
+        assert!(guard < 5);
+        core.reset();
+        t += 3.0;
+        out = core.step(at(t), start, &snap);
+    }
+    let failed_target = out
+        .iter()
+        .find_map(|o| match o {
+            ExploreOutput::Selected(s) => Some(s.target),
+            _ => None,
+        })
+        .expect("a selection");
+    // The robot never moves: after the timeout the first crossing is failed.
+    let mut failed = None;
+    for k in 1..400 {
+        let out = core.step(at(t + 0.1 * k as f64), start, &snap);
+        if let Some(fb) = out.iter().find_map(|o| match o {
+            ExploreOutput::Feedback(f @ MapFeedback::FailedCrossing { .. }) => Some(*f),
+            _ => None,
+        }) {
+            let reselected = out.iter().find_map(|o| match o {
+                ExploreOutput::Selected(sel) => Some(sel.target),
+                _ => None,
+            });
+            failed = Some((k, fb, reselected));
+            break;
+        }
+    }
+    let (k, fb, reselected) = failed.expect("a failed crossing");
+    assert!(0.1 * k as f64 > 20.0, "not before the 20 s timeout: {k}");
+    let MapFeedback::FailedCrossing { from: a, to: b } = fb else {
+        unreachable!()
+    };
+    assert_eq!(a, from);
+    assert!(snap.graph.has_arc(a, b), "the crossing was a planned arc");
+    // The next selection (made in the same step) leaves the unreached
+    // target alone, though its counter is still 0.
+    let next = reselected.expect("selects again");
+    assert_ne!(next, failed_target);
+}
+
+#[test]
+fn a_reset_resumes_the_trip_and_selections_are_rate_limited() {
+    let snap = snapshot(&lab());
+    let mut core = ExploreCore::new(params(Strategy::Active, 1));
+    let start = Pose::new(0.1, 0.1, 0.0);
+    let selected =
+        |out: &[ExploreOutput]| out.iter().any(|o| matches!(o, ExploreOutput::Selected(_)));
+    let out = core.step(at(0.0), start, &snap);
+    assert!(selected(&out));
+    let [MotionGoal::Waypoints(first)] = goals(&out)[..] else {
+        panic!("a route: {out:?}")
+    };
+    let target_end = *first.last().expect("non-empty");
+    // A modelling episode interrupts the trip: afterwards the same target
+    // is replanned from where the robot is, without a new selection.
+    core.reset();
+    let moved = Pose::new(0.12, 0.1, 0.0);
+    let out = core.step(at(0.5), moved, &snap);
+    assert!(!selected(&out), "{out:?}");
+    let [MotionGoal::Waypoints(resumed)] = goals(&out)[..] else {
+        panic!("a replanned route: {out:?}")
+    };
+    assert_eq!(resumed.last(), Some(&target_end));
+    assert!(axis_parallel((0.12, 0.1), resumed), "{resumed:?}");
+    // Drive the route at once: arriving at 1.0 s does not select before 2 s.
+    let mut t = 0.6;
+    for &(x, y) in resumed {
+        let out = core.step(at(t), Pose::new(x, y, 0.0), &snap);
+        assert!(!selected(&out), "at {t}: {out:?}");
+        t += 0.01;
+    }
+    let end = Pose::new(target_end.0, target_end.1, 0.0);
+    assert!(!selected(&core.step(at(1.9), end, &snap)));
+    assert!(selected(&core.step(at(2.1), end, &snap)));
+    assert_eq!(core.utility_curve().len(), 2);
+}
+
+/// Drives the waypoints exactly (1 cm steps at 10 cm/s, nothing in range),
+/// feeding frames to map-update and stepping explore; returns the U_m
+/// curve and map-update's final map.
+fn closed_loop(strategy: Strategy, selections: usize, seed: u64) -> (Vec<[f64; 2]>, Partitioning) {
+    let model = RobotModel::resolve("khepera").expect("preset");
+    let detector = IncoherencyDetector::new(&model, IncoherencyParams::for_model(&model));
+    let state = MapState::capture(&lab(), &[]);
+    let mut map = MapUpdater::resume(&state, MIN_PASSAGE, detector).expect("resumes");
+    let mut core = ExploreCore::new(params(strategy, seed));
+    let mut pos: Point = (0.1, 0.1);
+    let mut route: Vec<Point> = Vec::new();
+    let mut t = 0.0;
+    let step_len = 0.01;
+    while core.utility_curve().len() < selections {
+        let snap = map.snapshot();
+        let out = core.step(at(t), Pose::new(pos.0, pos.1, 0.0), &snap);
+        for o in out {
+            match o {
+                ExploreOutput::Goal(MotionGoal::Waypoints(w)) => route = w,
+                ExploreOutput::Goal(g) => panic!("unexpected goal {g:?}"),
+                ExploreOutput::Feedback(fb) => map.on_feedback(fb).expect("applies"),
+                ExploreOutput::Selected(_) => {}
+            }
+        }
+        // One step along the route.
+        if let Some(&next) = route.first() {
+            let d = (next.0 - pos.0).hypot(next.1 - pos.1);
+            if d <= step_len {
+                pos = next;
+                route.remove(0);
+            } else {
+                pos = (
+                    pos.0 + step_len * (next.0 - pos.0) / d,
+                    pos.1 + step_len * (next.1 - pos.1) / d,
+                );
+            }
+        }
+        t += 0.1;
+        let frame = SensorFrame {
+            t: at(t),
+            odometry: Pose::new(pos.0, pos.1, 0.0),
+            readings: vec![80.0; 8],
+            bumps: Vec::new(),
+        };
+        let effect = map.on_frame(&frame, true);
+        assert_eq!(effect.incoherency, None, "nothing in range");
+        assert!(t < 1.0e5, "the loop makes progress");
+    }
+    (core.utility_curve().to_vec(), map.map().clone())
+}
+
+#[test]
+fn active_exploration_visits_every_free_partition_and_its_utility_falls() {
+    let free = lab().free_partitions().count();
+    let (curve, map) = closed_loop(Strategy::Active, 3 * free, 1);
+    // The partitions on the start's component of the graph (the lab has
+    // two slots narrower than the robot's passage width: unreachable).
+    let graph = TopologicalGraph::build(&map, MIN_PASSAGE);
+    let comps = graph.components();
+    let comp = |id| graph.index_of(id).map(|k| comps[k]);
+    let home = comp(map.partition_at(0.1, 0.1).expect("free").id);
+    let reachable: Vec<_> = map
+        .free_partitions()
+        .filter(|p| comp(p.id) == home)
+        .collect();
+    assert!(reachable.len() >= free - 2, "{} of {free}", reachable.len());
+    let unvisited: Vec<_> = reachable
+        .iter()
+        .filter(|p| p.visits == 0.0)
+        .map(|p| p.id)
+        .collect();
+    assert!(unvisited.is_empty(), "never visited: {unvisited:?}");
+    // Time runs forward along the curve.
+    assert!(curve.windows(2).all(|w| w[1][0] >= w[0][0]));
+    // U_m starts at K and falls: the first selections see unvisited
+    // partitions, the last ones a map visited all over.
+    assert_eq!(curve[0][1], 2.0);
+    let quarter = curve.len() / 4;
+    let mean = |s: &[[f64; 2]]| s.iter().map(|p| p[1]).sum::<f64>() / s.len() as f64;
+    let (early, late) = (
+        mean(&curve[..quarter]),
+        mean(&curve[curve.len() - quarter..]),
+    );
+    assert!(late < early, "U_m early {early:.3}, late {late:.3}");
+    assert!(late < 1.5, "late U_m {late:.3}");
+    // Only free partitions are ever selected, so occupied counters stay 0.
+    assert!(map
+        .partitions()
+        .filter(|p| p.label == Label::Occupied)
+        .all(|p| p.visits == 0.0));
+}
+
+#[test]
+fn active_exploration_lies_below_a_random_choice_of_targets() {
+    let free = lab().free_partitions().count();
+    let (active, _) = closed_loop(Strategy::Active, 2 * free, 1);
+    let (random, _) = closed_loop(Strategy::Random, 2 * free, 1);
+    let mean = |s: &[[f64; 2]]| s.iter().map(|p| p[1]).sum::<f64>() / s.len() as f64;
+    let (a, r) = (mean(&active), mean(&random));
+    assert!(a < r, "mean U_m active {a:.3} vs random {r:.3}");
+    // Same seed, same curve.
+    let (again, _) = closed_loop(Strategy::Random, 2 * free, 1);
+    assert_eq!(again, random);
+}

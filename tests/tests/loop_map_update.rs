@@ -1,0 +1,498 @@
+//! The map-update actor: its pure core fed hand-made modelling outcomes and
+//! frames (insertion, snapshot revisions, visit counting, failed crossings,
+//! persistence round trip, incoherency detection), and its async shell over
+//! real channels in paused time (outcome → mode cause + snapshot + store;
+//! a restarted generation resumes the stored map; incoherency → cause).
+
+use std::sync::atomic::AtomicU32;
+use std::sync::Arc;
+use std::time::Duration;
+
+use cogmap_actors::map::{
+    AxisLine, Label, MapState, Orientation, PartitionParams, Partitioning, RectilinearPolygon,
+};
+use cogmap_actors::map_update::{
+    self, IncoherencyDetector, IncoherencyParams, MapStore, MapUpdateEndpoints, MapUpdateParams,
+    MapUpdater, MemoryStore,
+};
+use cogmap_actors::msg::{
+    mode_channel, MapFeedback, MapSnapshot, Mode, ModeCause, ModeSender, ModellingOutcome,
+    ObstacleModelled, SensorFrame,
+};
+use cogmap_config::{Pose, Rect, RobotModel};
+use cogmap_runtime::evaluation::ideal::{ideal_map, InsertionOrder};
+use cogmap_sim::World;
+use tokio::sync::{broadcast, mpsc, watch, Mutex};
+use tokio_util::sync::CancellationToken;
+
+fn khepera() -> RobotModel {
+    RobotModel::resolve("khepera").expect("the khepera preset")
+}
+
+/// Min passage of the Khepera: diameter + the default door margin.
+const MIN_PASSAGE: f64 = 0.065;
+
+/// The Khepera's IR floor: nothing in range.
+const FLOOR: f64 = 80.0;
+
+fn frame(t_s: f64, pose: Pose, readings: [f64; 8]) -> SensorFrame {
+    SensorFrame {
+        t: Duration::from_secs_f64(t_s),
+        odometry: pose,
+        readings: readings.to_vec(),
+        bumps: Vec::new(),
+    }
+}
+
+/// Sensors 2 and 3 (the two facing forward) read `counts`; the rest see nothing.
+fn front(counts: f64) -> [f64; 8] {
+    let mut r = [FLOOR; 8];
+    r[2] = counts;
+    r[3] = counts;
+    r
+}
+
+fn updater() -> MapUpdater {
+    let model = khepera();
+    let detector = IncoherencyDetector::new(&model, IncoherencyParams::for_model(&model));
+    MapUpdater::new(PartitionParams::default(), MIN_PASSAGE, detector)
+}
+
+fn modelled(rect: [f64; 4]) -> ObstacleModelled {
+    let r = Rect::from(rect);
+    let lines = vec![
+        AxisLine {
+            orientation: Orientation::Horizontal,
+            offset: r.y0,
+            from: r.x0,
+            to: r.x1,
+        },
+        AxisLine {
+            orientation: Orientation::Vertical,
+            offset: r.x0,
+            from: r.y0,
+            to: r.y1,
+        },
+    ];
+    ObstacleModelled {
+        polygon: RectilinearPolygon::from_rect(&r),
+        lines,
+    }
+}
+
+/// The lab's room and its free-standing table, as boundary-follow would report them.
+const ROOM: [f64; 4] = [0.0, 0.0, 1.0, 0.6];
+const TABLE: [f64; 4] = [0.40, 0.26, 0.56, 0.36];
+
+#[test]
+fn outcomes_are_classified_inserted_and_published_with_new_revisions() {
+    let mut u = updater();
+    let r0 = u.revision();
+    assert!(u.map().is_empty());
+    // The robot is inside the room: the outline around it is the enclosure.
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    assert!(u.map().is_enclosed(), "the room's outline is an enclosure");
+    assert_eq!(u.map().universe(), Some(Rect::from(ROOM)));
+    let free_area: f64 = u.map().free_partitions().map(|p| p.rect.area()).sum();
+    assert!((free_area - 0.6).abs() < 1e-12, "the whole room is free");
+    let r1 = u.revision();
+    assert!(r1 > r0);
+    // The table is outside the robot: an obstacle, occupied in P.
+    u.on_modelled(&modelled(TABLE)).expect("inserts");
+    let at_table = u.map().partition_at(0.48, 0.31).expect("covered");
+    assert_eq!(at_table.label, Label::Occupied);
+    assert_eq!(at_table.rect, Rect::from(TABLE));
+    assert!(u.map().free_partitions().count() >= 4);
+    assert_eq!(u.obstacles_modelled(), 2);
+    assert_eq!(u.lines().len(), 4, "both outcomes' lines are kept");
+    let s = u.snapshot();
+    assert!(s.revision > r1);
+    assert_eq!(s.revision, u.revision());
+    assert_eq!(s.partitioning.len(), u.map().len());
+    // The graph is rebuilt: one node per free partition, connected around the table.
+    assert_eq!(s.graph.nodes().len(), u.map().free_partitions().count());
+    let comps = s.graph.components();
+    assert!(comps.iter().all(|&c| c == comps[0]), "{comps:?}");
+    assert_eq!(s.lines.len(), 4);
+}
+
+#[test]
+fn a_bad_outline_leaves_the_map_unchanged() {
+    let mut u = updater();
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    let before = u.state();
+    let rev = u.revision();
+    // A degenerate rectangle encloses no area.
+    let flat = ObstacleModelled {
+        polygon: RectilinearPolygon::from_rect(&Rect::from([0.2, 0.2, 0.3, 0.2])),
+        lines: Vec::new(),
+    };
+    assert!(u.on_modelled(&flat).is_err());
+    assert_eq!(u.state(), before);
+    assert_eq!(u.revision(), rev);
+}
+
+#[test]
+fn a_visit_is_counted_on_entering_a_partition_not_while_staying() {
+    let mut u = updater();
+    // The robot stands at (0.8, 0.3) when the room is inserted.
+    u.on_frame(&frame(0.0, Pose::new(0.8, 0.3, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    let visits = |u: &MapUpdater, id| u.map().get(id).expect("exists").visits;
+    let room = u.map().partition_at(0.8, 0.3).expect("free").id;
+    assert_eq!(
+        visits(&u, room),
+        1.0,
+        "the new partition around the robot is entered"
+    );
+    u.on_modelled(&modelled(TABLE)).expect("inserts");
+    let left = u.map().partition_at(0.2, 0.3).expect("free").id;
+    let right = u.map().partition_at(0.8, 0.3).expect("free").id;
+    assert_ne!(left, right);
+    let v0 = visits(&u, left);
+    let e = u.on_frame(&frame(1.0, Pose::new(0.2, 0.3, 0.0), [FLOOR; 8]), false);
+    assert_eq!(e.visited, Some(left));
+    assert_eq!(visits(&u, left), v0 + 1.0);
+    for k in 0..5 {
+        u.on_frame(
+            &frame(2.0 + k as f64, Pose::new(0.21, 0.3, 0.0), [FLOOR; 8]),
+            false,
+        );
+    }
+    assert_eq!(visits(&u, left), v0 + 1.0, "staying is one visit");
+    let v_right = visits(&u, right);
+    let e = u.on_frame(&frame(9.0, Pose::new(0.8, 0.3, 0.0), [FLOOR; 8]), false);
+    assert_eq!(e.visited, Some(right));
+    assert_eq!(visits(&u, right), v_right + 1.0);
+    // Decay from explore's selection.
+    u.on_feedback(MapFeedback::TargetSelected { lambda: 0.5 })
+        .expect("applies");
+    assert_eq!(visits(&u, right), 0.5 * (v_right + 1.0));
+}
+
+#[test]
+fn a_failed_crossing_goes_into_d_and_drops_the_arc() {
+    let mut u = updater();
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    u.on_modelled(&modelled(TABLE)).expect("inserts");
+    let s = u.snapshot();
+    let arc = s.graph.arcs()[0];
+    let (a, b) = (s.graph.nodes()[arc.a], s.graph.nodes()[arc.b]);
+    u.on_feedback(MapFeedback::FailedCrossing { from: a, to: b })
+        .expect("adjacent");
+    assert!(u.map().negative().contains(a, b));
+    let after = u.snapshot();
+    assert!(!after.graph.has_arc(a, b), "a forbidden crossing is no arc");
+    assert!(after.revision > s.revision);
+    // A stale id is an error, not a panic.
+    let gone = cogmap_actors::map::PartitionId(9_999);
+    assert!(u
+        .on_feedback(MapFeedback::FailedCrossing { from: a, to: gone })
+        .is_err());
+}
+
+#[test]
+fn the_persisted_state_round_trips_and_resumes_the_same_map() {
+    let mut u = updater();
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    u.on_modelled(&modelled(TABLE)).expect("inserts");
+    u.on_frame(&frame(1.0, Pose::new(0.8, 0.3, 0.0), [FLOOR; 8]), false);
+    let state = u.state();
+    let json = state.to_json();
+    let back = MapState::from_json(&json, "test").expect("parses");
+    assert_eq!(back, state);
+    let model = khepera();
+    let detector = IncoherencyDetector::new(&model, IncoherencyParams::for_model(&model));
+    let resumed = MapUpdater::resume(&back, MIN_PASSAGE, detector).expect("resumes");
+    let parts = |p: &Partitioning| {
+        p.partitions()
+            .map(|q| (q.id, q.rect, q.label, q.visits))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(parts(resumed.map()), parts(u.map()));
+    assert_eq!(resumed.lines(), u.lines());
+    assert_eq!(resumed.map().is_enclosed(), u.map().is_enclosed());
+}
+
+fn lab_map() -> Partitioning {
+    let world = World::resolve("lab").expect("built-in");
+    ideal_map(&world, PartitionParams::default(), InsertionOrder::Given, 0)
+        .expect("ideal map")
+        .0
+}
+
+#[test]
+fn an_obstacle_in_free_space_is_an_incoherency_after_n_frames() {
+    let model = khepera();
+    let params = IncoherencyParams::for_model(&model);
+    let n = params.frames;
+    assert!(n >= 2, "debounced");
+    let mut d = IncoherencyDetector::new(&model, params);
+    let map = lab_map();
+    // At (0.25, 0.25) facing +x, something 1 cm ahead: the lab has nothing there.
+    let pose = Pose::new(0.25, 0.25, 0.0);
+    for k in 0..n - 1 {
+        assert_eq!(
+            d.on_frame(&map, &[], &frame(k as f64 * 0.1, pose, front(1000.0))),
+            None,
+            "frame {k} is not yet enough"
+        );
+    }
+    let inc = d
+        .on_frame(&map, &[], &frame(n as f64 * 0.1, pose, front(1000.0)))
+        .expect("confirmed on frame N");
+    // The obstacle point: sensor 2 at (24.5, 5.5) mm, 1 cm ahead of it.
+    assert!((inc.at.0 - 0.2845).abs() < 1e-3, "{:?}", inc.at);
+    assert!((inc.at.1 - 0.2555).abs() < 1e-3, "{:?}", inc.at);
+    let holder = map.partition_at(inc.at.0, inc.at.1).expect("in P");
+    assert_eq!(inc.partition, Some(holder.id));
+    assert_eq!(holder.label, Label::Free);
+}
+
+#[test]
+fn a_gap_in_the_readings_restarts_the_count() {
+    let model = khepera();
+    let params = IncoherencyParams::for_model(&model);
+    let n = params.frames;
+    let mut d = IncoherencyDetector::new(&model, params);
+    let map = lab_map();
+    let pose = Pose::new(0.25, 0.25, 0.0);
+    let mut t = 0.0;
+    let mut feed = |d: &mut IncoherencyDetector, counts: f64| {
+        t += 0.1;
+        d.on_frame(&map, &[], &frame(t, pose, front(counts)))
+    };
+    for _ in 0..n - 1 {
+        assert_eq!(feed(&mut d, 1000.0), None);
+    }
+    assert_eq!(feed(&mut d, FLOOR), None, "a clear frame breaks the streak");
+    for _ in 0..n - 1 {
+        assert_eq!(feed(&mut d, 1000.0), None);
+    }
+    assert!(feed(&mut d, 1000.0).is_some());
+}
+
+#[test]
+fn a_known_obstacle_is_no_incoherency() {
+    let model = khepera();
+    let mut d = IncoherencyDetector::new(&model, IncoherencyParams::for_model(&model));
+    let map = lab_map();
+    // Facing the table's left side (x = 0.40) from 1.5 cm: the obstacle point
+    // lies on the occupied partition.
+    let pose = Pose::new(0.36, 0.31, 0.0);
+    for k in 0..20 {
+        assert_eq!(
+            d.on_frame(&map, &[], &frame(k as f64 * 0.1, pose, front(600.0))),
+            None
+        );
+    }
+    // Facing the room's bottom wall from inside: the enclosure is known too.
+    let pose = Pose::new(0.2, 0.04, -std::f64::consts::FRAC_PI_2);
+    for k in 0..20 {
+        assert_eq!(
+            d.on_frame(&map, &[], &frame(k as f64 * 0.1, pose, front(600.0))),
+            None
+        );
+    }
+    // Nothing in range: nothing to report anywhere, even with P = ∅.
+    let empty = Partitioning::new(PartitionParams::default());
+    for k in 0..20 {
+        assert_eq!(
+            d.on_frame(&empty, &[], &frame(k as f64 * 0.1, pose, [FLOOR; 8])),
+            None
+        );
+    }
+}
+
+#[test]
+fn any_obstacle_while_p_is_empty_is_an_incoherency_then_a_cooldown() {
+    let model = khepera();
+    let params = IncoherencyParams::for_model(&model);
+    let (n, cooldown) = (params.frames, params.cooldown.as_secs_f64());
+    let mut d = IncoherencyDetector::new(&model, params);
+    let empty = Partitioning::new(PartitionParams::default());
+    let pose = Pose::new(0.1, 0.1, 0.0);
+    let mut found = None;
+    for k in 0..n {
+        found = d.on_frame(&empty, &[], &frame(k as f64 * 0.1, pose, front(500.0)));
+    }
+    let inc = found.expect("reported on frame N");
+    assert_eq!(inc.partition, None);
+    // Within the cooldown the same readings are ignored; after it they count again.
+    for k in 0..20 {
+        let t = 1.0 + k as f64 * 0.1;
+        assert!(t < cooldown);
+        assert_eq!(d.on_frame(&empty, &[], &frame(t, pose, front(500.0))), None);
+    }
+    let mut again = None;
+    for k in 0..n {
+        again = d.on_frame(
+            &empty,
+            &[],
+            &frame(cooldown + 1.0 + k as f64 * 0.1, pose, front(500.0)),
+        );
+    }
+    assert!(again.is_some());
+}
+
+/// The channel ends of one map-update generation, and what the test keeps.
+struct Harness {
+    frames: broadcast::Sender<SensorFrame>,
+    outcomes: mpsc::Sender<ModellingOutcome>,
+    causes: mpsc::Receiver<ModeCause>,
+    snapshots: watch::Receiver<Option<MapSnapshot>>,
+    mode: ModeSender,
+    task: tokio::task::JoinHandle<Result<(), map_update::MapUpdateError>>,
+    cancel: CancellationToken,
+}
+
+fn params(model: &RobotModel) -> MapUpdateParams {
+    MapUpdateParams {
+        partition: PartitionParams::default(),
+        min_passage: MIN_PASSAGE,
+        incoherency: IncoherencyParams::for_model(model),
+        model: model.clone(),
+        modelling_budget: Duration::from_secs(60),
+        report_incoherency: true,
+    }
+}
+
+fn start(store: Arc<dyn MapStore>, snapshots_tx: watch::Sender<Option<MapSnapshot>>) -> Harness {
+    let model = khepera();
+    let (frames, frames_rx) = broadcast::channel(16);
+    let (outcomes, outcomes_rx) = mpsc::channel(4);
+    let (_feedback, feedback_rx) = mpsc::channel(4);
+    let (causes_tx, causes) = mpsc::channel(4);
+    let (mode, mode_rx) = mode_channel(Mode::Exploring);
+    let snapshots = snapshots_tx.subscribe();
+    let cancel = CancellationToken::new();
+    let endpoints = MapUpdateEndpoints {
+        frames: frames_rx,
+        outcomes: Arc::new(Mutex::new(outcomes_rx)),
+        feedback: Arc::new(Mutex::new(feedback_rx)),
+        snapshots: snapshots_tx,
+        causes: causes_tx,
+        mode: mode_rx,
+        store,
+        obstacles_modelled: Arc::new(AtomicU32::new(0)),
+    };
+    let task = tokio::spawn(map_update::run(params(&model), endpoints, cancel.clone()));
+    Harness {
+        frames,
+        outcomes,
+        causes,
+        snapshots,
+        mode,
+        task,
+        cancel,
+    }
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_actor_inserts_reports_persists_and_a_restart_resumes() {
+    let store = Arc::new(MemoryStore::default());
+    let (snapshots_tx, _) = watch::channel(None);
+    let mut h = start(store.clone(), snapshots_tx.clone());
+    tokio::time::sleep(Duration::from_millis(10)).await;
+    assert_eq!(
+        h.snapshots.borrow().as_ref().map(|s| s.partitioning.len()),
+        Some(0),
+        "an empty map is published at start"
+    );
+    h.frames
+        .send(frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]))
+        .expect("a subscriber");
+    tokio::time::sleep(Duration::from_millis(10)).await;
+    // Boundary-follow reports the room, then the table.
+    h.mode.send(Mode::ModellingObstacle);
+    h.outcomes
+        .send(ModellingOutcome::Modelled(modelled(ROOM)))
+        .await
+        .expect("sent");
+    assert_eq!(h.causes.recv().await, Some(ModeCause::ObstacleModelled));
+    h.outcomes
+        .send(ModellingOutcome::Modelled(modelled(TABLE)))
+        .await
+        .expect("sent");
+    assert_eq!(h.causes.recv().await, Some(ModeCause::ObstacleModelled));
+    h.outcomes
+        .send(ModellingOutcome::Aborted(
+            cogmap_actors::msg::AbortReason::LostContact,
+        ))
+        .await
+        .expect("sent");
+    assert!(matches!(
+        h.causes.recv().await,
+        Some(ModeCause::ModellingAborted { .. })
+    ));
+    let published = h.snapshots.borrow().clone().expect("a snapshot");
+    let stored = store
+        .load()
+        .expect("loads")
+        .expect("saved after the update");
+    assert_eq!(stored.partitions.len(), published.partitioning.len());
+    assert!(published
+        .partitioning
+        .partition_at(0.48, 0.31)
+        .is_some_and(|p| p.label == Label::Occupied));
+    let revision = published.revision;
+
+    // A restart: the generation ends, a new one starts on the same store.
+    h.cancel.cancel();
+    h.task.await.expect("joins").expect("clean exit");
+    let h2 = start(store.clone(), snapshots_tx);
+    tokio::time::sleep(Duration::from_millis(10)).await;
+    let resumed = h2.snapshots.borrow().clone().expect("a snapshot");
+    assert_eq!(resumed.partitioning.len(), published.partitioning.len());
+    assert!(resumed
+        .partitioning
+        .partition_at(0.48, 0.31)
+        .is_some_and(|p| p.label == Label::Occupied));
+    assert!(
+        resumed.revision > revision,
+        "readers see the resumed map as new"
+    );
+    h2.cancel.cancel();
+    h2.task.await.expect("joins").expect("clean exit");
+}
+
+#[tokio::test(start_paused = true)]
+async fn the_actor_reports_an_incoherency_only_while_exploring_and_aborts_a_silent_episode() {
+    let store = Arc::new(MemoryStore::default());
+    let (snapshots_tx, _) = watch::channel(None);
+    let mut h = start(store, snapshots_tx);
+    tokio::time::sleep(Duration::from_millis(10)).await;
+    let pose = Pose::new(0.1, 0.1, 0.0);
+    // While modelling, obstacles are boundary-follow's business.
+    h.mode.send(Mode::ModellingObstacle);
+    for k in 0..10 {
+        h.frames
+            .send(frame(k as f64 * 0.1, pose, front(800.0)))
+            .expect("a subscriber");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    // Nobody models anything: the budget ends the episode.
+    tokio::time::sleep(Duration::from_secs(61)).await;
+    assert!(matches!(
+        h.causes.try_recv(),
+        Ok(ModeCause::ModellingAborted { .. })
+    ));
+    assert!(
+        h.causes.try_recv().is_err(),
+        "no incoherency while modelling"
+    );
+    h.mode.send(Mode::Exploring);
+    tokio::time::sleep(Duration::from_millis(10)).await;
+    // After the cooldown, exploring, an obstacle with P = ∅ is reported.
+    for k in 0..5 {
+        h.frames
+            .send(frame(100.0 + k as f64 * 0.1, pose, front(800.0)))
+            .expect("a subscriber");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert_eq!(h.causes.try_recv(), Ok(ModeCause::Incoherency));
+    h.cancel.cancel();
+    h.task.await.expect("joins").expect("clean exit");
+}
