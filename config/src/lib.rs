@@ -24,6 +24,6 @@ pub mod validate;
 
 pub use error::ConfigError;
 pub use geom::{Pose, Rect};
-pub use robot::{RobotModel, SensorKind, SensorSpec};
+pub use robot::{RobotFile, RobotModel, SensorKind, SensorPhysics, SensorSpec};
 pub use schema::Config;
 pub use suite::Suite;

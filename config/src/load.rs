@@ -7,6 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::robot::{RawRobotFile, RobotFile};
 use crate::span::SpanIndex;
 use crate::validate::FieldError;
 use crate::{builtin, Config, ConfigError, RobotModel, Suite};
@@ -139,13 +140,13 @@ pub fn locate(
     })
 }
 
-impl RobotModel {
+impl RobotFile {
     /// A shipped preset by name, or else a robot file by path, relative
     /// paths taken from `base_dir` (the current directory when `None`).
     pub fn resolve_in(
         name_or_path: &str,
         base_dir: Option<&Path>,
-    ) -> Result<RobotModel, ConfigError> {
+    ) -> Result<RobotFile, ConfigError> {
         match locate(
             name_or_path,
             base_dir,
@@ -156,12 +157,36 @@ impl RobotModel {
         .map_err(|e| with_key(e, "robot.model"))?
         {
             Target::Builtin(text) => {
-                RobotModel::from_toml_str(text, &format!("<robot preset {name_or_path}>"))
+                RobotFile::from_toml_str(text, &format!("<robot preset {name_or_path}>"))
             }
             Target::File(path) => {
-                RobotModel::from_toml_str(&read(&path)?, &path.display().to_string())
+                RobotFile::from_toml_str(&read(&path)?, &path.display().to_string())
             }
         }
+    }
+
+    /// Parses and validates robot text; `origin` names it in errors.
+    pub fn from_toml_str(src: &str, origin: &str) -> Result<RobotFile, ConfigError> {
+        let raw: RawRobotFile = parse(src, origin)?;
+        let file = RobotFile::from(raw);
+        file.validate().map_err(|e| field_error(src, origin, e))?;
+        Ok(file)
+    }
+
+    /// A shipped preset by name, or else a robot file by path (relative to
+    /// the current directory).
+    pub fn resolve(name_or_path: &str) -> Result<RobotFile, ConfigError> {
+        RobotFile::resolve_in(name_or_path, None)
+    }
+}
+
+impl RobotModel {
+    /// The learner's part of [`RobotFile::resolve_in`].
+    pub fn resolve_in(
+        name_or_path: &str,
+        base_dir: Option<&Path>,
+    ) -> Result<RobotModel, ConfigError> {
+        RobotFile::resolve_in(name_or_path, base_dir).map(|f| f.model)
     }
 }
 
@@ -297,14 +322,18 @@ impl Config {
     pub fn robot_model(&self) -> Result<RobotModel, ConfigError> {
         RobotModel::resolve_in(&self.robot.model, self.base_dir.as_deref())
     }
+
+    /// The whole robot file `robot.model` names, the simulator's
+    /// [`crate::robot::SensorPhysics`] included: for the simulator only.
+    pub fn robot_file(&self) -> Result<RobotFile, ConfigError> {
+        RobotFile::resolve_in(&self.robot.model, self.base_dir.as_deref())
+    }
 }
 
 impl RobotModel {
-    /// Parses and validates robot text; `origin` names it in errors.
+    /// The learner's part of [`RobotFile::from_toml_str`].
     pub fn from_toml_str(src: &str, origin: &str) -> Result<RobotModel, ConfigError> {
-        let model: RobotModel = parse(src, origin)?;
-        model.validate().map_err(|e| field_error(src, origin, e))?;
-        Ok(model)
+        RobotFile::from_toml_str(src, origin).map(|f| f.model)
     }
 
     /// A shipped preset by name, or else a robot file by path (relative to

@@ -1,18 +1,29 @@
-//! Robot models: body, drive and sensors (DESIGN §7).
+//! Robot files: body, drive and sensors (docs/architecture.md, "Robots and
+//! sensors").
 //!
-//! A model is loaded from a shipped preset (`khepera`, `nomad200`, files in
-//! `config/robots/`) or from a robot file of the same format. Every figure is
-//! a default taken from the robots' documentation, not a constant in code:
-//! the simulator, the drivers and the neural interpretation all read them
-//! from here.
+//! A robot file is a shipped preset (`khepera`, `nomad200`, files in
+//! `config/robots/`) or a file of the same format. Every figure is a default
+//! taken from the robots' documentation, not a constant in code. A file
+//! holds two things, kept apart in two types:
+//!
+//! - [`RobotModel`], the description of the robot that its owner knows or
+//!   measures: body, drive, sensor poses and apertures, the nominal IR
+//!   response table and sonar range, each sensor's calibrated gain and
+//!   offset (what `cogmap calibrate` would measure on a real robot). The
+//!   learner, the drivers and the neural interpretation read only this.
+//! - [`SensorPhysics`], what only a simulator needs to fake the sensors:
+//!   noise figures, rays cast per beam, specular sonar physics. It is
+//!   handed to the simulator and never to the actors.
+//!
+//! [`RobotFile`] is both, as read from one file.
 
 use serde::{Deserialize, Serialize};
 
 use crate::validate::{ensure, FieldError};
 
-/// A robot model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A robot model: the learner's description of the robot (the part of a
+/// robot file without the simulator's [`SensorPhysics`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RobotModel {
     /// The preset name (`khepera`, `nomad200`); networks record it so that a
     /// network trained for one robot is refused on another.
@@ -23,13 +34,10 @@ pub struct RobotModel {
     /// How the robot moves: kinematics, wheel geometry and limits.
     pub drive: Drive,
     /// The response model shared by the IR sensors (used when any sensor has `kind = "ir"`).
-    #[serde(default)]
     pub ir: IrModel,
     /// The echo model shared by the sonars (used when any sensor has `kind = "sonar"`).
-    #[serde(default)]
     pub sonar: SonarModel,
     /// Every sensor in read-out order. Readings come in this order (bumps apart).
-    #[serde(default, rename = "sensor")]
     pub sensors: Vec<SensorSpec>,
     /// The local occupancy grid the neural interpretation builds around the robot.
     pub local_grid: LocalGridSpec,
@@ -95,10 +103,13 @@ pub struct SensorSpec {
     pub heading_deg: f64,
     /// Full opening angle of the beam (or of the bumper's arc), degrees.
     pub aperture_deg: f64,
-    /// Per-sensor gain applied to the model's response (real IR sensors differ strongly).
+    /// Per-sensor gain applied to the model's response (real IR sensors
+    /// differ strongly): the robot's calibration, which the learner reads to
+    /// convert readings and the simulator applies to make them.
     #[serde(default = "one")]
     pub gain: f64,
-    /// Per-sensor offset added to the response, in the sensor's units.
+    /// Per-sensor offset added to the response, in the sensor's units (the
+    /// robot's calibration, as `gain`).
     #[serde(default)]
     pub offset: f64,
 }
@@ -107,9 +118,8 @@ fn one() -> f64 {
     1.0
 }
 
-/// The IR response: a table from distance to raw value, interpolated, with noise.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// The IR response: a table from distance to raw value, interpolated.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct IrModel {
     /// `[distance_m, value]` pairs with increasing distance; beyond the last
     /// distance the value is the noise floor.
@@ -118,14 +128,8 @@ pub struct IrModel {
     pub max_value: f64,
     /// The reading with nothing in range (ambient level).
     pub noise_floor: f64,
-    /// Standard deviation of the multiplicative noise, relative.
-    pub noise_rel: f64,
-    /// Standard deviation of the additive noise, raw units.
-    pub noise_abs: f64,
     /// Beyond this distance nothing is seen, metres.
     pub range_max: f64,
-    /// Rays cast across the aperture.
-    pub rays: u32,
 }
 
 impl IrModel {
@@ -159,7 +163,7 @@ impl IrModel {
 
 impl Default for IrModel {
     fn default() -> Self {
-        // The published Khepera II calibration of DESIGN §7.
+        // The published Khepera II calibration (docs/architecture.md).
         IrModel {
             response: vec![
                 [0.008, 1023.0],
@@ -176,26 +180,70 @@ impl Default for IrModel {
             ],
             max_value: 1023.0,
             noise_floor: 80.0,
-            noise_rel: 0.05,
-            noise_abs: 5.0,
             range_max: 0.10,
-            rays: 5,
         }
     }
 }
 
 /// The sonar echo model (Polaroid transducers on the Nomad 200).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SonarModel {
     /// Shortest measurable range, metres.
     pub range_min: f64,
     /// Longest range, metres; also the reading when no echo returns.
     pub range_max: f64,
-    /// Standard deviation of the range noise, relative (±1 %).
-    pub noise_rel: f64,
     /// Readings are quantized to this step, metres.
     pub resolution: f64,
+}
+
+impl Default for SonarModel {
+    fn default() -> Self {
+        SonarModel {
+            range_min: 0.15,
+            range_max: 6.5,
+            resolution: 0.025,
+        }
+    }
+}
+
+/// What only a simulator needs of a robot file's sensors: how noisy they
+/// are, how many rays sample a beam, how sonar echoes behave on smooth
+/// walls. Never handed to the learner.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SensorPhysics {
+    /// The IR sensors' noise and beam sampling.
+    pub ir: IrPhysics,
+    /// The sonars' noise, specular reflection and beam sampling.
+    pub sonar: SonarPhysics,
+}
+
+/// The simulator's IR figures (the `[ir]` table's `noise_rel`, `noise_abs`, `rays`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct IrPhysics {
+    /// Standard deviation of the multiplicative noise, relative.
+    pub noise_rel: f64,
+    /// Standard deviation of the additive noise, raw units.
+    pub noise_abs: f64,
+    /// Rays cast across the aperture.
+    pub rays: u32,
+}
+
+impl Default for IrPhysics {
+    fn default() -> Self {
+        IrPhysics {
+            noise_rel: 0.05,
+            noise_abs: 5.0,
+            rays: 5,
+        }
+    }
+}
+
+/// The simulator's sonar figures (the `[sonar]` table's `noise_rel`,
+/// `critical_angle_deg`, `phantom_probability`, `rays`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SonarPhysics {
+    /// Standard deviation of the range noise, relative (±1 %).
+    pub noise_rel: f64,
     /// Beyond this incidence angle a smooth wall reflects the ping away, degrees.
     pub critical_angle_deg: f64,
     /// Probability of a phantom long reading (multiple reflections).
@@ -204,16 +252,132 @@ pub struct SonarModel {
     pub rays: u32,
 }
 
-impl Default for SonarModel {
+impl Default for SonarPhysics {
     fn default() -> Self {
-        SonarModel {
-            range_min: 0.15,
-            range_max: 6.5,
+        SonarPhysics {
             noise_rel: 0.01,
-            resolution: 0.025,
             critical_angle_deg: 17.5,
             phantom_probability: 0.02,
             rays: 7,
+        }
+    }
+}
+
+/// A robot file as read: the learner's [`RobotModel`] and the simulator's
+/// [`SensorPhysics`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotFile {
+    /// The description the learner and the drivers receive.
+    pub model: RobotModel,
+    /// What only the simulator receives.
+    pub physics: SensorPhysics,
+}
+
+/// A robot file's text, exactly as written: one `[ir]` and one `[sonar]`
+/// table holding both the model's and the simulator's figures.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawRobotFile {
+    name: String,
+    body_radius: f64,
+    drive: Drive,
+    #[serde(default)]
+    ir: RawIr,
+    #[serde(default)]
+    sonar: RawSonar,
+    #[serde(default, rename = "sensor")]
+    sensors: Vec<SensorSpec>,
+    local_grid: LocalGridSpec,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawIr {
+    response: Vec<[f64; 2]>,
+    max_value: f64,
+    noise_floor: f64,
+    noise_rel: f64,
+    noise_abs: f64,
+    range_max: f64,
+    rays: u32,
+}
+
+impl Default for RawIr {
+    fn default() -> Self {
+        let (m, p) = (IrModel::default(), IrPhysics::default());
+        RawIr {
+            response: m.response,
+            max_value: m.max_value,
+            noise_floor: m.noise_floor,
+            noise_rel: p.noise_rel,
+            noise_abs: p.noise_abs,
+            range_max: m.range_max,
+            rays: p.rays,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSonar {
+    range_min: f64,
+    range_max: f64,
+    noise_rel: f64,
+    resolution: f64,
+    critical_angle_deg: f64,
+    phantom_probability: f64,
+    rays: u32,
+}
+
+impl Default for RawSonar {
+    fn default() -> Self {
+        let (m, p) = (SonarModel::default(), SonarPhysics::default());
+        RawSonar {
+            range_min: m.range_min,
+            range_max: m.range_max,
+            noise_rel: p.noise_rel,
+            resolution: m.resolution,
+            critical_angle_deg: p.critical_angle_deg,
+            phantom_probability: p.phantom_probability,
+            rays: p.rays,
+        }
+    }
+}
+
+impl From<RawRobotFile> for RobotFile {
+    fn from(raw: RawRobotFile) -> RobotFile {
+        RobotFile {
+            model: RobotModel {
+                name: raw.name,
+                body_radius: raw.body_radius,
+                drive: raw.drive,
+                ir: IrModel {
+                    response: raw.ir.response,
+                    max_value: raw.ir.max_value,
+                    noise_floor: raw.ir.noise_floor,
+                    range_max: raw.ir.range_max,
+                },
+                sonar: SonarModel {
+                    range_min: raw.sonar.range_min,
+                    range_max: raw.sonar.range_max,
+                    resolution: raw.sonar.resolution,
+                },
+                sensors: raw.sensors,
+                local_grid: raw.local_grid,
+            },
+            physics: SensorPhysics {
+                ir: IrPhysics {
+                    noise_rel: raw.ir.noise_rel,
+                    noise_abs: raw.ir.noise_abs,
+                    rays: raw.ir.rays,
+                },
+                sonar: SonarPhysics {
+                    noise_rel: raw.sonar.noise_rel,
+                    critical_angle_deg: raw.sonar.critical_angle_deg,
+                    phantom_probability: raw.sonar.phantom_probability,
+                    rays: raw.sonar.rays,
+                },
+            },
         }
     }
 }
@@ -256,34 +420,35 @@ pub const MAX_RAYS: u32 = 64;
 /// and one network activation per cell each frame.
 pub const MAX_GRID_CELLS: u32 = 256;
 
-impl RobotModel {
-    /// Checks the model: a positive body, drive parameters consistent with
+impl RobotFile {
+    /// Checks the file: a positive body, drive parameters consistent with
     /// the drive kind, a monotone IR response, sane sonar figures, sensors on
     /// the body with apertures in (0°, 360°), and a usable local grid.
     /// Keys are relative to the robot file (`sensor[3].aperture_deg`).
     pub fn validate(&self) -> Result<(), FieldError> {
-        ensure(!self.name.trim().is_empty(), "name", "must not be empty")?;
-        positive(self.body_radius, "body_radius", "the body radius")?;
+        let m = &self.model;
+        ensure(!m.name.trim().is_empty(), "name", "must not be empty")?;
+        positive(m.body_radius, "body_radius", "the body radius")?;
         self.validate_drive()?;
         self.validate_ir()?;
         self.validate_sonar()?;
         ensure(
-            self.sensors.iter().any(|s| s.kind != SensorKind::Bump),
+            m.sensors.iter().any(|s| s.kind != SensorKind::Bump),
             "sensor",
             "a robot needs at least one IR or sonar sensor",
         )?;
-        for (i, s) in self.sensors.iter().enumerate() {
+        for (i, s) in m.sensors.iter().enumerate() {
             let key = |field: &str| format!("sensor[{i}].{field}");
             ensure(s.x.is_finite(), &key("x"), "must be a finite number")?;
             ensure(s.y.is_finite(), &key("y"), "must be a finite number")?;
             let rim = s.x.hypot(s.y);
             ensure(
-                rim <= self.body_radius * SENSOR_RIM_SLACK,
+                rim <= m.body_radius * SENSOR_RIM_SLACK,
                 &key("x"),
                 format!(
                     "sensor[{i}] at ({}, {}) lies {rim:.4} m from the centre, outside the body \
                      (radius {} m; positions are in metres)",
-                    s.x, s.y, self.body_radius
+                    s.x, s.y, m.body_radius
                 ),
             )?;
             ensure(
@@ -304,15 +469,15 @@ impl RobotModel {
             )?;
         }
         ensure(
-            (2..=MAX_GRID_CELLS).contains(&self.local_grid.cells),
+            (2..=MAX_GRID_CELLS).contains(&m.local_grid.cells),
             "local_grid.cells",
             format!(
                 "must be in [2, {MAX_GRID_CELLS}], got {}",
-                self.local_grid.cells
+                m.local_grid.cells
             ),
         )?;
         positive(
-            self.local_grid.cell_size,
+            m.local_grid.cell_size,
             "local_grid.cell_size",
             "the cell size",
         )?;
@@ -320,7 +485,7 @@ impl RobotModel {
     }
 
     fn validate_drive(&self) -> Result<(), FieldError> {
-        let d = &self.drive;
+        let d = &self.model.drive;
         if d.kind == DriveKind::Differential {
             positive(
                 d.wheel_base,
@@ -363,7 +528,8 @@ impl RobotModel {
     }
 
     fn validate_ir(&self) -> Result<(), FieldError> {
-        let ir = &self.ir;
+        let ir = &self.model.ir;
+        let noise = &self.physics.ir;
         positive(ir.max_value, "ir.max_value", "the largest raw value")?;
         ensure(
             !ir.response.is_empty(),
@@ -412,18 +578,19 @@ impl RobotModel {
                 ir.max_value, ir.noise_floor
             ),
         )?;
-        non_negative(ir.noise_rel, "ir.noise_rel", "the relative noise")?;
-        non_negative(ir.noise_abs, "ir.noise_abs", "the absolute noise")?;
+        non_negative(noise.noise_rel, "ir.noise_rel", "the relative noise")?;
+        non_negative(noise.noise_abs, "ir.noise_abs", "the absolute noise")?;
         positive(ir.range_max, "ir.range_max", "the range")?;
         ensure(
-            (1..=MAX_RAYS).contains(&ir.rays),
+            (1..=MAX_RAYS).contains(&noise.rays),
             "ir.rays",
-            format!("must be in [1, {MAX_RAYS}], got {}", ir.rays),
+            format!("must be in [1, {MAX_RAYS}], got {}", noise.rays),
         )
     }
 
     fn validate_sonar(&self) -> Result<(), FieldError> {
-        let s = &self.sonar;
+        let s = &self.model.sonar;
+        let p = &self.physics.sonar;
         non_negative(s.range_min, "sonar.range_min", "the shortest range")?;
         ensure(
             s.range_max.is_finite() && s.range_max > s.range_min,
@@ -433,25 +600,27 @@ impl RobotModel {
                 s.range_min, s.range_max
             ),
         )?;
-        non_negative(s.noise_rel, "sonar.noise_rel", "the relative noise")?;
+        non_negative(p.noise_rel, "sonar.noise_rel", "the relative noise")?;
         non_negative(s.resolution, "sonar.resolution", "the resolution")?;
         ensure(
-            s.critical_angle_deg > 0.0 && s.critical_angle_deg <= 90.0,
+            p.critical_angle_deg > 0.0 && p.critical_angle_deg <= 90.0,
             "sonar.critical_angle_deg",
-            format!("must be in (0, 90] degrees, got {}", s.critical_angle_deg),
+            format!("must be in (0, 90] degrees, got {}", p.critical_angle_deg),
         )?;
         ensure(
-            (0.0..=1.0).contains(&s.phantom_probability),
+            (0.0..=1.0).contains(&p.phantom_probability),
             "sonar.phantom_probability",
-            format!("is a probability, in [0, 1]; got {}", s.phantom_probability),
+            format!("is a probability, in [0, 1]; got {}", p.phantom_probability),
         )?;
         ensure(
-            (1..=MAX_RAYS).contains(&s.rays),
+            (1..=MAX_RAYS).contains(&p.rays),
             "sonar.rays",
-            format!("must be in [1, {MAX_RAYS}], got {}", s.rays),
+            format!("must be in [1, {MAX_RAYS}], got {}", p.rays),
         )
     }
+}
 
+impl RobotModel {
     /// The kind of range sensor the neural interpretation reads: the sonars
     /// when the robot has any (the Nomad 200's IR ring is short-range
     /// help for the reactive module), else the IR sensors (the Khepera).

@@ -44,7 +44,7 @@ use cogmap_actors::msg::{
 };
 use cogmap_actors::sensor_poll::{self, poll_period};
 use cogmap_config::schema::DriverKind;
-use cogmap_config::{Config, RobotModel};
+use cogmap_config::{Config, RobotFile, RobotModel};
 use cogmap_khepera::KheperaDriver;
 use cogmap_robot::{DriverError, RobotDriver};
 use cogmap_sim::World;
@@ -220,7 +220,12 @@ pub fn open_simulator(
     model: &RobotModel,
 ) -> Result<(SimDriver, GroundTruthProbe), CommandError> {
     let world = World::of_config(config)?;
-    SimDriver::new(model.clone(), world, &config.sim).map_err(driver_error)
+    // The simulator's sensor noise comes from the same robot file.
+    let robot = RobotFile {
+        model: model.clone(),
+        physics: config.robot_file()?.physics,
+    };
+    SimDriver::new(robot, world, &config.sim).map_err(driver_error)
 }
 
 /// How `cogmap run` treats the state directory, and its fault injection.

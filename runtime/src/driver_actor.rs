@@ -462,7 +462,7 @@ mod tests {
     use super::*;
     use cogmap_actors::msg::StopReason;
     use cogmap_config::schema::{DriverKind, DriverSection, SimSection};
-    use cogmap_config::RobotModel;
+    use cogmap_config::RobotFile;
     use cogmap_khepera::{KheperaDriver, KheperaEmulator};
     use cogmap_robot::VelocityCmd;
     use cogmap_sim::Simulator;
@@ -488,9 +488,10 @@ mod tests {
     /// flight: the stop overtakes them all.
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn a_stop_overtakes_queued_and_in_flight_requests_on_a_slow_link() {
-        let model = RobotModel::resolve("khepera").expect("preset");
+        let robot = RobotFile::resolve("khepera").expect("preset");
+        let model = robot.model.clone();
         let sim = Simulator::new(
-            model.clone(),
+            robot,
             World::resolve("lab").expect("lab"),
             &SimSection::default(),
         )

@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 
 use cogmap_actors::neural::file::NetworkFileError;
 use cogmap_config::geom::Rect;
-use cogmap_config::{Config, Pose, RobotModel};
+use cogmap_config::{Config, Pose, RobotFile, RobotModel};
 use cogmap_sim::scene::Scene;
 use cogmap_sim::sensors::SensorSuite;
 use cogmap_sim::World;
@@ -225,9 +225,10 @@ pub struct PatternSource {
 }
 
 impl PatternSource {
-    /// Prepares generation for `model` in `worlds`.
+    /// Prepares generation for the robot of `robot` (its sensors simulated
+    /// with the file's noise) in `worlds`.
     pub fn new(
-        model: &RobotModel,
+        robot: &RobotFile,
         layout: &GridLayout,
         worlds: Vec<World>,
     ) -> Result<PatternSource, PatternError> {
@@ -236,8 +237,8 @@ impl PatternSource {
         }
         Ok(PatternSource {
             layout: layout.clone(),
-            suite: SensorSuite::new(model),
-            body_radius: model.body_radius,
+            suite: SensorSuite::new(&robot.model, &robot.physics),
+            body_radius: robot.model.body_radius,
             worlds: worlds
                 .into_iter()
                 .map(|w| {
@@ -388,10 +389,10 @@ mod tests {
 
     #[test]
     fn patterns_come_from_free_poses_with_both_classes() {
-        let model = RobotModel::resolve("khepera").expect("preset");
-        let layout = GridLayout::new(&model).expect("layout");
+        let robot = RobotFile::resolve("khepera").expect("preset");
+        let layout = GridLayout::new(&robot.model).expect("layout");
         let worlds = cogmap_sim::builtin::training_worlds("khepera").expect("built-in");
-        let source = PatternSource::new(&model, &layout, worlds).expect("worlds");
+        let source = PatternSource::new(&robot, &layout, worlds).expect("worlds");
         let mut rng = Pcg64::seed_from_u64(1);
         let patterns = source
             .generate(2_000, 16, &mut rng, &mut |_| {})
@@ -434,6 +435,7 @@ mod tests {
         let inverse = InverseSensorModel::new(
             &model,
             &layout,
+            5.0,
             cogmap_actors::neural::inverse_model::InverseModelParams::default(),
         );
         let e = evaluate(&trained, &layout, &inverse, &patterns);

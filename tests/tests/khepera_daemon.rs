@@ -21,9 +21,9 @@ fn state_dir(name: &str) -> std::path::PathBuf {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_daemon_wanders_a_serial_khepera_and_stops_it_on_shutdown() {
     let mut config = Config::embedded_default();
-    let model = config.robot_model().expect("khepera preset");
+    let robot = config.robot_file().expect("khepera preset");
     let world = World::resolve("lab").expect("lab");
-    let simulator = Simulator::new(model, world, &config.sim).expect("simulator");
+    let simulator = Simulator::new(robot, world, &config.sim).expect("simulator");
     let (emulator, slave) = KheperaEmulator::spawn_on_pty(simulator, 115_200).expect("emulator");
 
     config.driver.kind = DriverKind::KheperaSerial;

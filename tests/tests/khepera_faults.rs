@@ -13,7 +13,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use cogmap_config::schema::{DriverKind, SimSection};
-use cogmap_config::{Config, RobotModel};
+use cogmap_config::{Config, RobotFile};
 use cogmap_khepera::{EmulatorHandle, KheperaEmulator};
 use cogmap_robot::VelocityCmd;
 use cogmap_runtime::daemon::{self, RunSummary};
@@ -36,9 +36,9 @@ fn scratch(tag: &str) -> PathBuf {
 /// An emulated Khepera in `lab` on a fresh pty at 115200 baud, reachable
 /// under the stable name `port` (as `/dev/serial/by-id/…` names an adapter).
 fn plug_in(port: &Path) -> EmulatorHandle {
-    let model = RobotModel::resolve("khepera").expect("preset");
+    let robot = RobotFile::resolve("khepera").expect("preset");
     let sim = Simulator::new(
-        model,
+        robot,
         World::resolve("lab").expect("lab"),
         &SimSection::default(),
     )

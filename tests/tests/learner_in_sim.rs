@@ -8,7 +8,7 @@ use cogmap_actors::motion::ReactiveController;
 use cogmap_actors::neural::encoding::GridLayout;
 use cogmap_actors::neural::file::TrainedNetwork;
 use cogmap_actors::neural::grid::LocalGridBuilder;
-use cogmap_config::{Pose, Rect, RobotModel};
+use cogmap_config::{Pose, Rect, RobotFile};
 use cogmap_sim::{Scene, SensorSuite, World};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -20,9 +20,10 @@ fn wander_with_one_period_latency(world: &str, seed: u64, seconds: u32) -> (f64,
     let mut config = cogmap_config::Config::default();
     config.sim.world = world.into();
     config.sim.seed = seed;
-    let model = config.robot_model().expect("model");
+    let robot = config.robot_file().expect("robot file");
+    let model = robot.model.clone();
     let mut sim = cogmap_sim::Simulator::new(
-        model.clone(),
+        robot,
         World::of_config(&config).expect("world"),
         &config.sim,
     )
@@ -50,8 +51,9 @@ fn wanders_lab_and_office_without_contact_despite_a_period_of_latency() {
 
 #[test]
 fn the_shipped_khepera_network_sees_a_wall_ahead() {
-    let model = RobotModel::resolve("khepera").expect("preset");
-    let layout = GridLayout::new(&model).expect("layout");
+    let robot = RobotFile::resolve("khepera").expect("preset");
+    let model = &robot.model;
+    let layout = GridLayout::new(model).expect("layout");
     let text = cogmap_config::networks::shipped("khepera").expect("shipped");
     let trained = TrainedNetwork::from_json(text, "khepera").expect("loads");
     let mut builder = LocalGridBuilder::new(&trained, &layout, 4.6);
@@ -62,7 +64,7 @@ fn the_shipped_khepera_network_sees_a_wall_ahead() {
         obstacles: vec![],
     };
     let scene = Scene::new(&world);
-    let suite = SensorSuite::new(&model);
+    let suite = SensorSuite::new(&robot.model, &robot.physics);
     let mut rng = Pcg64::seed_from_u64(3);
     // Facing the wall x = 1.0 from 4.75 cm (centre), sliding along it: the
     // wall face runs through column i = 11, 2.5 mm from its far edge

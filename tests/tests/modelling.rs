@@ -14,7 +14,7 @@ use cogmap_actors::interpret::Interpreter;
 use cogmap_actors::motion::ReactiveController;
 use cogmap_actors::msg::{AbortReason, ModellingOutcome, ObstacleModelled};
 use cogmap_config::schema::{MapSection, MotionSection, NeuralSection, SimSection};
-use cogmap_config::RobotModel;
+use cogmap_config::{RobotFile, RobotModel};
 use cogmap_sim::Simulator;
 use cogmap_sim::World;
 
@@ -37,14 +37,15 @@ fn robot_settings(model: &RobotModel) -> (MapSection, Duration) {
 
 /// Runs one modelling episode to its end (or `limit` of simulated time).
 fn model_episode(robot: &str, world_toml: &str, seed: u64, limit: Duration) -> ModellingOutcome {
-    let model = RobotModel::resolve(robot).expect("preset");
+    let file = RobotFile::resolve(robot).expect("preset");
+    let model = file.model.clone();
     let (map, period) = robot_settings(&model);
     let world = World::from_toml_str(world_toml, "test world").expect("world");
     let sim_section = SimSection {
         seed,
         ..SimSection::default()
     };
-    let mut sim = Simulator::new(model.clone(), world, &sim_section).expect("simulator");
+    let mut sim = Simulator::new(file, world, &sim_section).expect("simulator");
     let mut controller = ReactiveController::new(&model, &MotionSection::default(), period);
     let mut interpreter =
         Interpreter::shipped(&model, NeuralSection::default().l_max).expect("shipped network");

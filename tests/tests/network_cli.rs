@@ -12,7 +12,7 @@ use std::process::Output;
 
 use cogmap_actors::neural::encoding::GridLayout;
 use cogmap_actors::neural::inverse_model::{InverseModelParams, InverseSensorModel};
-use cogmap_config::{Config, RobotModel};
+use cogmap_config::{Config, RobotFile};
 use cogmap_runtime::training::{evaluate, resolve_network, worlds_for, PatternSource};
 use rand::SeedableRng;
 
@@ -153,11 +153,12 @@ fn the_same_seed_gives_a_byte_identical_network_file() {
 
 /// Evaluates the shipped network of `robot` on fresh test-world patterns.
 fn shipped_on_held_out(robot: &str, patterns: usize) -> cogmap_runtime::training::Evaluation {
-    let model = RobotModel::resolve(robot).expect("preset");
+    let file = RobotFile::resolve(robot).expect("preset");
+    let model = file.model.clone();
     let layout = GridLayout::new(&model).expect("layout");
     let trained = resolve_network(&Config::default(), &model, None).expect("shipped network");
     let source = PatternSource::new(
-        &model,
+        &file,
         &layout,
         worlds_for(&model, true).expect("test worlds"),
     )
@@ -166,7 +167,12 @@ fn shipped_on_held_out(robot: &str, patterns: usize) -> cogmap_runtime::training
     let held_out = source
         .generate(patterns, 16, &mut rng, &mut |_| {})
         .expect("patterns");
-    let inverse = InverseSensorModel::new(&model, &layout, InverseModelParams::default());
+    let inverse = InverseSensorModel::new(
+        &model,
+        &layout,
+        file.physics.ir.noise_abs,
+        InverseModelParams::default(),
+    );
     evaluate(&trained, &layout, &inverse, &held_out)
 }
 

@@ -65,16 +65,21 @@ pub struct InverseSensorModel {
 }
 
 impl InverseSensorModel {
-    /// The model for `model`'s range sensors, with obstacle thickness = one cell of `layout`.
+    /// The model for `model`'s range sensors, with obstacle thickness = one
+    /// cell of `layout`. An IR reading counts as a detection above the noise
+    /// floor plus three times `ir_noise_abs`, the additive noise σ of the IR
+    /// readings in raw units (a figure of the sensors, measured on a real
+    /// robot; in simulation, the robot file's `ir.noise_abs`).
     pub fn new(
         model: &RobotModel,
         layout: &GridLayout,
+        ir_noise_abs: f64,
         params: InverseModelParams,
     ) -> InverseSensorModel {
         let (conversion, z_max) = match layout.sensor_kind {
             SensorKind::Ir => {
                 let ir = &model.ir;
-                let detection = ir.noise_floor + 3.0 * ir.noise_abs;
+                let detection = ir.noise_floor + 3.0 * ir_noise_abs;
                 let table = ir.response.clone();
                 let z_max = ir_range(&table, detection).unwrap_or(ir.range_max);
                 let gains = model
@@ -182,7 +187,7 @@ mod tests {
     fn sonar_cells_are_free_before_occupied_at_and_unknown_beyond_the_echo() {
         let model = RobotModel::resolve("nomad200").expect("preset");
         let layout = GridLayout::new(&model).expect("layout");
-        let inverse = InverseSensorModel::new(&model, &layout, InverseModelParams::default());
+        let inverse = InverseSensorModel::new(&model, &layout, 5.0, InverseModelParams::default());
         // Cells straight ahead along the x axis (row j = 13 is just left of it).
         let j = 13;
         let probability_at = |i: usize, range: f64| {
@@ -207,7 +212,7 @@ mod tests {
     fn ir_values_invert_the_response_table() {
         let model = RobotModel::resolve("khepera").expect("preset");
         let layout = GridLayout::new(&model).expect("layout");
-        let inverse = InverseSensorModel::new(&model, &layout, InverseModelParams::default());
+        let inverse = InverseSensorModel::new(&model, &layout, 5.0, InverseModelParams::default());
         // Sensor 3 is the reference (gain 1, offset 0).
         let d = inverse.range(3, 450.0).expect("in range");
         assert!((d - 0.020).abs() < 1e-12);

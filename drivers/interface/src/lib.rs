@@ -14,8 +14,8 @@
 //! in `cogmap-config` (robot files are configuration, validated with
 //! file:line:column errors); this crate re-exports it as the learner's one
 //! view of the robot. What only a simulator needs (sensor noise, ray counts,
-//! specular sonar physics: `cogmap_config::robot::SensorPhysics`) is not
-//! part of it.
+//! specular sonar physics: the robot file's sensor physics in
+//! `cogmap-config`) is not part of it.
 
 #![warn(missing_docs)]
 

@@ -22,7 +22,7 @@ use std::task::{Context, Poll};
 use std::time::{Duration, Instant};
 
 use cogmap_config::schema::{DriverKind, DriverSection, SimSection};
-use cogmap_config::{Pose, Rect, RobotModel};
+use cogmap_config::{Pose, Rect, RobotFile, RobotModel};
 use cogmap_khepera::{open_pty, Command, KheperaDriver, KheperaEmulator, Reply};
 use cogmap_sim::Simulator;
 use cogmap_sim::World;
@@ -32,6 +32,11 @@ use tokio_serial::SerialPortBuilderExt;
 
 fn khepera() -> RobotModel {
     RobotModel::resolve("khepera").expect("khepera preset")
+}
+
+/// The khepera preset with the simulator's sensor physics, for an emulated robot.
+fn khepera_file() -> RobotFile {
+    RobotFile::resolve("khepera").expect("khepera preset")
 }
 
 fn arena() -> World {
@@ -56,7 +61,7 @@ fn cycle(c: &mut Criterion) {
     for baud in [9600u32, 115_200] {
         let (_emulator, mut driver) = runtime.block_on(async {
             let (master, slave) = open_pty().expect("pty");
-            let sim = Simulator::new(khepera(), arena(), &SimSection::default()).expect("sim");
+            let sim = Simulator::new(khepera_file(), arena(), &SimSection::default()).expect("sim");
             let emulator = KheperaEmulator::spawn(master, sim, baud).expect("emulator");
             let section = DriverSection {
                 kind: DriverKind::KheperaSerial,
@@ -175,7 +180,7 @@ fn stop_latency(c: &mut Criterion) {
     let stop_written = Arc::new(Mutex::new(None));
     let (_emulator, mut driver) = runtime.block_on(async {
         let (master, slave) = open_pty().expect("pty");
-        let sim = Simulator::new(khepera(), arena(), &SimSection::default()).expect("sim");
+        let sim = Simulator::new(khepera_file(), arena(), &SimSection::default()).expect("sim");
         let emulator = KheperaEmulator::spawn(master, sim, baud).expect("emulator");
         let port = tokio_serial::new(slave.to_string_lossy(), baud)
             .data_bits(tokio_serial::DataBits::Eight)

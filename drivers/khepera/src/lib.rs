@@ -17,15 +17,16 @@
 //!
 //! ```
 //! use cogmap_config::schema::{DriverKind, DriverSection, SimSection};
-//! use cogmap_config::RobotModel;
+//! use cogmap_config::RobotFile;
 //! use cogmap_khepera::{open_pty, KheperaDriver, KheperaEmulator};
 //! use cogmap_robot::RobotDriver;
 //! use cogmap_sim::{Simulator, World};
 //!
 //! # #[tokio::main(flavor = "current_thread")]
 //! # async fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let model = RobotModel::resolve("khepera")?;
-//! let sim = Simulator::new(model.clone(), World::resolve("lab")?, &SimSection::default())?;
+//! let robot = RobotFile::resolve("khepera")?;
+//! let model = robot.model.clone();
+//! let sim = Simulator::new(robot, World::resolve("lab")?, &SimSection::default())?;
 //! let (master, slave) = open_pty()?;
 //! let _robot = KheperaEmulator::spawn(master, sim, 115_200)?;
 //! let section = DriverSection {

@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use cogmap_config::schema::{OdometryErrors, SimSection};
-use cogmap_config::{Pose, Rect, RobotModel};
+use cogmap_config::{Pose, Rect, RobotFile, RobotModel};
 use cogmap_khepera::protocol::{wire_time, ControlMode};
 use cogmap_khepera::{Command, EmulatorError, KheperaDriver, KheperaEmulator, Reply};
 use cogmap_robot::{DriverError, RobotDriver, VelocityCmd};
@@ -18,6 +18,11 @@ const TIMEOUT: Duration = Duration::from_millis(500);
 
 fn khepera() -> RobotModel {
     RobotModel::resolve("khepera").expect("khepera preset")
+}
+
+/// The khepera preset with the simulator's sensor physics, for an emulated robot.
+fn khepera_file() -> RobotFile {
+    RobotFile::resolve("khepera").expect("khepera preset")
 }
 
 /// A 1 m × 0.6 m arena with one block; the robot starts facing +x with
@@ -39,7 +44,7 @@ fn simulator(seed: u64, errors: OdometryErrors) -> Simulator {
         odometry: errors,
         ..SimSection::default()
     };
-    Simulator::new(khepera(), arena(), &sim).expect("simulator")
+    Simulator::new(khepera_file(), arena(), &sim).expect("simulator")
 }
 
 fn exact() -> OdometryErrors {
@@ -362,7 +367,7 @@ async fn a_seed_gives_the_same_frames_bit_for_bit() {
 
 #[tokio::test(start_paused = true)]
 async fn a_nomad_cannot_be_emulated() {
-    let nomad = RobotModel::resolve("nomad200").expect("preset");
+    let nomad = RobotFile::resolve("nomad200").expect("preset");
     let world = World {
         name: "big".into(),
         bounds: Rect::from([0.0, 0.0, 10.0, 10.0]),

@@ -11,7 +11,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use cogmap_config::schema::{DriverKind, DriverSection, SimSection};
-use cogmap_config::{Pose, Rect, RobotModel};
+use cogmap_config::{Pose, Rect, RobotFile, RobotModel};
 use cogmap_khepera::protocol::wire_time;
 use cogmap_khepera::{Command, EmulatorHandle, KheperaDriver, KheperaEmulator};
 use cogmap_robot::{DriverError, RobotDriver, VelocityCmd};
@@ -23,6 +23,11 @@ use tokio_serial::SerialPortBuilderExt;
 
 fn khepera() -> RobotModel {
     RobotModel::resolve("khepera").expect("khepera preset")
+}
+
+/// The khepera preset with the simulator's sensor physics, for an emulated robot.
+fn khepera_file() -> RobotFile {
+    RobotFile::resolve("khepera").expect("khepera preset")
 }
 
 /// An empty 1 m × 0.6 m arena; the robot starts facing +x with 0.8 m free.
@@ -47,7 +52,7 @@ fn section(port: &Path, baud: u32, timeout_ms: u64) -> DriverSection {
 /// An emulated Khepera at `baud` on a fresh pty; returns it and the slave path.
 fn emulated(baud: u32) -> (EmulatorHandle, std::path::PathBuf) {
     let sim = Simulator::new(
-        khepera(),
+        khepera_file(),
         arena(),
         &SimSection {
             seed: 11,

@@ -9,7 +9,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use cogmap_config::schema::SimSection;
-use cogmap_config::{Pose, Rect, RobotModel};
+use cogmap_config::{Pose, Rect, RobotFile};
 use cogmap_robot::VelocityCmd;
 use cogmap_sim::Obstacle;
 use cogmap_sim::World;
@@ -58,14 +58,14 @@ fn free_pose(scene: &Scene, radius: f64) -> Pose {
 }
 
 fn bench(c: &mut Criterion) {
-    let nomad = RobotModel::resolve("nomad200").expect("nomad200 preset");
-    let khepera = RobotModel::resolve("khepera").expect("khepera preset");
+    let nomad = RobotFile::resolve("nomad200").expect("nomad200 preset");
+    let khepera = RobotFile::resolve("khepera").expect("khepera preset");
     let big = Scene::new(&thousand_obstacle_world());
     let lab_world = World::resolve("lab").expect("lab world");
     let lab = Scene::new(&lab_world);
 
-    let suite = SensorSuite::new(&nomad);
-    let pose = free_pose(&big, nomad.body_radius);
+    let suite = SensorSuite::new(&nomad.model, &nomad.physics);
+    let pose = free_pose(&big, nomad.model.body_radius);
     let mut rng = Pcg64::seed_from_u64(1);
     c.bench_function("nomad200 frame, 1000-obstacle world", |b| {
         b.iter(|| black_box(suite.read(&big, black_box(pose), &mut rng)))
@@ -78,14 +78,14 @@ fn bench(c: &mut Criterion) {
         b.iter(|| black_box(suite.read(&office, black_box(pose), &mut rng)))
     });
 
-    let suite = SensorSuite::new(&khepera);
+    let suite = SensorSuite::new(&khepera.model, &khepera.physics);
     let pose = Pose::new(0.2, 0.27, 0.4);
     c.bench_function("khepera frame, lab", |b| {
         b.iter(|| black_box(suite.read(&lab, black_box(pose), &mut rng)))
     });
 
     let origin = {
-        let p = free_pose(&big, nomad.body_radius);
+        let p = free_pose(&big, nomad.model.body_radius);
         (p.x, p.y)
     };
     let mut angle = 0.0f64;

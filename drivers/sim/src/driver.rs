@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 use cogmap_config::schema::SimSection;
-use cogmap_config::{Config, Pose, RobotModel};
+use cogmap_config::{Config, Pose, RobotFile, RobotModel};
 
 use crate::World;
 
@@ -129,11 +129,11 @@ pub struct SimDriver {
 }
 
 impl SimDriver {
-    /// A driver for `model` in `world` with the simulator settings `sim`,
+    /// A driver for the robot of `robot` in `world` with the simulator settings `sim`,
     /// and the ground-truth probe that goes with it. Simulated time zero is
     /// the tokio clock's now.
     pub fn new(
-        model: RobotModel,
+        robot: RobotFile,
         world: World,
         sim: &SimSection,
     ) -> Result<(SimDriver, GroundTruthProbe), DriverError> {
@@ -142,7 +142,7 @@ impl SimDriver {
             world: Arc::new(world.clone()),
         };
         let mut driver = SimDriver {
-            sim: Simulator::new(model, world, sim)?,
+            sim: Simulator::new(robot, world, sim)?,
             start: tokio::time::Instant::now(),
             probe: probe.clone(),
         };
@@ -187,15 +187,15 @@ impl RobotDriver for SimDriver {
     }
 }
 
-/// Opens the simulator driver of a configuration: `model` and `world` as
+/// Opens the simulator driver of a configuration: `robot` and `world` as
 /// resolved from `config.robot.model` and `config.sim.world`, the rest from
 /// `config.sim`.
 pub fn open_sim(
     config: &Config,
-    model: RobotModel,
+    robot: RobotFile,
     world: World,
 ) -> Result<(SimDriver, GroundTruthProbe), DriverError> {
-    SimDriver::new(model, world, &config.sim)
+    SimDriver::new(robot, world, &config.sim)
 }
 
 #[cfg(test)]

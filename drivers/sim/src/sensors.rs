@@ -37,7 +37,7 @@
 //! frame's draws depending on what was seen.
 
 use cogmap_config::geom::normalize_angle;
-use cogmap_config::robot::{IrModel, SonarModel};
+use cogmap_config::robot::{IrModel, SensorPhysics, SonarModel};
 use cogmap_config::{Pose, RobotModel, SensorKind};
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -93,6 +93,7 @@ pub struct SensorSuite {
     bumps: Vec<BumpSwitch>,
     ir: IrModel,
     sonar: SonarModel,
+    physics: SensorPhysics,
     body_radius: f64,
     contact_tolerance: f64,
 }
@@ -109,8 +110,9 @@ fn spread(n: u32, half: f64) -> Vec<f64> {
 }
 
 impl SensorSuite {
-    /// Prepares the sensors of a model (ray directions, beam weights).
-    pub fn new(model: &RobotModel) -> SensorSuite {
+    /// Prepares the sensors of a model (ray directions, beam weights), with
+    /// the noise and beam sampling of `physics` (the robot file's).
+    pub fn new(model: &RobotModel, physics: &SensorPhysics) -> SensorSuite {
         let mut ranging = Vec::new();
         let mut bumps = Vec::new();
         for spec in &model.sensors {
@@ -123,9 +125,9 @@ impl SensorSuite {
                 }),
                 SensorKind::Ir | SensorKind::Sonar => {
                     let n = if spec.kind == SensorKind::Ir {
-                        model.ir.rays
+                        physics.ir.rays
                     } else {
-                        model.sonar.rays
+                        physics.sonar.rays
                     };
                     let sigma = 0.5 * half;
                     let rays = spread(n, half)
@@ -167,6 +169,7 @@ impl SensorSuite {
             bumps,
             ir: model.ir.clone(),
             sonar: model.sonar.clone(),
+            physics: physics.clone(),
             body_radius: model.body_radius,
             contact_tolerance: CONTACT_TOLERANCE_FRACTION * model.body_radius,
         }
@@ -190,13 +193,13 @@ impl SensorSuite {
     /// Reads every sensor with the robot at `true_pose` in `scene`.
     ///
     /// ```
-    /// use cogmap_config::{Pose, RobotModel};
+    /// use cogmap_config::{Pose, RobotFile};
     /// use cogmap_sim::{Scene, SensorSuite, World};
     /// use rand::SeedableRng;
     ///
-    /// let model = RobotModel::resolve("khepera").unwrap();
+    /// let robot = RobotFile::resolve("khepera").unwrap();
     /// let scene = Scene::new(&World::resolve("lab").unwrap());
-    /// let suite = SensorSuite::new(&model);
+    /// let suite = SensorSuite::new(&robot.model, &robot.physics);
     /// let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     /// let (readings, bumps) = suite.read(&scene, Pose::new(0.1, 0.1, 0.0), &mut rng);
     /// assert_eq!(readings.len(), 8); // the Khepera's 8 IR sensors, in model order
@@ -248,15 +251,17 @@ impl SensorSuite {
         let clean = s.gain * (floor + excess) + s.offset;
         let rel: f64 = rng.sample(StandardNormal);
         let abs: f64 = rng.sample(StandardNormal);
-        let noisy = clean * (1.0 + self.ir.noise_rel * rel) + self.ir.noise_abs * abs;
+        let noise = &self.physics.ir;
+        let noisy = clean * (1.0 + noise.noise_rel * rel) + noise.noise_abs * abs;
         noisy.clamp(0.0, self.ir.max_value.max(0.0))
     }
 
     fn read_sonar(&self, s: &RangeSensor, scene: &Scene, pose: Pose, rng: &mut impl Rng) -> f64 {
         let m = &self.sonar;
+        let p = &self.physics.sonar;
         let origin = pose.transform_point(s.x, s.y);
         let axis = pose.theta + s.heading;
-        let critical = m.critical_angle_deg.to_radians();
+        let critical = p.critical_angle_deg.to_radians();
         let mut echo: Option<f64> = None;
         // How far the beam's rays reach before meeting anything: corners
         // farther than every ray are out of the sampled beam.
@@ -285,10 +290,10 @@ impl SensorSuite {
         let Some(mut range) = echo else {
             return m.range_max;
         };
-        if phantom_draw < m.phantom_probability {
+        if phantom_draw < p.phantom_probability {
             range += phantom_len * (m.range_max - range).max(0.0);
         }
-        range *= 1.0 + m.noise_rel * noise;
+        range *= 1.0 + p.noise_rel * noise;
         if m.resolution > 0.0 {
             range = (range / m.resolution).round() * m.resolution;
         }

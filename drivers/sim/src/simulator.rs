@@ -21,7 +21,7 @@
 use std::time::Duration;
 
 use cogmap_config::schema::SimSection;
-use cogmap_config::{Pose, RobotModel};
+use cogmap_config::{Pose, RobotFile, RobotModel};
 
 use crate::World;
 use rand::SeedableRng;
@@ -62,15 +62,14 @@ pub struct Simulator {
 }
 
 impl Simulator {
-    /// A robot at the world's start pose, odometry at the same pose.
+    /// A robot at the world's start pose, odometry at the same pose. The
+    /// robot file's [`cogmap_config::SensorPhysics`] drive the sensor noise;
+    /// frames carry only what its [`RobotModel`] describes.
     ///
     /// Fails when the step is zero, when the drive parameters or odometry
     /// errors are unusable, or when the body does not fit at the start pose.
-    pub fn new(
-        model: RobotModel,
-        world: World,
-        sim: &SimSection,
-    ) -> Result<Simulator, DriverError> {
+    pub fn new(robot: RobotFile, world: World, sim: &SimSection) -> Result<Simulator, DriverError> {
+        let RobotFile { model, physics } = robot;
         if sim.step_ms == 0 {
             return Err(DriverError::Config("sim.step_ms must be positive".into()));
         }
@@ -92,7 +91,7 @@ impl Simulator {
         }
         let drive = Drive::new(&model.drive, &sim.odometry, radius)?;
         Ok(Simulator {
-            sensors: SensorSuite::new(&model),
+            sensors: SensorSuite::new(&model, &physics),
             scene,
             drive,
             rng: Pcg64::seed_from_u64(sim.seed),

@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use cogmap_config::schema::{OdometryErrors, SimSection};
-use cogmap_config::{Pose, Rect, RobotModel};
+use cogmap_config::{Pose, Rect, RobotFile, RobotModel};
 use cogmap_robot::{RobotDriver, VelocityCmd};
 use cogmap_sim::kinematics::{quantize_speed, Drive};
 use cogmap_sim::World;
@@ -16,12 +16,12 @@ fn world(bounds: [f64; 4], start: [f64; 3], obstacles: &[[f64; 4]]) -> World {
     World::from_rects("test", Rect::from(bounds), Pose::from(start), rects)
 }
 
-fn khepera() -> RobotModel {
-    RobotModel::resolve("khepera").expect("khepera preset")
+fn khepera() -> RobotFile {
+    RobotFile::resolve("khepera").expect("khepera preset")
 }
 
-fn nomad() -> RobotModel {
-    RobotModel::resolve("nomad200").expect("nomad200 preset")
+fn nomad() -> RobotFile {
+    RobotFile::resolve("nomad200").expect("nomad200 preset")
 }
 
 fn sim_section(seed: u64, errors: OdometryErrors) -> SimSection {
@@ -103,7 +103,7 @@ fn zero_noise_odometry_equals_the_true_pose_after_turns() {
 }
 
 /// Mean odometry position error after driving straight `metres`, over seeds.
-fn mean_drift(model: &RobotModel, speed: f64, metres: f64, seeds: u64) -> f64 {
+fn mean_drift(model: &RobotFile, speed: f64, metres: f64, seeds: u64) -> f64 {
     let total: f64 = (1..=seeds)
         .map(|seed| {
             let mut sim = Simulator::new(
@@ -373,7 +373,8 @@ fn every_built_in_world_takes_its_robot_and_is_never_penetrated() {
         worlds.extend(set.expect("world set").into_iter().map(|w| (robot, w)));
     }
     for (robot, w) in worlds {
-        let model = RobotModel::resolve(robot).expect("preset");
+        let file = RobotFile::resolve(robot).expect("preset");
+        let model = file.model.clone();
         let name = w.name.clone();
         // Fixed errors (not the defaults), so the test's path does not move with them.
         let errors = OdometryErrors {
@@ -381,7 +382,7 @@ fn every_built_in_world_takes_its_robot_and_is_never_penetrated() {
             wheel_base_ratio: 1.01,
             slip: 0.01,
         };
-        let mut sim = Simulator::new(model.clone(), w, &sim_section(3, errors))
+        let mut sim = Simulator::new(file, w, &sim_section(3, errors))
             .unwrap_or_else(|e| panic!("{robot} in {name}: {e}"));
         let r = model.body_radius;
         for i in 0..600 {

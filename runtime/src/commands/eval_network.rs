@@ -113,7 +113,8 @@ pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
     info!(robot = %model.name, network = %origin, worlds = ?test_worlds, patterns = count, "evaluating network");
 
     let mut rng = Pcg64::seed_from_u64(TEST_SEED);
-    let source = PatternSource::new(&model, &layout, worlds.clone())
+    let robot = config.robot_file()?;
+    let source = PatternSource::new(&robot, &layout, worlds.clone())
         .map_err(|e| CommandError::Input(e.to_string()))?;
     let patterns = source
         .generate(
@@ -123,7 +124,12 @@ pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
             &mut |_| {},
         )
         .map_err(|e| CommandError::Input(e.to_string()))?;
-    let inverse = InverseSensorModel::new(&model, &layout, InverseModelParams::default());
+    let inverse = InverseSensorModel::new(
+        &model,
+        &layout,
+        robot.physics.ir.noise_abs,
+        InverseModelParams::default(),
+    );
     let evaluation = evaluate(&trained, &layout, &inverse, &patterns);
 
     // Time the whole grid on real readings from a test world.
@@ -131,7 +137,7 @@ pub fn execute(args: &EvalNetworkArgs) -> Result<(), CommandError> {
     let scene = Scene::new(&worlds[0]);
     let pose = random_free_pose(&worlds[0], &scene, model.body_radius, &mut rng)
         .map_err(|e| CommandError::Input(e.to_string()))?;
-    let (readings, _) = SensorSuite::new(&model).read(&scene, pose, &mut rng);
+    let (readings, _) = SensorSuite::new(&robot.model, &robot.physics).read(&scene, pose, &mut rng);
     let mut grid = vec![0.0; layout.cells.len()];
     let mut batches = Vec::with_capacity(TIMING_BATCHES);
     for _ in 0..TIMING_BATCHES {

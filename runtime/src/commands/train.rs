@@ -92,7 +92,8 @@ pub fn execute(args: &TrainArgs) -> Result<(), CommandError> {
     info!(robot = %model.name, worlds = ?world_names, samples = params.samples, seed = args.seed, "generating training patterns");
 
     let mut rng = Pcg64::seed_from_u64(args.seed);
-    let source = PatternSource::new(&model, &layout, worlds)
+    let robot = config.robot_file()?;
+    let source = PatternSource::new(&robot, &layout, worlds)
         .map_err(|e| CommandError::Input(e.to_string()))?;
     let bar = progress_bar(params.samples as u64, "patterns");
     let patterns = source
