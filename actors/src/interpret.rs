@@ -3,8 +3,8 @@
 //! [`SensorFrame`], integrated over time in log-odds and registered by
 //! odometry ([`LocalGridBuilder`]).
 //!
-//! **Why there is no separate interpret actor.** DESIGN §2 draws interpret
-//! as its own box, but its only consumer is boundary-follow, which needs
+//! **Why there is no separate interpret actor.** The paper's loop has
+//! interpretation as a step of its own, but its only consumer is boundary-follow, which needs
 //! the grid integrated with *exactly* the frame it is deciding on. A
 //! separate task would add a channel, a copy of a grid per frame and a race
 //! between "grid of frame k" and "frame k+1"; so [`Interpreter`] is a pure

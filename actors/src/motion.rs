@@ -1,4 +1,4 @@
-//! The reactive motion module (DESIGN §2 "motion"): executes [`MotionGoal`]s,
+//! The reactive motion module (docs/architecture.md §2 "motion"): executes [`MotionGoal`]s,
 //! avoids what the map does not model, wanders when it has nothing else to
 //! do, and stops the robot when its inputs go stale (the deadman).
 //!

@@ -1,4 +1,4 @@
-//! Every message exchanged between actors, as Rust types (DESIGN §2: no
+//! Every message exchanged between actors, as Rust types (docs/architecture.md §2: no
 //! stringly-typed messages).
 //!
 //! - [`SensorFrame`] / [`VelocityCmd`]: the robot interface's own types,
@@ -48,7 +48,7 @@ pub enum MotionGoal {
     Stop,
 }
 
-/// What the robot is doing at the top level (DESIGN §4).
+/// What the robot is doing at the top level (docs/architecture.md §4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
     /// Building the map by moving to the least explored partitions.

@@ -1,4 +1,4 @@
-//! The sensor-poll actor (DESIGN §2): reads the driver at the configured
+//! The sensor-poll actor (docs/architecture.md §2): reads the driver at the configured
 //! rate and publishes every [`SensorFrame`] on a `broadcast` channel, so
 //! that motion, interpret and map-update each get every frame without the
 //! driver being read more than once per period.

@@ -38,6 +38,7 @@ pub struct RobotModel {
     /// The echo model shared by the sonars (used when any sensor has `kind = "sonar"`).
     pub sonar: SonarModel,
     /// Every sensor in read-out order. Readings come in this order (bumps apart).
+    #[serde(rename = "sensor")]
     pub sensors: Vec<SensorSpec>,
     /// The local occupancy grid the neural interpretation builds around the robot.
     pub local_grid: LocalGridSpec,

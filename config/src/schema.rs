@@ -2,7 +2,7 @@
 //!
 //! Every section denies unknown keys and has a default for every field, so
 //! an empty file is the embedded default: a simulated Khepera in `lab`, in
-//! real time. The keys of DESIGN §5 (`robot.model`, `driver.kind`,
+//! real time. The keys of docs/architecture.md §5 (`robot.model`, `driver.kind`,
 //! `sim.world`, `sim.seed`, `state.dir`, `log.format`) are fixed; other
 //! tools rely on them.
 
@@ -185,7 +185,7 @@ pub enum RestartPolicy {
     Temporary,
 }
 
-/// `[supervisor]`: how failed actors are restarted and when to give up (DESIGN §8).
+/// `[supervisor]`: how failed actors are restarted and when to give up (docs/architecture.md §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupervisorSection {
@@ -264,7 +264,7 @@ impl Default for LogSection {
     }
 }
 
-/// The actor names a `[supervisor.policy]` table may name (DESIGN §2).
+/// The actor names a `[supervisor.policy]` table may name (docs/architecture.md §2).
 pub const ACTOR_NAMES: &[&str] = &[
     "sensor-poll",
     "interpret",
@@ -275,7 +275,7 @@ pub const ACTOR_NAMES: &[&str] = &[
     "driver",
 ];
 
-/// The baud rates of the Khepera's serial link (DESIGN §7).
+/// The baud rates of the Khepera's serial link (docs/architecture.md §7).
 pub const BAUD_RATES: &[u32] = &[9600, 19200, 38400, 57600, 115200];
 
 /// The levels a `tracing` filter directive may end in.

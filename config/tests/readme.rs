@@ -74,11 +74,21 @@ fn every_key_of_the_owned_sections_is_documented() {
 
 #[test]
 fn every_robot_file_key_is_documented() {
+    // The learner's part, every field written out, and the preset's text,
+    // which holds the simulator's figures as well.
     let model = RobotModel::resolve("nomad200").expect("preset");
     let value = toml::Value::try_from(&model).expect("model serializes");
     let mut keys = Vec::new();
     leaf_keys("", &value, &mut keys);
+    let text = cogmap_config::builtin::robot_preset("nomad200").expect("preset");
+    let written: toml::Value = toml::from_str(text).expect("preset parses");
+    leaf_keys("", &written, &mut keys);
+    keys.sort();
+    keys.dedup();
     assert!(keys.len() > 20, "{keys:?}");
+    for key in ["ir.noise_abs", "sonar.phantom_probability", "sensor.gain"] {
+        assert!(keys.iter().any(|k| k == key), "{key} in {keys:?}");
+    }
     for key in keys {
         assert!(
             README.contains(&format!("`{key}`")),

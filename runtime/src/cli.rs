@@ -1,4 +1,4 @@
-//! The `cogmap` command line (DESIGN §5).
+//! The `cogmap` command line (docs/architecture.md §5).
 
 use clap::{Parser, Subcommand};
 
@@ -13,7 +13,7 @@ pub struct Cli {
     pub command: Option<Command>,
 }
 
-/// The subcommands of DESIGN §5.
+/// The subcommands of docs/architecture.md §5.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// The daemon: runs until SIGINT/SIGTERM, then stops the robot, persists the map and exits 0.

@@ -1,4 +1,4 @@
-//! The daemon's wiring (DESIGN §2, §4): opens the driver, builds the
+//! The daemon's wiring (docs/architecture.md §2, §4): opens the driver, builds the
 //! channels, puts the actors under the supervisor and runs them until a
 //! shutdown future completes or an actor escalates.
 //!
@@ -7,7 +7,7 @@
 //! same with a driver and a fault plan given, which `cogmap sim` uses to
 //! keep the simulator's ground-truth probe for its report.
 //!
-//! Channels (DESIGN §2): sensor-poll → `broadcast<SensorFrame>` → motion,
+//! Channels (docs/architecture.md §2): sensor-poll → `broadcast<SensorFrame>` → motion,
 //! map-update, explore, boundary-follow; explore and boundary-follow →
 //! bounded `mpsc<MotionGoal>` → motion; explore → `mpsc<MapFeedback>` →
 //! map-update (decay, failed crossings); boundary-follow (interpretation

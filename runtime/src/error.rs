@@ -1,4 +1,4 @@
-//! The outcome of a `cogmap` command, mapped to the exit codes of DESIGN §5:
+//! The outcome of a `cogmap` command, mapped to the exit codes of docs/architecture.md §5:
 //! 0 success, 2 bad usage, config or input file, 1 runtime failure,
 //! 70 supervisor escalation, 128 + N a batch run ended by signal N.
 

@@ -1,6 +1,6 @@
 //! The `cogmap` binary: parses the command line, sets up logging for the
 //! commands that do not configure it themselves, runs the command and maps
-//! its outcome to the exit codes of DESIGN §5 (0, 2, 1, 70).
+//! its outcome to the exit codes of docs/architecture.md §5 (0, 2, 1, 70).
 
 use std::process::ExitCode;
 

@@ -1,4 +1,4 @@
-//! The mode machine (DESIGN §4): `Exploring --incoherency--> ModellingObstacle
+//! The mode machine (docs/architecture.md §4): `Exploring --incoherency--> ModellingObstacle
 //! --ObstacleModelled | ModellingAborted--> Exploring`.
 //!
 //! [`ModeMachine`] is the pure transition function; the supervisor owns one,

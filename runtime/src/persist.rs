@@ -1,4 +1,4 @@
-//! Persistence on every exit path (DESIGN §4, §8): when the daemon shuts
+//! Persistence on every exit path (docs/architecture.md §4, §8): when the daemon shuts
 //! down or escalates, every registered [`PersistHook`] writes its state
 //! under `state.dir`.
 //!

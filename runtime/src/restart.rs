@@ -1,5 +1,5 @@
 //! The supervisor's restart bookkeeping as a pure, synchronous core
-//! (DESIGN §4, §8): restart policies, doubling backoff and the OTP-style
+//! (docs/architecture.md §4, §8): restart policies, doubling backoff and the OTP-style
 //! restart intensity, as data and plain functions of the time they are told.
 //!
 //! Time is a [`Duration`] since the supervisor started, so tests drive it

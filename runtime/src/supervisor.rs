@@ -1,4 +1,4 @@
-//! The supervisor (DESIGN §4, §8): owns the actors' tasks, notices when one
+//! The supervisor (docs/architecture.md §4, §8): owns the actors' tasks, notices when one
 //! ends (a panic, an `Err`, or a normal exit), stops the robot FIRST, then
 //! restarts it with exponential backoff according to its policy, or
 //! escalates when the restart intensity is exceeded. It also holds the mode

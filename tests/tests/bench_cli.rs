@@ -23,7 +23,7 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
-/// The fields DESIGN §5 and issue 7 promise in every sim report.
+/// The fields docs/architecture.md §5 and issue 7 promise in every sim report.
 const REPORT_FIELDS: &[&str] = &[
     "world",
     "robot",

@@ -1,6 +1,6 @@
 //! `cogmap check-config` and `cogmap worlds` through the real binary: exit
 //! codes (0 valid, 2 bad input) and error text `FILE:LINE:COL: KEY: MESSAGE`
-//! for every class of bad input of DESIGN §5.
+//! for every class of bad input of docs/architecture.md §5.
 
 use std::path::Path;
 

@@ -1,5 +1,5 @@
 //! `cogmap sim` through the real binary: the JSON report carries the
-//! DESIGN §5 fields; the same seed gives the same report (`wall_time_s`
+//! docs/architecture.md §5 fields; the same seed gives the same report (`wall_time_s`
 //! and `speedup` apart); the SVG shows world and trajectory; exceeding the restart
 //! intensity with `--inject-panic` exits 70 after writing the report;
 //! malformed arguments exit 2.

@@ -1,4 +1,4 @@
-//! Boundary lines (paper §III-B, DESIGN §9): the χ² straight-line fit of
+//! Boundary lines (paper §III-B, docs/architecture.md §9): the χ² straight-line fit of
 //! boundary points (Numerical Recipes' `fit`, round-off-stable form, with
 //! the goodness of fit Q from the incomplete gamma function), the rule that
 //! accepts a fit and snaps it to the nearest axis (the paper's orthogonal

@@ -1,4 +1,4 @@
-//! Minimum rectangle partitions (DESIGN §9): a rectilinear region with r
+//! Minimum rectangle partitions (docs/architecture.md §9): a rectilinear region with r
 //! reflex corners, h holes and a largest set of L pairwise non-crossing
 //! chords (segments inside the region joining two reflex corners) needs
 //! exactly r − L − h + 1 rectangles. L is a maximum independent set of the

@@ -7,7 +7,7 @@
 //!   bias) is computed once per cell; a frame then costs three multiply-adds
 //!   per first-layer unit per cell, plus the upper layers.
 //! - [`OccupancyGrid`] integrates successive interpretations in log-odds,
-//!   l ← clamp(l + ln(p/(1−p)), ±l_max) (DESIGN §9), which for an unclamped
+//!   l ← clamp(l + ln(p/(1−p)), ±l_max) (docs/architecture.md §9), which for an unclamped
 //!   cell is exactly the paper's product formula.
 //!
 //! **Registration choice: a world-fixed patch.** The integrated log-odds live

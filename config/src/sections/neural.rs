@@ -22,7 +22,7 @@ pub struct NeuralSection {
     /// Path of a network file that overrides the shipped one; empty = the
     /// network shipped for the configured robot model.
     pub network: String,
-    /// Log-odds clamp ±l_max of the time-integrated local grid (DESIGN §9):
+    /// Log-odds clamp ±l_max of the time-integrated local grid (docs/architecture.md §9):
     /// without it a cell seen many times could never change again.
     pub l_max: f64,
     /// Hyper-parameters of `cogmap train`.

@@ -14,7 +14,7 @@
 //! cycle each iteration (5–65 ms into its ≈ 79 ms). The actor's own channel
 //! hop, microseconds, is not included.
 //!
-//! `cargo bench -p cogmap-drivers --bench khepera`
+//! `cargo bench -p cogmap-khepera --bench khepera`
 
 use std::pin::Pin;
 use std::sync::{Arc, Mutex};

@@ -1,4 +1,4 @@
-//! The Khepera serial protocol (DESIGN §7), as pure code: typed commands and
+//! The Khepera serial protocol (docs/architecture.md §7), as pure code: typed commands and
 //! replies, their encoding on the wire and their parsing, with typed errors.
 //!
 //! A line is an upper-case command letter (or a lower-case reply letter)

@@ -8,8 +8,8 @@
 //! Longer runs, as documented in the README:
 //!
 //! ```sh
-//! FUZZ_LINES=20000000 cargo test --release -p cogmap-drivers --test fuzz_khepera
-//! PROPTEST_CASES=1000000 cargo test --release -p cogmap-drivers --test fuzz_khepera
+//! FUZZ_LINES=20000000 cargo test --release -p cogmap-khepera --test fuzz_khepera
+//! PROPTEST_CASES=1000000 cargo test --release -p cogmap-khepera --test fuzz_khepera
 //! ```
 
 use cogmap_khepera::codec::DEFAULT_MAX_LINE;

@@ -3,7 +3,7 @@
 //! world and in the built-in `office`, one Khepera
 //! frame (8 IR × rays) in `lab`, a single indexed ray cast against brute
 //! force in the 1,000-obstacle world, and one simulated second of Khepera
-//! physics. Run: `cargo bench -p cogmap-drivers --bench sensors`.
+//! physics. Run: `cargo bench -p cogmap-sim --bench sensors`.
 
 use std::hint::black_box;
 use std::time::Duration;

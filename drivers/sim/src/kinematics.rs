@@ -1,5 +1,5 @@
 //! Drive kinematics: how a velocity command moves the robot truly, and what
-//! its odometry believes, for the two drives of DESIGN §7.
+//! its odometry believes, for the two drives of docs/architecture.md §7.
 //!
 //! Pure and synchronous. Each physics step is two phases so that the
 //! simulator can resolve collisions in between: [`Drive::plan`] draws the

@@ -7,7 +7,7 @@
 //! driver returns. The simulator calls it for every frame; the neural
 //! engineer calls it to generate training data.
 //!
-//! Models (figures from the robot model, DESIGN §7):
+//! Models (figures from the robot model, docs/architecture.md §7):
 //! - **IR**: the aperture is sampled by `rays` rays, evenly spread over
 //!   `heading ± aperture/2`. Each ray's excess over the noise floor is the
 //!   response table at its hit distance (linear interpolation, nothing beyond

@@ -1,4 +1,4 @@
-//! `cogmap run [--config FILE]`: the daemon (DESIGN §5). Loads the config
+//! `cogmap run [--config FILE]`: the daemon (docs/architecture.md §5). Loads the config
 //! (or the embedded default: a simulated Khepera in `lab`, in real time),
 //! sets up logging, builds a current-thread runtime (real clock, or paused
 //! time when `sim.real_time = false`) and runs [`crate::daemon::run`] until

@@ -1,6 +1,6 @@
 //! `cogmap sim`: one batch run of the supervised actors over the simulator,
 //! in paused time on a current-thread runtime, as fast as the CPU allows
-//! (DESIGN §3, §5). Prints a summary, writes the JSON report (`--report`)
+//! (docs/architecture.md §3, §5). Prints a summary, writes the JSON report (`--report`)
 //! and a picture (`--svg`), shows a progress bar on a terminal.
 //!
 //! The run is the daemon's own learning loop (map-update, explore; the
@@ -125,7 +125,7 @@ pub struct BatchOptions {
     pub progress: bool,
 }
 
-/// The JSON report (DESIGN §5 field names and units).
+/// The JSON report (docs/architecture.md §5 field names and units).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SimReport {
     /// The world's name.
@@ -603,7 +603,7 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
     let (mut config, options) = configure(args)?;
     super::ideal::check_outputs(&args.report, &args.svg)?;
     logging::init(&config.log)?;
-    // Never a daemon's state by accident (DESIGN §5).
+    // Never a daemon's state by accident (docs/architecture.md §5).
     let _temp_state = match explicit_state_dir(args, &config) {
         Some(dir) => {
             config.state.dir = dir;
