@@ -686,7 +686,7 @@ pub async fn run(
                         tracing::info!(at = ?inc.at, partition = ?inc.partition, "incoherency: an obstacle the map does not explain");
                         // Boundary-follow reads where it was seen from the snapshot.
                         publish(&core, revision_base);
-                        let _ = causes.send(ModeCause::Incoherency).await;
+                        let _ = causes.send(ModeCause::Incoherency { at: inc.at }).await;
                     }
                 }
                 Err(broadcast::error::RecvError::Lagged(missed)) => {

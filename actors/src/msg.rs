@@ -163,10 +163,14 @@ impl ModeReceiver {
 }
 
 /// Why the mode changed; logged with every transition.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum ModeCause {
     /// Readings showed an obstacle inside a free partition (map-update).
-    Incoherency,
+    Incoherency {
+        /// Where the unexpected obstacle was seen, odometry frame (the
+        /// snapshot's [`MapSnapshot::incoherency`] holds the same point).
+        at: crate::map::Point,
+    },
     /// Boundary-follow closed the obstacle's polygon.
     ObstacleModelled,
     /// Boundary-follow gave up on the obstacle.
@@ -252,7 +256,7 @@ impl EpisodeOutcome {
     /// starts an episode rather than ending one).
     pub fn of_cause(cause: &ModeCause) -> Option<EpisodeOutcome> {
         match cause {
-            ModeCause::Incoherency => None,
+            ModeCause::Incoherency { .. } => None,
             ModeCause::ObstacleModelled => Some(EpisodeOutcome::Modelled),
             ModeCause::ModellingAborted { reason } => Some(EpisodeOutcome::of_reason_text(reason)),
         }
@@ -621,7 +625,10 @@ mod tests {
             EpisodeOutcome::EpisodeTimeout
         );
         assert_eq!(text("something new"), EpisodeOutcome::Other);
-        assert_eq!(EpisodeOutcome::of_cause(&ModeCause::Incoherency), None);
+        assert_eq!(
+            EpisodeOutcome::of_cause(&ModeCause::Incoherency { at: (0.5, 0.25) }),
+            None
+        );
         assert_eq!(
             EpisodeOutcome::of_cause(&ModeCause::ObstacleModelled),
             Some(EpisodeOutcome::Modelled)

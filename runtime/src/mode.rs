@@ -11,7 +11,7 @@
 use cogmap_actors::msg::{Mode, ModeCause};
 
 /// A change of mode and why.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Transition {
     /// The mode left.
     pub from: Mode,
@@ -46,7 +46,7 @@ impl ModeMachine {
     /// a modelling result while exploring), which leaves the mode unchanged.
     pub fn apply(&mut self, cause: ModeCause) -> Option<Transition> {
         let to = match (self.mode, &cause) {
-            (Mode::Exploring, ModeCause::Incoherency) => Mode::ModellingObstacle,
+            (Mode::Exploring, ModeCause::Incoherency { .. }) => Mode::ModellingObstacle,
             (
                 Mode::ModellingObstacle,
                 ModeCause::ObstacleModelled | ModeCause::ModellingAborted { .. },
@@ -67,16 +67,18 @@ mod tests {
         let mut m = ModeMachine::default();
         assert_eq!(m.mode(), Mode::Exploring);
         assert_eq!(m.apply(ModeCause::ObstacleModelled), None);
-        let t = m.apply(ModeCause::Incoherency).expect("a transition");
+        let t = m
+            .apply(ModeCause::Incoherency { at: (0.0, 0.0) })
+            .expect("a transition");
         assert_eq!((t.from, t.to), (Mode::Exploring, Mode::ModellingObstacle));
-        assert_eq!(m.apply(ModeCause::Incoherency), None);
+        assert_eq!(m.apply(ModeCause::Incoherency { at: (0.0, 0.0) }), None);
         let t = m
             .apply(ModeCause::ModellingAborted {
                 reason: "lost the wall".into(),
             })
             .expect("a transition");
         assert_eq!(t.to, Mode::Exploring);
-        m.apply(ModeCause::Incoherency);
+        m.apply(ModeCause::Incoherency { at: (0.0, 0.0) });
         assert_eq!(
             m.apply(ModeCause::ObstacleModelled).map(|t| t.to),
             Some(Mode::Exploring)

@@ -721,7 +721,10 @@ mod tests {
         let shutdown = CancellationToken::new();
         let run = tokio::spawn(sup.run(shutdown.clone()));
         assert_eq!(mode.current(), Mode::Exploring);
-        causes.send(ModeCause::Incoherency).await.expect("open");
+        causes
+            .send(ModeCause::Incoherency { at: (0.0, 0.0) })
+            .await
+            .expect("open");
         let now = mode.changed().await.expect("published");
         assert_eq!(now, Mode::ModellingObstacle);
         causes

@@ -492,7 +492,15 @@ async fn the_actor_reports_an_incoherency_only_while_exploring_and_aborts_a_sile
             .expect("a subscriber");
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    assert_eq!(h.causes.try_recv(), Ok(ModeCause::Incoherency));
+    match h.causes.try_recv() {
+        Ok(ModeCause::Incoherency { at }) => {
+            // Where the obstacle was seen: ahead of the robot, as the
+            // snapshot says.
+            let seen = h.snapshots.borrow().as_ref().and_then(|s| s.incoherency);
+            assert_eq!(seen, Some(at));
+        }
+        other => panic!("expected an incoherency, got {other:?}"),
+    }
     h.cancel.cancel();
     h.task.await.expect("joins").expect("clean exit");
 }
