@@ -6,12 +6,18 @@
 //! - [`MapUpdater`] is the pure core: given modelling outcomes, sensor
 //!   frames and explore's feedback it changes P and answers with what the
 //!   shell must publish. It reads only raw readings, odometry and bumps.
+//! - [`EpisodePolicy`] is the pure policy around modelling episodes: which
+//!   mode cause each outcome, incoherency or elapsed budget sends to the
+//!   supervisor, the modelling-budget watchdog, and the detector's cooldown
+//!   after an episode.
 //! - [`IncoherencyDetector`] (inside the core) turns raw range readings into
 //!   obstacle points in the odometry frame and debounces them.
 //! - [`MapStore`] is how the shell persists and resumes the map without
 //!   knowing where it goes (the runtime writes it atomically under `state.dir`).
-//! - [`run`] is the thin async shell the supervisor restarts; every
-//!   generation resumes from the store, so a restart continues the same map.
+//! - [`run`] is the thin async shell the supervisor restarts: it waits on
+//!   its inputs and the policy's deadline, persists, publishes and sends
+//!   what the cores decide. Every generation resumes from the store, so a
+//!   restart continues the same map.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -512,6 +518,154 @@ impl MapUpdater {
     }
 }
 
+/// What the shell does with one modelling outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutcomeActions {
+    /// The cause to send to the supervisor.
+    pub cause: ModeCause,
+    /// The obstacle went into the map (count it, save and publish the map),
+    /// and what inserting it did.
+    pub inserted: Option<InsertReport>,
+    /// The map refused the outline (for the log).
+    pub rejected: Option<MapError>,
+}
+
+/// What the shell does with one sensor frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FrameActions {
+    /// The robot entered a free partition: save and publish the map.
+    pub visited: Option<PartitionId>,
+    /// The readings contradict the map: publish it (the snapshot says where)
+    /// and send [`ModeCause::Incoherency`] (`cause`).
+    pub incoherency: Option<Incoherency>,
+}
+
+/// The policy around modelling episodes, pure: times are durations since
+/// the actor started (`now`) or frame times (`frame.t`).
+///
+/// - A modelling outcome becomes the mode cause that ends the episode; the
+///   map inserts a modelled outline, or refuses it (then the episode ends
+///   as aborted, "outline rejected").
+/// - An episode that gets no outcome within `modelling_budget` (counted
+///   from the switch to modelling) is aborted, so a lost boundary-follow
+///   cannot hold the robot in modelling mode for ever.
+/// - After an outcome and on every return to exploring the incoherency
+///   detector keeps quiet for `incoherency.cooldown` of frame time, so the
+///   obstacle just modelled does not trigger the next episode at once.
+/// - Incoherencies are detected only while exploring, and only when
+///   `report_incoherency` is set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodePolicy {
+    budget: Duration,
+    cooldown: Duration,
+    report_incoherency: bool,
+    /// When the current modelling episode began, while modelling.
+    modelling_since: Option<Duration>,
+    /// The time of the latest frame: where a cooldown starts.
+    last_frame: Duration,
+}
+
+impl EpisodePolicy {
+    /// The policy of `params`, starting (at `now` = 0) in `mode`.
+    pub fn new(params: &MapUpdateParams, mode: Mode) -> EpisodePolicy {
+        EpisodePolicy {
+            budget: params.modelling_budget,
+            cooldown: params.incoherency.cooldown,
+            report_incoherency: params.report_incoherency,
+            modelling_since: match mode {
+                Mode::ModellingObstacle => Some(Duration::ZERO),
+                Mode::Exploring => None,
+            },
+            last_frame: Duration::ZERO,
+        }
+    }
+
+    /// When the current episode runs out of budget (None while exploring).
+    pub fn deadline(&self) -> Option<Duration> {
+        self.modelling_since.map(|s| s + self.budget)
+    }
+
+    /// The supervisor switched to `mode` at `now`.
+    pub fn on_mode(&mut self, core: &mut MapUpdater, mode: Mode, now: Duration) {
+        self.modelling_since = match mode {
+            Mode::ModellingObstacle => Some(now),
+            Mode::Exploring => {
+                self.quiet(core);
+                None
+            }
+        };
+    }
+
+    /// The deadline passed with no outcome: the episode is aborted.
+    pub fn on_budget_elapsed(&mut self) -> ModeCause {
+        self.modelling_since = None;
+        ModeCause::ModellingAborted {
+            reason: "no outcome within the modelling budget".into(),
+        }
+    }
+
+    /// Boundary-follow's outcome: inserted into (or refused by) the map,
+    /// and the cause that ends the episode.
+    pub fn on_outcome(
+        &mut self,
+        core: &mut MapUpdater,
+        outcome: &ModellingOutcome,
+    ) -> OutcomeActions {
+        let actions = match outcome {
+            ModellingOutcome::Modelled(m) => match core.on_modelled(m) {
+                Ok(report) => OutcomeActions {
+                    cause: ModeCause::ObstacleModelled,
+                    inserted: Some(report),
+                    rejected: None,
+                },
+                Err(e) => OutcomeActions {
+                    cause: ModeCause::ModellingAborted {
+                        reason: format!("outline rejected: {e}"),
+                    },
+                    inserted: None,
+                    rejected: Some(e),
+                },
+            },
+            ModellingOutcome::Aborted(reason) => OutcomeActions {
+                cause: ModeCause::ModellingAborted {
+                    reason: format!("{reason:?}"),
+                },
+                inserted: None,
+                rejected: None,
+            },
+        };
+        self.quiet(core);
+        actions
+    }
+
+    /// One sensor frame, in `mode` (the supervisor's current mode):
+    /// visits counted, incoherency detected while exploring.
+    pub fn on_frame(
+        &mut self,
+        core: &mut MapUpdater,
+        frame: &SensorFrame,
+        mode: Mode,
+    ) -> FrameActions {
+        self.last_frame = frame.t;
+        let detect = self.report_incoherency && mode == Mode::Exploring;
+        let effect = core.on_frame(frame, detect);
+        FrameActions {
+            visited: effect.visited,
+            incoherency: effect.incoherency,
+        }
+    }
+
+    /// The cause an incoherency sends.
+    pub fn cause_of(incoherency: &Incoherency) -> ModeCause {
+        ModeCause::Incoherency { at: incoherency.at }
+    }
+
+    fn quiet(&self, core: &mut MapUpdater) {
+        core.detector_mut()
+            .quiet_until(self.last_frame + self.cooldown);
+    }
+}
+
 /// The map-update actor's constants.
 #[derive(Debug, Clone)]
 pub struct MapUpdateParams {
@@ -594,46 +748,33 @@ pub async fn run(
     let mut outcomes = outcomes.lock_owned().await;
     let mut feedback = feedback.lock_owned().await;
     let start = tokio::time::Instant::now();
-    let mut modelling_since: Option<tokio::time::Instant> = match mode.current() {
-        Mode::ModellingObstacle => Some(start),
-        Mode::Exploring => None,
-    };
-    let mut last_t = Duration::ZERO;
+    let mut policy = EpisodePolicy::new(&params, mode.current());
     // A closed input (every sender gone) is simply not polled any more.
     let (mut outcomes_open, mut feedback_open) = (true, true);
     loop {
-        let budget_end = modelling_since.map(|s| s + params.modelling_budget);
+        let budget_end = policy.deadline().map(|d| start + d);
         tokio::select! {
             biased;
             _ = cancel.cancelled() => break,
             outcome = outcomes.recv(), if outcomes_open => {
                 let Some(outcome) = outcome else { outcomes_open = false; continue };
-                let cause = match outcome {
-                    ModellingOutcome::Modelled(m) => match core.on_modelled(&m) {
-                        Ok(report) => {
-                            obstacles_modelled.fetch_add(1, Ordering::Relaxed);
-                            tracing::info!(
-                                partitions = core.map().len(),
-                                pieces = report.obstacle_pieces,
-                                splits = report.splits,
-                                merges = report.merges,
-                                "obstacle inserted into the map"
-                            );
-                            store.save(&core.state())?;
-                            publish(&core, revision_base);
-                            ModeCause::ObstacleModelled
-                        }
-                        Err(e) => {
-                            tracing::warn!(error = %e, "modelled outline rejected by the map");
-                            ModeCause::ModellingAborted { reason: format!("outline rejected: {e}") }
-                        }
-                    },
-                    ModellingOutcome::Aborted(reason) => ModeCause::ModellingAborted {
-                        reason: format!("{reason:?}"),
-                    },
-                };
-                core.detector_mut().quiet_until(last_t + params.incoherency.cooldown);
-                let _ = causes.send(cause).await;
+                let actions = policy.on_outcome(&mut core, &outcome);
+                if let Some(report) = actions.inserted {
+                    obstacles_modelled.fetch_add(1, Ordering::Relaxed);
+                    tracing::info!(
+                        partitions = core.map().len(),
+                        pieces = report.obstacle_pieces,
+                        splits = report.splits,
+                        merges = report.merges,
+                        "obstacle inserted into the map"
+                    );
+                    store.save(&core.state())?;
+                    publish(&core, revision_base);
+                }
+                if let Some(e) = &actions.rejected {
+                    tracing::warn!(error = %e, "modelled outline rejected by the map");
+                }
+                let _ = causes.send(actions.cause).await;
             }
             fb = feedback.recv(), if feedback_open => {
                 let Some(fb) = fb else { feedback_open = false; continue };
@@ -650,13 +791,7 @@ pub async fn run(
             }
             changed = mode.changed() => {
                 let now_mode = changed.map_err(|_| MapUpdateError::ModeClosed)?;
-                modelling_since = match now_mode {
-                    Mode::ModellingObstacle => Some(tokio::time::Instant::now()),
-                    Mode::Exploring => {
-                        core.detector_mut().quiet_until(last_t + params.incoherency.cooldown);
-                        None
-                    }
-                };
+                policy.on_mode(&mut core, now_mode, start.elapsed());
             }
             _ = async {
                 match budget_end {
@@ -664,29 +799,25 @@ pub async fn run(
                     None => std::future::pending().await,
                 }
             } => {
-                modelling_since = None;
+                let cause = policy.on_budget_elapsed();
                 tracing::warn!(
                     budget_s = params.modelling_budget.as_secs_f64(),
                     "no modelling outcome within the budget: aborting the episode"
                 );
-                let _ = causes
-                    .send(ModeCause::ModellingAborted { reason: "no outcome within the modelling budget".into() })
-                    .await;
+                let _ = causes.send(cause).await;
             }
             frame = frames.recv() => match frame {
                 Ok(frame) => {
-                    last_t = frame.t;
-                    let detect = params.report_incoherency && mode.current() == Mode::Exploring;
-                    let effect = core.on_frame(&frame, detect);
-                    if effect.visited.is_some() {
+                    let actions = policy.on_frame(&mut core, &frame, mode.current());
+                    if actions.visited.is_some() {
                         store.save(&core.state())?;
                         publish(&core, revision_base);
                     }
-                    if let Some(inc) = effect.incoherency {
+                    if let Some(inc) = actions.incoherency {
                         tracing::info!(at = ?inc.at, partition = ?inc.partition, "incoherency: an obstacle the map does not explain");
                         // Boundary-follow reads where it was seen from the snapshot.
                         publish(&core, revision_base);
-                        let _ = causes.send(ModeCause::Incoherency { at: inc.at }).await;
+                        let _ = causes.send(EpisodePolicy::cause_of(&inc)).await;
                     }
                 }
                 Err(broadcast::error::RecvError::Lagged(missed)) => {
@@ -700,4 +831,191 @@ pub async fn run(
     // store's copy, so bring it up to date.
     store.save(&core.state())?;
     Ok(())
+}
+
+#[cfg(test)]
+mod policy_tests {
+    use super::*;
+    use crate::map::geom::RectilinearPolygon;
+    use crate::msg::AbortReason;
+    use cogmap_config::Rect;
+
+    const FLOOR: f64 = 80.0;
+
+    fn khepera() -> RobotModel {
+        RobotModel::resolve("khepera").expect("the khepera preset")
+    }
+
+    fn params(report_incoherency: bool) -> MapUpdateParams {
+        let model = khepera();
+        MapUpdateParams {
+            partition: PartitionParams::default(),
+            min_passage: 0.065,
+            incoherency: IncoherencyParams::for_model(&model),
+            model,
+            modelling_budget: Duration::from_secs(60),
+            report_incoherency,
+        }
+    }
+
+    fn updater(params: &MapUpdateParams) -> MapUpdater {
+        let detector = IncoherencyDetector::new(&params.model, params.incoherency.clone());
+        MapUpdater::new(params.partition, params.min_passage, detector)
+    }
+
+    /// A frame at `t_s` with the two front sensors reading `counts`.
+    fn frame(t_s: f64, counts: f64) -> SensorFrame {
+        let mut readings = vec![FLOOR; 8];
+        readings[2] = counts;
+        readings[3] = counts;
+        SensorFrame {
+            t: Duration::from_secs_f64(t_s),
+            odometry: Pose::new(0.1, 0.1, 0.0),
+            readings,
+            bumps: Vec::new(),
+        }
+    }
+
+    /// Frames every 0.1 s from `from_s` with an obstacle ahead; the first
+    /// incoherency reported, if any.
+    fn feed(
+        policy: &mut EpisodePolicy,
+        core: &mut MapUpdater,
+        from_s: f64,
+        n: u32,
+        mode: Mode,
+    ) -> Option<Incoherency> {
+        (0..n)
+            .filter_map(|k| {
+                let f = frame(from_s + f64::from(k) * 0.1, 800.0);
+                policy.on_frame(core, &f, mode).incoherency
+            })
+            .next()
+    }
+
+    fn room() -> ObstacleModelled {
+        ObstacleModelled {
+            polygon: RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 1.0, 0.6])),
+            lines: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_budget_runs_from_the_switch_to_modelling_and_ends_the_episode() {
+        let p = params(true);
+        let mut core = updater(&p);
+        let mut policy = EpisodePolicy::new(&p, Mode::Exploring);
+        assert_eq!(policy.deadline(), None);
+        policy.on_mode(&mut core, Mode::ModellingObstacle, Duration::from_secs(5));
+        assert_eq!(policy.deadline(), Some(Duration::from_secs(65)));
+        assert_eq!(
+            policy.on_budget_elapsed(),
+            ModeCause::ModellingAborted {
+                reason: "no outcome within the modelling budget".into()
+            }
+        );
+        assert_eq!(policy.deadline(), None, "one abort per episode");
+        // Starting in modelling mode, the budget runs from the start.
+        let started = EpisodePolicy::new(&p, Mode::ModellingObstacle);
+        assert_eq!(started.deadline(), Some(Duration::from_secs(60)));
+    }
+
+    #[test]
+    fn outcomes_map_to_the_causes_that_end_an_episode() {
+        let p = params(true);
+        let mut core = updater(&p);
+        let mut policy = EpisodePolicy::new(&p, Mode::ModellingObstacle);
+        let modelled = policy.on_outcome(&mut core, &ModellingOutcome::Modelled(room()));
+        assert_eq!(modelled.cause, ModeCause::ObstacleModelled);
+        assert!(modelled.inserted.is_some() && modelled.rejected.is_none());
+        assert_eq!(core.obstacles_modelled(), 1);
+
+        let aborted = policy.on_outcome(&mut core, &ModellingOutcome::Aborted(AbortReason::Budget));
+        assert_eq!(
+            aborted.cause,
+            ModeCause::ModellingAborted {
+                reason: format!("{:?}", AbortReason::Budget)
+            }
+        );
+        assert!(aborted.inserted.is_none() && aborted.rejected.is_none());
+
+        // A figure-of-eight whose lobes cancel encloses no area: refused,
+        // and the episode ends as aborted with the map's reason.
+        let eight = RectilinearPolygon::new(vec![
+            (0.0, 0.0),
+            (1.0, 0.0),
+            (1.0, 2.0),
+            (2.0, 2.0),
+            (2.0, 1.0),
+            (0.0, 1.0),
+        ])
+        .expect("a closed rectilinear outline");
+        let refused = policy.on_outcome(
+            &mut core,
+            &ModellingOutcome::Modelled(ObstacleModelled {
+                polygon: eight,
+                lines: Vec::new(),
+            }),
+        );
+        match (&refused.cause, &refused.rejected) {
+            (ModeCause::ModellingAborted { reason }, Some(e)) => {
+                assert_eq!(reason, &format!("outline rejected: {e}"))
+            }
+            other => panic!("expected a rejected outline, got {other:?}"),
+        }
+        assert_eq!(core.obstacles_modelled(), 1);
+    }
+
+    #[test]
+    fn incoherencies_are_detected_only_while_exploring_and_reported_with_their_point() {
+        let p = params(true);
+        let mut core = updater(&p);
+        let mut policy = EpisodePolicy::new(&p, Mode::Exploring);
+        assert_eq!(
+            feed(&mut policy, &mut core, 0.0, 10, Mode::ModellingObstacle),
+            None
+        );
+        let inc = feed(&mut policy, &mut core, 1.0, 10, Mode::Exploring).expect("reported");
+        assert_eq!(
+            EpisodePolicy::cause_of(&inc),
+            ModeCause::Incoherency { at: inc.at }
+        );
+        assert_eq!(core.snapshot().incoherency, Some(inc.at));
+        // Without a boundary-follow actor, nothing is reported.
+        let quiet = params(false);
+        let mut core = updater(&quiet);
+        let mut policy = EpisodePolicy::new(&quiet, Mode::Exploring);
+        assert_eq!(feed(&mut policy, &mut core, 0.0, 10, Mode::Exploring), None);
+    }
+
+    #[test]
+    fn the_detector_keeps_quiet_for_the_cooldown_after_an_episode() {
+        let p = params(true);
+        let cooldown = p.incoherency.cooldown.as_secs_f64();
+        let mut core = updater(&p);
+        let mut policy = EpisodePolicy::new(&p, Mode::Exploring);
+        // A frame at 100 s, then an aborted episode and back to exploring.
+        assert_eq!(
+            feed(&mut policy, &mut core, 100.0, 1, Mode::Exploring),
+            None
+        );
+        policy.on_mode(&mut core, Mode::ModellingObstacle, Duration::from_secs(1));
+        policy.on_outcome(&mut core, &ModellingOutcome::Aborted(AbortReason::Budget));
+        policy.on_mode(&mut core, Mode::Exploring, Duration::from_secs(2));
+        // Within the cooldown (of frame time after 100 s): quiet.
+        assert_eq!(
+            feed(&mut policy, &mut core, 100.2, 20, Mode::Exploring),
+            None,
+            "quiet within {cooldown} s"
+        );
+        // After it: reported again.
+        assert!(feed(
+            &mut policy,
+            &mut core,
+            100.0 + cooldown + 0.1,
+            10,
+            Mode::Exploring
+        )
+        .is_some());
+    }
 }
