@@ -917,10 +917,8 @@ fn distance_to_outline(polygon: &RectilinearPolygon, (x, y): Point) -> f64 {
     polygon
         .edges()
         .map(|e| {
-            let ((x0, y0), (x1, y1)) = e.endpoints();
-            let cx = x.clamp(x0.min(x1), x0.max(x1));
-            let cy = y.clamp(y0.min(y1), y0.max(y1));
-            (x - cx).hypot(y - cy)
+            let (a, b) = e.endpoints();
+            cogmap_config::geom::box_distance((x, y), a, b)
         })
         .fold(f64::INFINITY, f64::min)
 }

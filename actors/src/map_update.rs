@@ -127,22 +127,6 @@ impl IncoherencyParams {
     }
 }
 
-/// The distance at which the nominal IR response gives `counts` (the table
-/// inverted; values decrease with distance). `None` below the last entry.
-fn ir_distance(ir: &IrModel, counts: f64) -> Option<f64> {
-    let first = ir.response.first()?;
-    if counts >= first[1] {
-        return Some(first[0]);
-    }
-    for pair in ir.response.windows(2) {
-        let ([d0, v0], [d1, v1]) = (pair[0], pair[1]);
-        if counts >= v1 && v0 > v1 {
-            return Some(d0 + (v0 - counts) / (v0 - v1) * (d1 - d0));
-        }
-    }
-    None
-}
-
 /// One range sensor as the detector needs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct RangeSensor {
@@ -226,7 +210,7 @@ impl IncoherencyDetector {
             let calibrated = (r - s.offset) / s.gain;
             let range = match s.kind {
                 SensorKind::Ir if calibrated > self.params.ir_near_counts => {
-                    ir_distance(&self.params.ir, calibrated)
+                    self.params.ir.distance_at(calibrated)
                 }
                 SensorKind::Sonar
                     if r < self.params.sonar_near_m && r >= self.params.sonar_min_m =>
@@ -309,13 +293,11 @@ impl IncoherencyDetector {
 /// Distance from `pt` to the boundary line's segment.
 fn line_distance(l: &AxisLine, pt: Point) -> f64 {
     use crate::map::Orientation;
-    let (along, across) = match l.orientation {
-        Orientation::Horizontal => (pt.0, pt.1),
-        Orientation::Vertical => (pt.1, pt.0),
+    let (a, b) = match l.orientation {
+        Orientation::Horizontal => ((l.from, l.offset), (l.to, l.offset)),
+        Orientation::Vertical => ((l.offset, l.from), (l.offset, l.to)),
     };
-    let (lo, hi) = (l.from.min(l.to), l.from.max(l.to));
-    let d_along = (lo - along).max(0.0).max(along - hi);
-    d_along.hypot(across - l.offset)
+    cogmap_config::geom::box_distance(pt, a, b)
 }
 
 /// Distance from a point inside `r` to its nearest side.

@@ -110,10 +110,21 @@ impl Rect {
 
     /// Distance from `(x, y)` to the rectangle (0 inside).
     pub fn distance_to(&self, x: f64, y: f64) -> f64 {
-        let dx = (self.x0 - x).max(0.0).max(x - self.x1);
-        let dy = (self.y0 - y).max(0.0).max(y - self.y1);
-        dx.hypot(dy)
+        box_distance((x, y), (self.x0, self.y0), (self.x1, self.y1))
     }
+}
+
+/// The distance from `p` to the axis-aligned box with opposite corners `a`
+/// and `b` (in any order): to the segment from `a` to `b` when it is
+/// axis-parallel (every edge and boundary line of the rectilinear map is),
+/// to the rectangle otherwise (0 inside). cogmap's one point-to-segment
+/// distance: the map's lines, obstacle outlines and world rectangles all
+/// use it.
+pub fn box_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    // `max`/`min` rather than `clamp`: no panic on a NaN corner.
+    let cx = p.0.max(a.0.min(b.0)).min(a.0.max(b.0));
+    let cy = p.1.max(a.1.min(b.1)).min(a.1.max(b.1));
+    (p.0 - cx).hypot(p.1 - cy)
 }
 
 /// A planar pose: position in metres, heading in radians (counter-clockwise from +x).
@@ -181,6 +192,21 @@ pub fn normalize_angle(a: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn box_distance_is_to_a_segment_or_a_rectangle() {
+        use super::box_distance;
+        // A horizontal segment, its ends given in either order.
+        assert_eq!(box_distance((0.5, 1.0), (0.0, 0.0), (1.0, 0.0)), 1.0);
+        assert_eq!(box_distance((2.0, 0.0), (1.0, 0.0), (0.0, 0.0)), 1.0);
+        assert_eq!(box_distance((4.0, 4.0), (0.0, 0.0), (1.0, 0.0)), 5.0);
+        // A vertical one.
+        assert_eq!(box_distance((-3.0, 0.5), (0.0, 0.0), (0.0, 1.0)), 3.0);
+        // A rectangle: 0 inside.
+        assert_eq!(box_distance((0.5, 0.5), (0.0, 0.0), (1.0, 1.0)), 0.0);
+        assert_eq!(Rect::from([0.0, 0.0, 1.0, 1.0]).distance_to(4.0, 5.0), 5.0);
+        assert!(!box_distance((0.0, 0.0), (f64::NAN, 0.0), (1.0, 0.0)).is_nan());
+    }
+
     use super::*;
 
     #[test]

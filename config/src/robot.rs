@@ -162,6 +162,26 @@ impl IrModel {
     }
 }
 
+impl IrModel {
+    /// The distance at which the nominal response reads `counts`: the
+    /// table inverted ([`IrModel::response_at`]'s inverse; values decrease
+    /// with distance), the first distance for a value at or above the
+    /// table's first. `None` below the table's last value (nothing seen).
+    pub fn distance_at(&self, counts: f64) -> Option<f64> {
+        let first = self.response.first()?;
+        if counts >= first[1] {
+            return Some(first[0]);
+        }
+        for pair in self.response.windows(2) {
+            let ([d0, v0], [d1, v1]) = (pair[0], pair[1]);
+            if counts >= v1 && v0 > v1 {
+                return Some(d0 + (v0 - counts) / (v0 - v1) * (d1 - d0));
+            }
+        }
+        None
+    }
+}
+
 impl Default for IrModel {
     fn default() -> Self {
         // The published Khepera II calibration (docs/architecture.md).

@@ -187,25 +187,6 @@ fn gamma_continued_fraction(a: f64, x: f64) -> Result<f64, MapError> {
     )))
 }
 
-/// Boundary points of a sampling window of the local grid (paper §III-B):
-/// for each column x = 1..=N_x, the smallest row y for which
-/// P(occ) > 1 − ε, as the point (x, y) in cell units. `probs` holds the
-/// window row by row from the robot outwards: `probs[(y − 1)·n_x + (x − 1)]`.
-/// Columns with no such cell give no point.
-pub fn boundary_points(probs: &[f64], n_x: usize, epsilon: f64) -> Vec<Point> {
-    if n_x == 0 {
-        return Vec::new();
-    }
-    let n_y = probs.len() / n_x;
-    (0..n_x)
-        .filter_map(|x| {
-            (0..n_y)
-                .find(|&y| probs[y * n_x + x] > 1.0 - epsilon)
-                .map(|y| ((x + 1) as f64, (y + 1) as f64))
-        })
-        .collect()
-}
-
 /// A fit of a boundary, oriented: near-horizontal boundaries are fitted as
 /// y on x, near-vertical ones as x on y (so the slope stays small).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -439,25 +420,6 @@ mod tests {
         assert!((gammq(3.0, 5.0).unwrap() - (-5.0f64).exp() * 18.5).abs() < 1e-12);
         assert!(gammq(-1.0, 1.0).is_err());
         assert!((ln_gamma(5.0) - 24.0f64.ln()).abs() < 1e-10);
-    }
-
-    #[test]
-    fn boundary_points_take_the_nearest_occupied_cell_per_column() {
-        // 3 columns × 3 rows, the robot below row 1.
-        let probs = [
-            0.1, 0.95, 0.2, // row 1
-            0.95, 0.99, 0.5, // row 2
-            0.99, 0.1, 0.3, // row 3
-        ];
-        assert_eq!(
-            boundary_points(&probs, 3, 0.1),
-            vec![(1.0, 2.0), (2.0, 1.0)]
-        );
-        assert_eq!(
-            boundary_points(&probs, 3, 0.6),
-            vec![(1.0, 2.0), (2.0, 1.0), (3.0, 2.0)]
-        );
-        assert!(boundary_points(&probs, 0, 0.1).is_empty());
     }
 
     #[test]

@@ -3,9 +3,9 @@
 //! (docs/architecture.md §3, §5). Prints a summary, writes the JSON report (`--report`)
 //! and a picture (`--svg`), shows a progress bar on a terminal.
 //!
-//! The run is the daemon's own learning loop (map-update, explore; the
-//! boundary-follow actor feeds map-update once it is wired) starting from
-//! an empty map. The report's map figures (`partitions`, `error`,
+//! The run is the daemon's own learning loop (sensor-poll, motion,
+//! map-update, explore, and boundary-follow modelling the obstacles that
+//! map-update's incoherencies point at) starting from an empty map. The report's map figures (`partitions`, `error`,
 //! `coverage`) are the learned map evaluated against the true world AFTER
 //! the run (evaluation only: the learner never sees the world). The map is
 //! in the odometry frame, which the simulator starts at the world's start
