@@ -7,8 +7,8 @@
 //!   (seeded) direction; once that run is blocked it hands over to the
 //!   reactive wander (straight on, turning away from obstacles) until map-update
 //!   has a partition (each mode change starts a new straight run).
-//! - Active exploration selects with [`Explorer::select_target`] (decay λ,
-//!   K); `random` with [`Explorer::select_random`] (the Fig. 14 baseline).
+//! - Active exploration selects with [`ExplorationUtility::select_target`] (decay λ,
+//!   K); `random` with [`ExplorationUtility::select_random`] (the Fig. 14 baseline).
 //!   U_m is recorded after every selection (the report's `utility_curve`).
 //! - P and its counters belong to map-update: the selection runs on a copy
 //!   of the latest snapshot and the decay is sent back as
@@ -19,7 +19,7 @@
 //!   target the robot never got into (a sliver, a failed crossing) is not
 //!   selected again for `unreached_tabu`.
 //!
-//! [`ExploreCore`] is the pure core (time is given, never read); [`run`] is
+//! [`Explorer`] is the pure core (time is given, never read); [`run`] is
 //! the thin async shell.
 
 use std::collections::VecDeque;
@@ -33,7 +33,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio_util::sync::CancellationToken;
 
 use crate::map::planner::{shortest_path, start_partition, waypoints};
-use crate::map::{Explorer, PartitionId, Partitioning, Plan, Point, Selection};
+use crate::map::{ExplorationUtility, PartitionId, Partitioning, Plan, Point, Selection};
 use crate::msg::{MapFeedback, MapSnapshot, Mode, ModeReceiver, MotionGoal, SensorFrame};
 
 /// How targets are chosen (paper Fig. 14 compares the two).
@@ -50,7 +50,7 @@ pub enum Strategy {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExploreParams {
     /// λ and K.
-    pub explorer: Explorer,
+    pub utility: ExplorationUtility,
     /// Active or random.
     pub strategy: Strategy,
     /// How far into a partition a crossing goes, and how far from the
@@ -80,9 +80,14 @@ pub struct ExploreParams {
 
 impl ExploreParams {
     /// Defaults for a robot of this radius.
-    pub fn for_robot(explorer: Explorer, strategy: Strategy, body_radius: f64, seed: u64) -> Self {
+    pub fn for_robot(
+        utility: ExplorationUtility,
+        strategy: Strategy,
+        body_radius: f64,
+        seed: u64,
+    ) -> Self {
         ExploreParams {
-            explorer,
+            utility,
             strategy,
             clearance: 2.0 * body_radius,
             arrive_tolerance: body_radius,
@@ -151,7 +156,7 @@ enum Phase {
 
 /// The pure core of the explore actor.
 #[derive(Debug, Clone)]
-pub struct ExploreCore {
+pub struct Explorer {
     params: ExploreParams,
     rng: Pcg64,
     phase: Phase,
@@ -211,11 +216,11 @@ pub fn coverage_route(rect: &cogmap_config::Rect, entry: Point, clearance: f64) 
     out
 }
 
-impl ExploreCore {
+impl Explorer {
     /// A core with nothing under way.
     pub fn new(params: ExploreParams) -> Self {
         let rng = Pcg64::seed_from_u64(params.seed);
-        ExploreCore {
+        Explorer {
             params,
             rng,
             phase: Phase::Idle,
@@ -401,12 +406,11 @@ impl ExploreCore {
             (mine.is_none() || component_of(id) == mine) && !tabu.contains_key(&id)
         };
         let selection = match self.params.strategy {
-            Strategy::Active => self.params.explorer.select_target(&mut p, &eligible),
-            Strategy::Random => {
-                self.params
-                    .explorer
-                    .select_random(&mut p, &eligible, &mut self.rng)
-            }
+            Strategy::Active => self.params.utility.select_target(&mut p, &eligible),
+            Strategy::Random => self
+                .params
+                .utility
+                .select_random(&mut p, &eligible, &mut self.rng),
         };
         let Some(selection) = selection else {
             // Everything reachable is tabu: forget the tabu, try again next step.
@@ -417,7 +421,7 @@ impl ExploreCore {
         push_bounded(&mut self.curve, [t.as_secs_f64(), selection.mean_utility]);
         let mut out = vec![
             ExploreOutput::Feedback(MapFeedback::TargetSelected {
-                lambda: self.params.explorer.lambda,
+                lambda: self.params.utility.lambda,
             }),
             ExploreOutput::Selected(selection),
         ];
@@ -549,7 +553,7 @@ pub async fn run(
         utility_curve,
     } = endpoints;
     let mut frames = frames.resubscribe();
-    let mut core = ExploreCore::new(params);
+    let mut core = Explorer::new(params);
     loop {
         tokio::select! {
             biased;

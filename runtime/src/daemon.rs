@@ -35,7 +35,7 @@ use std::time::Duration;
 use cogmap_actors::boundary_follow::{self, BoundaryFollowEndpoints, ModellerParams};
 use cogmap_actors::explore::{self, ExploreEndpoints, ExploreParams, Strategy};
 use cogmap_actors::interpret::Interpreter;
-use cogmap_actors::map::{Explorer, MapState, PartitionParams};
+use cogmap_actors::map::{ExplorationUtility, MapState, PartitionParams};
 use cogmap_actors::map_update::{self, IncoherencyParams, MapUpdateEndpoints, MapUpdateParams};
 use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
 use cogmap_actors::msg::{
@@ -573,7 +573,7 @@ async fn supervise_in(
         };
         supervisor.add_child(MAP_UPDATE, map_update_factory);
 
-        let explorer = Explorer::from_config(&config.explore);
+        let explorer = ExplorationUtility::from_config(&config.explore);
         let seed = config.sim.seed;
         let body_radius = model.body_radius;
         let explore_factory: ActorFactory = {

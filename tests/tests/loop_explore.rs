@@ -8,9 +8,9 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use cogmap_actors::explore::{coverage_route, ExploreCore, ExploreOutput, ExploreParams, Strategy};
+use cogmap_actors::explore::{coverage_route, ExploreOutput, ExploreParams, Explorer, Strategy};
 use cogmap_actors::map::{
-    Explorer, Label, MapState, PartitionParams, Partitioning, Point, TopologicalGraph,
+    ExplorationUtility, Label, MapState, PartitionParams, Partitioning, Point, TopologicalGraph,
 };
 use cogmap_actors::map_update::{IncoherencyDetector, IncoherencyParams, MapUpdater};
 use cogmap_actors::msg::{MapFeedback, MapSnapshot, MotionGoal, SensorFrame};
@@ -23,7 +23,7 @@ const RADIUS: f64 = 0.0275;
 
 fn params(strategy: Strategy, seed: u64) -> ExploreParams {
     ExploreParams::for_robot(
-        Explorer {
+        ExplorationUtility {
             lambda: 0.95,
             k: 2.0,
         },
@@ -75,7 +75,7 @@ fn axis_parallel(from: Point, route: &[Point]) -> bool {
 #[test]
 fn with_p_empty_it_drives_straight_then_wanders_when_blocked() {
     let empty = snapshot(&Partitioning::new(PartitionParams::default()));
-    let mut core = ExploreCore::new(params(Strategy::Active, 7));
+    let mut core = Explorer::new(params(Strategy::Active, 7));
     let pose = Pose::new(0.1, 0.1, 0.0);
     let out = core.step(at(0.0), pose, &empty);
     let [MotionGoal::Waypoints(w)] = goals(&out)[..] else {
@@ -102,7 +102,7 @@ fn with_p_empty_it_drives_straight_then_wanders_when_blocked() {
     }
     assert!(handed_over);
     // Another seed, another direction.
-    let mut other = ExploreCore::new(params(Strategy::Active, 8));
+    let mut other = Explorer::new(params(Strategy::Active, 8));
     let out2 = other.step(at(0.0), pose, &empty);
     assert_ne!(goals(&out2), goals(&out));
 }
@@ -111,7 +111,7 @@ fn with_p_empty_it_drives_straight_then_wanders_when_blocked() {
 fn the_first_target_is_the_lowest_id_unvisited_partition_with_axis_parallel_waypoints() {
     let map = lab();
     let snap = snapshot(&map);
-    let mut core = ExploreCore::new(params(Strategy::Active, 1));
+    let mut core = Explorer::new(params(Strategy::Active, 1));
     let start = (0.1, 0.1);
     let out = core.step(at(0.0), Pose::new(start.0, start.1, 0.0), &snap);
     let selection = out
@@ -173,7 +173,7 @@ fn coverage_visits_the_inset_corners_axis_parallel() {
 fn a_crossing_without_progress_is_reported_as_failed() {
     let map = lab();
     let snap = snapshot(&map);
-    let mut core = ExploreCore::new(params(Strategy::Active, 1));
+    let mut core = Explorer::new(params(Strategy::Active, 1));
     let start = Pose::new(0.1, 0.1, 0.0);
     let from = map.partition_at(0.1, 0.1).expect("free").id;
     // Pick a selection whose path leaves the start partition.
@@ -230,7 +230,7 @@ fn a_crossing_without_progress_is_reported_as_failed() {
 #[test]
 fn a_reset_resumes_the_trip_and_selections_are_rate_limited() {
     let snap = snapshot(&lab());
-    let mut core = ExploreCore::new(params(Strategy::Active, 1));
+    let mut core = Explorer::new(params(Strategy::Active, 1));
     let start = Pose::new(0.1, 0.1, 0.0);
     let selected =
         |out: &[ExploreOutput]| out.iter().any(|o| matches!(o, ExploreOutput::Selected(_)));
@@ -272,7 +272,7 @@ fn closed_loop(strategy: Strategy, selections: usize, seed: u64) -> (Vec<[f64; 2
     let detector = IncoherencyDetector::new(&model, IncoherencyParams::for_model(&model));
     let state = MapState::capture(&lab(), &[]);
     let mut map = MapUpdater::resume(&state, MIN_PASSAGE, detector).expect("resumes");
-    let mut core = ExploreCore::new(params(strategy, seed));
+    let mut core = Explorer::new(params(strategy, seed));
     let mut pos: Point = (0.1, 0.1);
     let mut route: Vec<Point> = Vec::new();
     let mut t = 0.0;

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use cogmap_actors::map::{MapState, PartitionParams, Partitioning};
 use cogmap_config::Config;
-use cogmap_runtime::commands::sim::{run_batch, BatchOptions, BatchRun, Explorer};
+use cogmap_runtime::commands::sim::{run_batch, BatchOptions, BatchRun, ExploreStrategy};
 use cogmap_runtime::daemon;
 use cogmap_runtime::evaluation::ideal::{ideal_map, InsertionOrder};
 use cogmap_runtime::persist::read_map_file;
@@ -36,7 +36,7 @@ fn persist_ideal_lab(config: &Config) -> (Partitioning, MapState) {
     (lab, state)
 }
 
-async fn learn(config: &Config, seconds: u64, explorer: Explorer) -> BatchRun {
+async fn learn(config: &Config, seconds: u64, explorer: ExploreStrategy) -> BatchRun {
     let options = BatchOptions {
         duration: Duration::from_secs(seconds),
         explorer,
@@ -49,7 +49,7 @@ async fn learn(config: &Config, seconds: u64, explorer: Explorer) -> BatchRun {
 #[tokio::test(start_paused = true)]
 async fn the_loop_learns_a_map_of_the_lab_and_a_seed_repeats_it() {
     let config = paused_config("loop-learn", 1);
-    let run = learn(&config, 1800, Explorer::Active).await;
+    let run = learn(&config, 1800, ExploreStrategy::Active).await;
     let r = &run.report;
     assert!(!r.escalated);
     assert_eq!(r.actor_restarts, 0);
@@ -88,7 +88,7 @@ async fn the_loop_learns_a_map_of_the_lab_and_a_seed_repeats_it() {
     let again = learn(
         &paused_config("loop-learn-again", 1),
         1800,
-        Explorer::Active,
+        ExploreStrategy::Active,
     )
     .await;
     let mut a = run.report.clone();
@@ -102,7 +102,7 @@ async fn the_loop_learns_a_map_of_the_lab_and_a_seed_repeats_it() {
 #[tokio::test(start_paused = true)]
 async fn the_random_explorer_is_reported_and_runs_the_same_loop() {
     let config = paused_config("loop-random", 1);
-    let run = learn(&config, 1800, Explorer::Random).await;
+    let run = learn(&config, 1800, ExploreStrategy::Random).await;
     let r = &run.report;
     assert_eq!(serde_json::to_value(r).expect("json")["explorer"], "random");
     assert!(r.partitions > 0, "{r:?}");

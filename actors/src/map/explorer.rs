@@ -1,4 +1,5 @@
-//! The explorer (paper §III-D): counter-based exploration with decay. On
+//! The exploration utility (paper §III-D): counter-based exploration with
+//! decay, as the explore actor's core ([`crate::explore::Explorer`]) uses it. On
 //! every target selection each counter decays, c(p) ← λ·c(p); the utility
 //! is U_e(p) = 1/c(p), or K if c(p) = 0; the target is argmax U_e (ties: the
 //! smallest id). U_m is the mean utility, the paper's Fig. 14 measure; it is
@@ -11,9 +12,9 @@ use rand::Rng;
 
 use super::partition::{Label, PartitionId, Partitioning};
 
-/// The explorer's constants.
+/// The exploration utility's constants, and its target selection.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Explorer {
+pub struct ExplorationUtility {
     /// Decay λ ≤ 1.
     pub lambda: f64,
     /// Utility of a partition never visited, K > 1.
@@ -31,10 +32,10 @@ pub struct Selection {
     pub mean_utility: f64,
 }
 
-impl Explorer {
+impl ExplorationUtility {
     /// From an `[explore]` config section.
     pub fn from_config(c: &cogmap_config::schema::ExploreSection) -> Self {
-        Explorer {
+        ExplorationUtility {
             lambda: c.lambda,
             k: c.k,
         }
@@ -126,7 +127,7 @@ mod tests {
     #[test]
     fn utilities_stay_within_k_after_a_million_selections() {
         let mut p = room();
-        let ex = Explorer {
+        let ex = ExplorationUtility {
             lambda: 0.9,
             k: 2.0,
         };
@@ -146,7 +147,7 @@ mod tests {
         // be 2.05 > K; capped, it ties with the never-visited partitions and
         // the smallest id among them wins, not it for being "more unknown".
         let mut p = room();
-        let ex = Explorer {
+        let ex = ExplorationUtility {
             lambda: 0.95,
             k: 2.0,
         };
@@ -163,7 +164,7 @@ mod tests {
     #[test]
     fn decay_utilities_and_argmax() {
         let mut p = room();
-        let ex = Explorer {
+        let ex = ExplorationUtility {
             lambda: 0.5,
             k: 10.0,
         };
@@ -190,7 +191,7 @@ mod tests {
 
     #[test]
     fn random_choice_is_seeded() {
-        let ex = Explorer {
+        let ex = ExplorationUtility {
             lambda: 1.0,
             k: 2.0,
         };

@@ -32,7 +32,7 @@ pub mod planner;
 pub mod regions;
 pub mod state;
 
-pub use explorer::{Explorer, Selection};
+pub use explorer::{ExplorationUtility, Selection};
 pub use geom::{AxisSegment, Orientation, Point, RectilinearPolygon};
 pub use graph::TopologicalGraph;
 pub use lines::{AxisLine, BoundaryFit, LineAcceptance, LineFit};

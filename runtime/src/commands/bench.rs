@@ -28,7 +28,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
 use crate::commands::run::{build_runtime, load_config};
-use crate::commands::sim::{run_batch, BatchOptions, BatchRun, Explorer, SimReport};
+use crate::commands::sim::{run_batch, BatchOptions, BatchRun, ExploreStrategy, SimReport};
 use crate::error::CommandError;
 use crate::logging;
 
@@ -55,7 +55,7 @@ pub struct BenchArgs {
         value_delimiter = ',',
         default_value = "active"
     )]
-    pub explorer: Vec<Explorer>,
+    pub explorer: Vec<ExploreStrategy>,
     /// Where to write the JSON report (every run's report and the summary).
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
@@ -74,7 +74,7 @@ pub struct RunPlan {
     /// The seed.
     pub seed: u64,
     /// The exploration strategy.
-    pub explorer: Explorer,
+    pub explorer: ExploreStrategy,
     /// The world after the variation.
     world_data: World,
     /// The run's configuration (state dir and world file set at run time).
@@ -91,7 +91,7 @@ pub struct RunRecord {
     /// The seed.
     pub seed: u64,
     /// The exploration strategy.
-    pub explorer: Explorer,
+    pub explorer: ExploreStrategy,
     /// Whether it met every criterion.
     pub pass: bool,
     /// The criteria it missed, for people.
@@ -121,7 +121,7 @@ pub struct GroupSummary {
     /// The variation.
     pub variation: String,
     /// The exploration strategy.
-    pub explorer: Explorer,
+    pub explorer: ExploreStrategy,
     /// Runs in the group.
     pub runs: usize,
     /// Runs that passed.
@@ -176,7 +176,7 @@ pub struct BenchReport {
     /// Seeds per world and variation (1..=N).
     pub seeds: u32,
     /// The explorers run.
-    pub explorers: Vec<Explorer>,
+    pub explorers: Vec<ExploreStrategy>,
     /// The pass criteria.
     pub criteria: CriteriaReport,
     /// Wall-clock seconds the whole bench took.
@@ -303,8 +303,8 @@ fn band(reports: &[&SimReport], figure: impl Fn(&SimReport, f64) -> Option<f64>)
 /// The summary of the runs: per world × variation × explorer in the order
 /// first met, and over all.
 pub fn summarize(runs: &[RunRecord]) -> Summary {
-    let mut order: Vec<(String, String, Explorer)> = Vec::new();
-    let mut groups: BTreeMap<(String, String, Explorer), Vec<&RunRecord>> = BTreeMap::new();
+    let mut order: Vec<(String, String, ExploreStrategy)> = Vec::new();
+    let mut groups: BTreeMap<(String, String, ExploreStrategy), Vec<&RunRecord>> = BTreeMap::new();
     for r in runs {
         let key = (r.world.clone(), r.variation.clone(), r.explorer);
         if !groups.contains_key(&key) {
@@ -398,7 +398,7 @@ pub fn plan(
     suite: &Suite,
     suite_dir: Option<&Path>,
     seeds: u32,
-    explorers: &[Explorer],
+    explorers: &[ExploreStrategy],
 ) -> Result<Vec<RunPlan>, CommandError> {
     let mut out = Vec::new();
     let mut worlds: BTreeMap<String, World> = BTreeMap::new();
@@ -841,10 +841,10 @@ fn escape(text: &str) -> String {
 }
 
 /// Colours of the explorers in the curves.
-fn explorer_colour(e: Explorer) -> &'static str {
+fn explorer_colour(e: ExploreStrategy) -> &'static str {
     match e {
-        Explorer::Active => "#1f5fbf",
-        Explorer::Random => "#d0651a",
+        ExploreStrategy::Active => "#1f5fbf",
+        ExploreStrategy::Random => "#d0651a",
     }
 }
 
@@ -855,7 +855,7 @@ fn plot(
     (x, y, w, h): (f64, f64, f64, f64),
     title: &str,
     y_label: &str,
-    series: &[(Explorer, &[[f64; 4]])],
+    series: &[(ExploreStrategy, &[[f64; 4]])],
 ) {
     let t_max = series
         .iter()
@@ -958,11 +958,11 @@ pub fn curves(summary: &Summary) -> (String, f64) {
             .filter(|g| &g.world == world && &g.variation == variation)
             .collect();
         let y = row as f64 * PLOT_H;
-        let utility: Vec<(Explorer, &[[f64; 4]])> = groups
+        let utility: Vec<(ExploreStrategy, &[[f64; 4]])> = groups
             .iter()
             .map(|g| (g.explorer, g.utility_band.as_slice()))
             .collect();
-        let coverage: Vec<(Explorer, &[[f64; 4]])> = groups
+        let coverage: Vec<(ExploreStrategy, &[[f64; 4]])> = groups
             .iter()
             .map(|g| (g.explorer, g.coverage_band.as_slice()))
             .collect();
@@ -1143,7 +1143,7 @@ mod tests {
             world: "w".into(),
             robot: "khepera".into(),
             seed: 1,
-            explorer: Explorer::Active,
+            explorer: ExploreStrategy::Active,
             partitions: 20,
             free_partitions: 12,
             error,
@@ -1182,7 +1182,7 @@ mod tests {
             world: world.into(),
             variation: "base".into(),
             seed,
-            explorer: Explorer::Active,
+            explorer: ExploreStrategy::Active,
             pass,
             failed,
             run_error: None,
@@ -1312,7 +1312,7 @@ mod tests {
             suite: "t".into(),
             duration_s: 3600.0,
             seeds: 2,
-            explorers: vec![Explorer::Active],
+            explorers: vec![ExploreStrategy::Active],
             criteria: KHEPERA.into(),
             wall_time_s: 1.0,
             summary: summarize(&runs),

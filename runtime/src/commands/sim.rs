@@ -56,7 +56,7 @@ use crate::logging;
     Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, clap::ValueEnum, Serialize,
 )]
 #[serde(rename_all = "kebab-case")]
-pub enum Explorer {
+pub enum ExploreStrategy {
     /// Counter-based active exploration (the paper's).
     #[default]
     Active,
@@ -64,11 +64,11 @@ pub enum Explorer {
     Random,
 }
 
-impl From<Explorer> for Strategy {
-    fn from(e: Explorer) -> Strategy {
+impl From<ExploreStrategy> for Strategy {
+    fn from(e: ExploreStrategy) -> Strategy {
         match e {
-            Explorer::Active => Strategy::Active,
-            Explorer::Random => Strategy::Random,
+            ExploreStrategy::Active => Strategy::Active,
+            ExploreStrategy::Random => Strategy::Random,
         }
     }
 }
@@ -89,8 +89,8 @@ pub struct SimArgs {
     #[arg(long, value_name = "SIM_SECONDS", default_value_t = 1800.0)]
     pub duration: f64,
     /// The exploration strategy: counter-based active exploration or a random choice of target.
-    #[arg(long, value_enum, default_value_t = Explorer::Active)]
-    pub explorer: Explorer,
+    #[arg(long, value_enum, default_value_t = ExploreStrategy::Active)]
+    pub explorer: ExploreStrategy,
     /// Where to write the JSON report.
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
@@ -114,7 +114,7 @@ pub struct BatchOptions {
     /// Simulated time to run.
     pub duration: Duration,
     /// How the explore actor selects its targets.
-    pub explorer: Explorer,
+    pub explorer: ExploreStrategy,
     /// Run the learning loop (what `cogmap sim` does); `false` (the
     /// default) runs the reactive wander alone, the baseline the supervision
     /// tests and the wander benchmark use.
@@ -135,7 +135,7 @@ pub struct SimReport {
     /// The seed of the run.
     pub seed: u64,
     /// The exploration strategy.
-    pub explorer: Explorer,
+    pub explorer: ExploreStrategy,
     /// Partitions of the learned map.
     pub partitions: u32,
     /// Free partitions of the learned map.
