@@ -501,7 +501,8 @@ pub struct MapSnapshot {
     pub lines: std::sync::Arc<Vec<crate::map::AxisLine>>,
     /// Where the latest incoherency was seen (odometry frame): the obstacle
     /// the next modelling episode must model (boundary-follow reads it when
-    /// the mode switches; the mode cause itself carries no position).
+    /// the mode switches; the supervisor gets the same point in
+    /// [`ModeCause::Incoherency`]).
     pub incoherency: Option<crate::map::Point>,
 }
 
