@@ -534,10 +534,6 @@ pub enum ExploreError {
     Closed(&'static str),
 }
 
-/// How long after a frame explore looks at the map and the mode (well
-/// under a sensor period).
-const SETTLE: Duration = Duration::from_millis(5);
-
 /// The explore actor: steps the core on every frame while exploring.
 pub async fn run(
     params: ExploreParams,
@@ -546,7 +542,7 @@ pub async fn run(
 ) -> Result<(), ExploreError> {
     let ExploreEndpoints {
         frames,
-        snapshots,
+        mut snapshots,
         mut mode,
         goals,
         feedback,
@@ -564,15 +560,27 @@ pub async fn run(
             }
             frame = frames.recv() => match frame {
                 Ok(frame) => {
-                    // Let map-update (visit counting, incoherency) and the
-                    // supervisor (mode) finish with this frame first: what
-                    // explore then sees does not depend on which task the
-                    // runtime happened to poll first, so a seed gives one run.
-                    tokio::time::sleep(SETTLE).await;
-                    if mode.current() != Mode::Exploring {
+                    // Act once map-update has applied this frame (visits
+                    // counted, incoherency checked), as its snapshot says:
+                    // what explore then sees does not depend on which task
+                    // the runtime happened to poll first, so a seed gives
+                    // one run. A frame that raised an incoherency is left
+                    // alone: the supervisor is switching to modelling.
+                    let applied = |s: &Option<MapSnapshot>| {
+                        s.as_ref().and_then(|s| s.applied).is_some_and(|a| a.t >= frame.t)
+                    };
+                    let map = tokio::select! {
+                        biased;
+                        _ = cancel.cancelled() => return Ok(()),
+                        map = snapshots.wait_for(applied) => match map {
+                            Ok(map) => map.clone(),
+                            Err(_) => return Err(ExploreError::Closed("map snapshot")),
+                        },
+                    };
+                    let Some(map) = map else { continue };
+                    if map.applied.is_some_and(|a| a.incoherency) || mode.current() != Mode::Exploring {
                         continue;
                     }
-                    let Some(map) = snapshots.borrow().clone() else { continue };
                     for output in core.step(frame.t, frame.odometry, &map) {
                         match output {
                             ExploreOutput::Goal(goal) => {

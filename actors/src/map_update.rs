@@ -33,8 +33,8 @@ use crate::map::{
     Point, TopologicalGraph,
 };
 use crate::msg::{
-    Incoherency, MapFeedback, MapSnapshot, Mode, ModeCause, ModeReceiver, ModellingOutcome,
-    ObstacleModelled, SensorFrame,
+    FrameApplied, Incoherency, MapFeedback, MapSnapshot, Mode, ModeCause, ModeReceiver,
+    ModellingOutcome, ObstacleModelled, SensorFrame,
 };
 
 /// Why the map-update actor failed.
@@ -338,6 +338,8 @@ pub struct MapUpdater {
     obstacles_modelled: u32,
     /// Where the latest incoherency was seen, for the next modelling episode.
     incoherency: Option<Point>,
+    /// The latest frame applied.
+    applied: Option<FrameApplied>,
 }
 
 impl MapUpdater {
@@ -374,6 +376,7 @@ impl MapUpdater {
             detector,
             obstacles_modelled: 0,
             incoherency: None,
+            applied: None,
         }
     }
 
@@ -385,6 +388,11 @@ impl MapUpdater {
     /// The boundary lines so far.
     pub fn lines(&self) -> &[AxisLine] {
         &self.lines
+    }
+
+    /// The latest frame applied (see [`MapSnapshot::applied`]).
+    pub fn applied(&self) -> Option<FrameApplied> {
+        self.applied
     }
 
     /// The revision of the latest change.
@@ -465,6 +473,10 @@ impl MapUpdater {
                 self.incoherency = Some(inc.at);
             }
         }
+        self.applied = Some(FrameApplied {
+            t: frame.t,
+            incoherency: effect.incoherency.is_some(),
+        });
         effect
     }
 
@@ -491,6 +503,7 @@ impl MapUpdater {
             graph: self.graph.clone(),
             lines: Arc::new(self.lines.clone()),
             incoherency: self.incoherency,
+            applied: self.applied,
         }
     }
 
@@ -801,6 +814,14 @@ pub async fn run(
                         publish(&core, revision_base);
                         let _ = causes.send(EpisodePolicy::cause_of(&inc)).await;
                     }
+                    // Mark the frame applied (explore waits for it); the
+                    // map itself is unchanged, so the revision stays.
+                    let applied = core.applied();
+                    snapshots.send_modify(|s| {
+                        if let Some(s) = s {
+                            s.applied = applied;
+                        }
+                    });
                 }
                 Err(broadcast::error::RecvError::Lagged(missed)) => {
                     tracing::debug!(missed, "map-update lagged behind the sensor frames");

@@ -504,6 +504,21 @@ pub struct MapSnapshot {
     /// the mode switches; the supervisor gets the same point in
     /// [`ModeCause::Incoherency`]).
     pub incoherency: Option<crate::map::Point>,
+    /// The latest sensor frame map-update has applied (visits counted,
+    /// incoherency checked); None before the first. Map-update marks every
+    /// frame here, so explore acts on a frame only once the map of that
+    /// frame is known, whichever task the runtime polls first.
+    pub applied: Option<FrameApplied>,
+}
+
+/// map-update's mark of one applied sensor frame (in [`MapSnapshot::applied`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameApplied {
+    /// The frame's time.
+    pub t: std::time::Duration,
+    /// The frame showed an incoherency: the supervisor is being told to
+    /// switch to modelling.
+    pub incoherency: bool,
 }
 
 // ---- map-update / explore ----

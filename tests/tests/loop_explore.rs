@@ -43,6 +43,7 @@ fn lab() -> Partitioning {
 fn snapshot(p: &Partitioning) -> MapSnapshot {
     MapSnapshot {
         incoherency: None,
+        applied: None,
         revision: 1,
         partitioning: Arc::new(p.clone()),
         graph: Arc::new(TopologicalGraph::build(p, MIN_PASSAGE)),
