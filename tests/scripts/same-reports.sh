@@ -8,7 +8,8 @@
 # once), runs `cogmap sim --world W --seed S --report F` for a handful of
 # worlds and seeds with each binary, removes the fields that measure the host
 # (`wall_time_s`, and `speedup` = sim_time_s / wall_time_s) with jq, and diffs
-# the rest byte for byte. Exits 0 when every report is identical, 1 otherwise.
+# the rest byte for byte. Every run gets a fresh --state-dir. Exits 0 when
+# every report is identical, 1 otherwise.
 # Set CASES to override the runs ("world seed [config]" per line).
 set -euo pipefail
 cd "$(git rev-parse --show-toplevel)"
@@ -46,10 +47,14 @@ run_all() { # binary outdir
   while read -r world seed config; do
     [ -n "$world" ] || continue
     local name=${world//[:\/]/_}-$seed
-    local extra=()
+    local extra=() state
     [ -n "${config:-}" ] && extra=(--config "$config")
-    "$bin" sim "${extra[@]}" --world "$world" --seed "$seed" \
+    # A fresh state directory per run: a config's own state.dir would be
+    # shared (and resumed) between runs.
+    state=$(mktemp -d "${TMPDIR:-/tmp}/same-reports.XXXXXX")
+    "$bin" sim "${extra[@]}" --world "$world" --seed "$seed" --state-dir "$state" \
       --report "$out/$name.raw.json" >/dev/null 2>"$out/$name.log"
+    rm -rf "$state"
     jq -S 'del(.wall_time_s, .speedup)' "$out/$name.raw.json" >"$out/$name.json"
   done <<<"$cases"
 }
