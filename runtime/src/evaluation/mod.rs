@@ -1,6 +1,6 @@
 //! Evaluation against a true world — the only place besides the simulator
 //! where ground truth is read: the paper's error e, coverage, P against the
-//! lower bound p_min ([`evaluate`]), the map perfect perception would build
+//! lower bound p_min ([`mod@evaluate`]), the map perfect perception would build
 //! ([`ideal`]), and SVG pictures of a map over the true world ([`picture`]).
 //! `cogmap sim`, `ideal`, `bench` and `render` use it; the learner
 //! (`cogmap-actors`) cannot, since it depends on neither this crate nor the
