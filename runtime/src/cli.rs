@@ -34,6 +34,8 @@ pub enum Command {
     Worlds(commands::worlds::WorldsArgs),
     /// Many sim runs over a suite of worlds × seeds × variations: a table, a JSON report, a contact sheet.
     Bench(commands::bench::BenchArgs),
+    /// Exports a learned map: ROS map_server PGM + YAML, or GeoJSON.
+    Export(commands::export::ExportArgs),
 }
 
 impl Command {
@@ -54,6 +56,7 @@ impl Command {
             Command::CheckConfig(a) => commands::check_config::execute(a),
             Command::Worlds(a) => commands::worlds::execute(a),
             Command::Bench(a) => commands::bench::execute(a),
+            Command::Export(a) => commands::export::execute(a),
         }
     }
 }

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod check_config;
 pub mod eval_network;
+pub mod export;
 pub mod ideal;
 pub mod render;
 pub mod run;
