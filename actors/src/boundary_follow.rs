@@ -1052,7 +1052,7 @@ pub async fn run(
                                 }
                             }
                             Step::Done(outcome) => {
-                                tracing::info!(?outcome, lines = modeller.lines().len(), "modelling finished");
+                                tracing::info!(%outcome, lines = modeller.lines().len(), "modelling finished");
                                 outcomes.send(outcome).await.map_err(|_| BoundaryFollowError::OutcomesClosed)?;
                                 finished = true;
                             }

@@ -639,8 +639,8 @@ pub async fn run(
                 let Some(fb) = fb else { feedback_open = false; continue };
                 match core.on_feedback(fb) {
                     Ok(()) => {
-                        if matches!(fb, MapFeedback::FailedCrossing { .. }) {
-                            tracing::info!(?fb, "failed crossing recorded in D");
+                        if let MapFeedback::FailedCrossing { from, to } = fb {
+                            tracing::info!(%from, %to, "failed crossing recorded in D");
                         }
                         store.save(&core.state())?;
                         publish(&core, revision_base);
@@ -683,7 +683,11 @@ pub async fn run(
                         publish(&core, revision_base);
                     }
                     if let Some(inc) = effect.incoherency {
-                        tracing::info!(at = ?inc.at, partition = ?inc.partition, "incoherency: an obstacle the map does not explain");
+                        tracing::info!(
+                            at_mm = %format!("({:.0}, {:.0})", inc.at.0 * 1000.0, inc.at.1 * 1000.0),
+                            partition = %inc.partition.map_or_else(|| "none".to_string(), |p| p.to_string()),
+                            "incoherency: an obstacle the map does not explain"
+                        );
                         // Boundary-follow reads where it was seen from the snapshot.
                         publish(&core, revision_base);
                         let _ = causes.send(ModeCause::Incoherency).await;

@@ -474,6 +474,44 @@ pub enum ModellingOutcome {
     Aborted(AbortReason),
 }
 
+/// A one-line summary for logs: `modelled: 4 corners in x 295..498 mm,
+/// y 119..350 mm, 4 lines` or `aborted: lost contact` — never the polygon.
+impl std::fmt::Display for ModellingOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ModellingOutcome::Modelled(m) => {
+                let b = m.polygon.bounds();
+                let mm = |v: f64| (v * 1000.0).round();
+                write!(
+                    f,
+                    "modelled: {} corners in x {}..{} mm, y {}..{} mm, {} lines",
+                    m.polygon.vertices().len(),
+                    mm(b.x0),
+                    mm(b.x1),
+                    mm(b.y0),
+                    mm(b.y1),
+                    m.lines.len()
+                )
+            }
+            ModellingOutcome::Aborted(AbortReason::BadOutline(why)) => {
+                write!(f, "aborted: bad outline ({why})")
+            }
+            ModellingOutcome::Aborted(reason) => write!(f, "aborted: {reason:?}"),
+        }
+    }
+}
+
+/// A one-line cause for logs: `incoherency`, `obstacle modelled`, `modelling aborted: …`.
+impl std::fmt::Display for ModeCause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ModeCause::Incoherency => f.write_str("incoherency"),
+            ModeCause::ObstacleModelled => f.write_str("obstacle modelled"),
+            ModeCause::ModellingAborted { reason } => write!(f, "modelling aborted: {reason}"),
+        }
+    }
+}
+
 /// map-update → supervisor: readings show an obstacle inside a free
 /// partition, beyond what the reactive module absorbs; switch to modelling.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -253,6 +253,10 @@ pub struct LogSection {
     pub format: LogFormat,
     /// A `tracing` filter (`info`, `cogmap=debug,warn`); `RUST_LOG` overrides it.
     pub filter: String,
+    /// Seconds between the daemon's heartbeat lines (mode, partitions,
+    /// distance, U_m, last event), which also refresh the service manager's
+    /// `STATUS=`; simulated seconds in `cogmap sim`.
+    pub status_interval_s: f64,
 }
 
 impl Default for LogSection {
@@ -260,9 +264,16 @@ impl Default for LogSection {
         LogSection {
             format: LogFormat::Pretty,
             filter: "info".into(),
+            status_interval_s: DEFAULT_STATUS_INTERVAL_S,
         }
     }
 }
+
+/// The default of `log.status_interval_s`, seconds.
+pub const DEFAULT_STATUS_INTERVAL_S: f64 = 10.0;
+/// The range of `log.status_interval_s`, seconds: from a tenth of a second
+/// (a test) to a day.
+pub const STATUS_INTERVAL_RANGE_S: (f64, f64) = (0.1, 86_400.0);
 
 /// The actor names a `[supervisor.policy]` table may name (DESIGN §2).
 pub const ACTOR_NAMES: &[&str] = &[
@@ -372,6 +383,13 @@ impl Config {
             )?;
         }
         check_log_filter(&self.log.filter).map_err(|m| FieldError::new("log.filter", m))?;
+        let (lo, hi) = STATUS_INTERVAL_RANGE_S;
+        let interval = self.log.status_interval_s;
+        ensure(
+            interval.is_finite() && (lo..=hi).contains(&interval),
+            "log.status_interval_s",
+            format!("must be between {lo} and {hi} seconds, got {interval}"),
+        )?;
         in_section("motion", self.motion.validate())?;
         in_section("neural", self.neural.validate())?;
         in_section("map", self.map.validate())?;

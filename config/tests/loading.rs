@@ -251,6 +251,12 @@ fn out_of_range_values_name_their_line_column_and_key() {
             "log.filter",
             "level",
         ),
+        (
+            "[log]\nstatus_interval_s = 0\n",
+            (2, 21),
+            "log.status_interval_s",
+            "between 0.1 and 86400",
+        ),
     ];
     for (src, (line, column), key, needle) in cases {
         let (l, c, k, m) = invalid(src);

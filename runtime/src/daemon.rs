@@ -39,7 +39,7 @@ use cogmap_actors::map::{Explorer, MapState, PartitionParams};
 use cogmap_actors::map_update::{self, IncoherencyParams, MapUpdateEndpoints, MapUpdateParams};
 use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
 use cogmap_actors::msg::{
-    EpisodeOutcome, MapFeedback, MapSnapshot, ModeCause, ModellingOutcome, MotionGoal,
+    EpisodeOutcome, MapFeedback, MapSnapshot, Mode, ModeCause, ModellingOutcome, MotionGoal,
     PoseCorrection, SensorFrame, StopReason,
 };
 use cogmap_actors::sensor_poll::{self, poll_period};
@@ -59,6 +59,7 @@ use crate::journal::{Journal, JournalEntry};
 use crate::persist::{
     FileMapStore, MapHook, MapIdentity, MapStart, PersistError, PersistHook, SessionHook, StateLock,
 };
+use crate::service::{self, Duty, HeartbeatInputs, LastEvent, Liveness, Notifier};
 use crate::supervisor::{ActorContext, ActorFactory, End, Supervisor};
 
 /// The sensor-poll actor's name (in logs, policies and `--inject-panic`).
@@ -229,6 +230,22 @@ pub struct RunOptions {
     pub fresh: bool,
     /// Scheduled panics (times since the start).
     pub inject_panic: Vec<crate::fault::Injection>,
+    /// Scheduled stalls (times since the start): the actor stops making
+    /// progress, which only the service watchdog notices.
+    pub inject_stall: Vec<crate::fault::Injection>,
+    /// Tell a service manager (`NOTIFY_SOCKET`): `READY=1` after the first
+    /// sensor frame, `STATUS=` with every heartbeat, and `WATCHDOG=1` while
+    /// every actor on duty shows life when `WATCHDOG_USEC` asks for it.
+    pub notify: bool,
+}
+
+/// What a run tells a service manager, and the stalls it injects.
+#[derive(Debug, Clone, Default)]
+struct ServiceOptions {
+    /// Sends to the service manager (or not at all).
+    notifier: Notifier,
+    /// Scheduled stalls.
+    stalls: FaultPlan,
 }
 
 /// What the map of this configuration maps: the robot, and the world (in
@@ -284,7 +301,17 @@ pub async fn run_with(
         resume: !run_options.fresh,
     };
     let faults = FaultPlan::new(run_options.inject_panic.iter().cloned());
-    check_faults(&faults, options)?;
+    check_faults(&faults, options, "--inject-panic")?;
+    let stalls = FaultPlan::new(run_options.inject_stall.iter().cloned());
+    check_faults(&stalls, options, "--inject-stall")?;
+    let service = ServiceOptions {
+        notifier: if run_options.notify {
+            Notifier::from_env()
+        } else {
+            Notifier::disabled()
+        },
+        stalls,
+    };
     // The state directory before the robot: a start that cannot keep its
     // map must not start driving.
     let state = open_state(&config, &model, options.resume)?;
@@ -309,6 +336,7 @@ pub async fn run_with(
         faults,
         options,
         Observers::default(),
+        service,
         shutdown,
     )
     .await?
@@ -349,10 +377,18 @@ pub async fn supervise_observed(
     observers: Observers,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
-    check_faults(&faults, options)?;
+    check_faults(&faults, options, "--inject-panic")?;
     let state = open_state(config, model, options.resume)?;
     supervise_in(
-        state, config, model, driver, faults, options, observers, shutdown,
+        state,
+        config,
+        model,
+        driver,
+        faults,
+        options,
+        observers,
+        ServiceOptions::default(),
+        shutdown,
     )
     .await
 }
@@ -384,11 +420,22 @@ pub fn open_state(
     };
     let store =
         Arc::new(FileMapStore::open(&config.state.dir, start, identity).map_err(persist_error)?);
+    let dir = std::path::absolute(&config.state.dir).unwrap_or_else(|_| config.state.dir.clone());
+    match store.latest() {
+        Some(map) => tracing::info!(
+            state_dir = %dir.display(),
+            partitions = map.partitions.len(),
+            "resuming the map of the state directory"
+        ),
+        None => {
+            tracing::info!(state_dir = %dir.display(), "starting a new map in the state directory")
+        }
+    }
     Ok(HeldState { _lock: lock, store })
 }
 
-/// Refuses an injection naming an actor that does not run (exit 2).
-fn check_faults(faults: &FaultPlan, options: LoopOptions) -> Result<(), CommandError> {
+/// Refuses an injection (of `flag`) naming an actor that does not run (exit 2).
+fn check_faults(faults: &FaultPlan, options: LoopOptions, flag: &str) -> Result<(), CommandError> {
     if let Some(unknown) = faults.actors().into_iter().find(|a| {
         !ACTORS.contains(&a.as_str())
             || (!options.learning && LEARNING_ACTORS.contains(&a.as_str()))
@@ -399,7 +446,7 @@ fn check_faults(faults: &FaultPlan, options: LoopOptions) -> Result<(), CommandE
             .filter(|a| options.learning || !LEARNING_ACTORS.contains(a))
             .collect();
         return Err(CommandError::Input(format!(
-            "--inject-panic {unknown}@…: no actor named {unknown:?} in this run (actors: {})",
+            "{flag} {unknown}@…: no actor named {unknown:?} in this run (actors: {})",
             running.join(", ")
         )));
     }
@@ -417,6 +464,7 @@ async fn supervise_in(
     faults: FaultPlan,
     options: LoopOptions,
     observers: Observers,
+    service: ServiceOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
     let store = state.store.clone();
@@ -444,18 +492,30 @@ async fn supervise_in(
         }
         None => watch::channel::<Option<MapSnapshot>>(None),
     };
+    let heartbeat_snapshots = snapshots_rx.clone();
     let obstacles_modelled = Arc::new(AtomicU32::new(0));
     let utility_curve = Arc::new(std::sync::Mutex::new(Vec::<[f64; 2]>::new()));
 
     // The map first: the session record then says whether it was persisted.
     let hooks: Vec<Box<dyn PersistHook>> =
         vec![Box::new(MapHook(store.clone())), Box::new(SessionHook)];
+    // boundary-follow idles while exploring: it must show life only while modelling.
+    let liveness = Arc::new(Liveness::default());
+    liveness.set_duty(BOUNDARY_FOLLOW, Duty::InMode(Mode::ModellingObstacle));
     let mut supervisor = Supervisor::new(&config.supervisor, handle.clone(), journal.clone())
+        .with_liveness(liveness.clone())
         .with_faults(faults)
+        .with_stalls(service.stalls.clone())
         .with_persistence(config.state.dir.clone(), hooks)
         .with_driver_counters(driver_actor.counters.clone());
     let counts = Arc::new(std::sync::Mutex::new(CauseCounts::default()));
-    let (causes_tx, cause_tap) = cause_tap(supervisor.mode_causes(), counts.clone());
+    let last_event = LastEvent::default();
+    let (causes_tx, cause_tap) = cause_tap(
+        supervisor.mode_causes(),
+        counts.clone(),
+        last_event.clone(),
+        journal.clone(),
+    );
 
     let poll = poll_period(config.rates.sensor_poll_hz);
     // Odometry's heading-drift correction: boundary-follow measures it,
@@ -601,12 +661,46 @@ async fn supervise_in(
         supervisor.add_child(BOUNDARY_FOLLOW, boundary_follow_factory);
     }
 
+    let driver_text = match config.driver.kind {
+        DriverKind::Sim => format!("sim (world {})", config.sim.world),
+        DriverKind::KheperaSerial => format!(
+            "khepera-serial on {} at {} baud",
+            config.driver.port, config.driver.baud
+        ),
+    };
     tracing::info!(
         robot = %model.name,
-        world = %config.sim.world,
-        actors = ?supervisor.child_names(),
+        driver = %driver_text,
+        actors = %supervisor.child_names().join(", "),
         "daemon starting"
     );
+    let notifier = service.notifier.clone();
+    let heartbeat_stop = CancellationToken::new();
+    let heartbeat_task = tokio::spawn(service::heartbeat(
+        frames_tx.subscribe(),
+        HeartbeatInputs {
+            mode: supervisor.mode(),
+            snapshots: heartbeat_snapshots,
+            driver: driver_actor.counters.clone(),
+            utility: utility_curve.clone(),
+            last_event,
+            interval: Duration::from_secs_f64(config.log.status_interval_s),
+        },
+        notifier.clone(),
+        heartbeat_stop.clone(),
+    ));
+    let watchdog = match sd_notify::watchdog_enabled().filter(|_| notifier.enabled()) {
+        None => None,
+        Some(period) => {
+            match service::spawn_watchdog(period, liveness, supervisor.mode(), notifier.clone()) {
+                Ok(guard) => Some(guard),
+                Err(e) => {
+                    tracing::error!(error = %e, "cannot start the watchdog thread: no WATCHDOG=1 will be sent");
+                    None
+                }
+            }
+        }
+    };
     let stop = CancellationToken::new();
     // The supervisor runs in its own task so that even a bug in it (a
     // panic) comes back here as a `JoinError`, and the robot still gets
@@ -622,6 +716,9 @@ async fn supervise_in(
             supervisor_task.await
         }
     };
+    drop(watchdog);
+    heartbeat_stop.cancel();
+    let _ = heartbeat_task.await;
     let outcome = match joined {
         Ok(outcome) => outcome,
         Err(e) => {
@@ -675,13 +772,22 @@ async fn supervise_in(
 
 /// A sender for map-update's mode causes that counts each one, then
 /// forwards it to the supervisor unchanged and in order.
+/// It also keeps the last one, in words, for the heartbeat.
 fn cause_tap(
     supervisor: mpsc::Sender<ModeCause>,
     counts: Arc<std::sync::Mutex<CauseCounts>>,
+    last_event: LastEvent,
+    journal: Journal,
 ) -> (mpsc::Sender<ModeCause>, tokio::task::JoinHandle<()>) {
     let (tx, mut rx) = mpsc::channel::<ModeCause>(CAUSE_BUFFER);
     let task = tokio::spawn(async move {
         while let Some(cause) = rx.recv().await {
+            let what = match EpisodeOutcome::of_cause(&cause) {
+                None => "incoherency".to_string(),
+                Some(EpisodeOutcome::Modelled) => "obstacle modelled".to_string(),
+                Some(outcome) => format!("modelling aborted ({})", outcome.name()),
+            };
+            last_event.set(journal.elapsed(), what);
             {
                 // Plain counters: a poisoned lock still holds them.
                 let mut c = counts.lock().unwrap_or_else(|e| e.into_inner());

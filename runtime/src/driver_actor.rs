@@ -155,6 +155,17 @@ pub struct DriverCounters {
     frame_to_command: LatencyHistogram,
     /// The driver's link counters, copied after every request.
     link: LinkCounters,
+    /// Odometry distance travelled, from the frames' poses.
+    odometry: std::sync::Mutex<OdometryTrack>,
+}
+
+/// The distance the odometry says the robot travelled (the heartbeat's figure).
+#[derive(Debug, Default)]
+struct OdometryTrack {
+    /// The previous frame's position.
+    last: Option<(f64, f64)>,
+    /// Metres so far.
+    distance: f64,
 }
 
 /// [`LinkStats`] as atomics.
@@ -205,6 +216,27 @@ pub struct DriverCounts {
 }
 
 impl DriverCounters {
+    /// Adds the step from the previous frame's odometry position to `(x, y)`.
+    fn note_position(&self, x: f64, y: f64) {
+        // Plain figures: a poisoned lock still holds them.
+        let mut track = self.odometry.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((px, py)) = track.last {
+            let step = (x - px).hypot(y - py);
+            if step.is_finite() {
+                track.distance += step;
+            }
+        }
+        track.last = Some((x, y));
+    }
+
+    /// The odometry distance travelled so far, metres.
+    pub fn odometry_distance(&self) -> f64 {
+        self.odometry
+            .lock()
+            .map(|t| t.distance)
+            .unwrap_or_else(|e| e.into_inner().distance)
+    }
+
     /// The current values.
     pub fn snapshot(&self) -> DriverCounts {
         DriverCounts {
@@ -349,8 +381,10 @@ impl Serve {
                     Raced::Done(result) => {
                         self.counters.reads.fetch_add(1, Ordering::Relaxed);
                         count_error(&self.counters, &result);
-                        if result.is_ok() {
+                        if let Ok(frame) = &result {
                             self.last_frame = Some(Instant::now());
+                            self.counters
+                                .note_position(frame.odometry.x, frame.odometry.y);
                         }
                         let _ = reply.send(result);
                     }

@@ -1,6 +1,12 @@
 //! Fault injection for tests and demonstrations (`cogmap sim --inject-panic
-//! ACTOR@SIM_SECONDS`): a shared schedule of panics that the supervisor arms
-//! into each generation of an actor's task.
+//! ACTOR@SIM_SECONDS`, `cogmap run --inject-stall ACTOR@SECONDS`): a shared
+//! schedule of panics (or stalls) that the supervisor arms into each
+//! generation of an actor's task.
+//!
+//! A stall freezes the actor: from that time on its task is never polled
+//! again (it keeps its channel ends, as a deadlocked actor would), so only
+//! the service watchdog notices it (`crate::service`); a cancelled stalled
+//! task is aborted after the supervisor's drain timeout.
 //!
 //! The panic happens inside the actor's own task, so it takes the real
 //! failure path: tokio catches it, the supervisor sees a `JoinError`, stops
@@ -25,7 +31,7 @@ pub struct Injection {
 
 /// Why an `ACTOR@SECONDS` argument is malformed.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("--inject-panic {given:?}: {problem} (expected ACTOR@SIM_SECONDS, e.g. motion@5.0)")]
+#[error("{given:?}: {problem} (expected ACTOR@SECONDS, e.g. motion@5.0)")]
 pub struct InjectionParseError {
     /// The argument as given.
     given: String,

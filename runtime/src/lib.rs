@@ -11,7 +11,9 @@
 //! - [`journal`]: the ordered record of supervision events.
 //! - [`persist`]: state written on every exit path.
 //! - [`fault`]: scheduled panics for fault injection.
-//! - [`logging`]: the tracing subscriber and the panic hook.
+//! - [`logging`]: the tracing subscriber (sim time in `cogmap sim`) and the panic hook.
+//! - [`service`]: sd-notify (READY, STATUS, WATCHDOG, STOPPING), the watchdog's
+//!   liveness rule and the heartbeat line.
 //! - [`output`]: stdout, stderr and output files, never panicking.
 
 #![warn(missing_docs)]
@@ -28,6 +30,7 @@ pub mod mode;
 pub mod output;
 pub mod persist;
 pub mod restart;
+pub mod service;
 pub mod supervisor;
 pub mod training;
 

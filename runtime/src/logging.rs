@@ -7,6 +7,12 @@
 //! stderr goes to a journal line by line); "json" is one JSON object per
 //! event with the span fields, for machines.
 //!
+//! Timestamps are the wall clock (RFC 3339, UTC), except in a run in
+//! simulated time (`cogmap sim`, `cogmap run` with `sim.real_time =
+//! false`), which calls [`start_sim_clock`]: every line then carries the
+//! simulated time since the run began, `t=123.4s` (the paused tokio clock;
+//! a line logged outside the runtime repeats the last simulated time).
+//!
 //! Logging never takes the process down: a failed write to stderr (a full
 //! disk, a closed pipe after `| head -2`) is swallowed and counted
 //! ([`failed_writes`]), so the daemon still stops the robot and persists.
@@ -24,6 +30,8 @@ use std::sync::{Condvar, Mutex};
 use std::time::Duration;
 
 use cogmap_config::schema::{LogFormat, LogSection};
+use tracing_subscriber::fmt::format::Writer;
+use tracing_subscriber::fmt::time::{FormatTime, SystemTime};
 use tracing_subscriber::EnvFilter;
 
 use crate::error::CommandError;
@@ -49,6 +57,7 @@ pub fn init(log: &LogSection) -> Result<(), CommandError> {
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .log_internal_errors(false)
+        .with_timer(LogClock)
         .with_writer(|| QuietStderr);
     let result = match log.format {
         LogFormat::Pretty => builder
@@ -65,6 +74,46 @@ pub fn init(log: &LogSection) -> Result<(), CommandError> {
         install_panic_hook();
     }
     Ok(())
+}
+
+/// The start of the simulated run whose time the log shows (None: the wall clock).
+static SIM_EPOCH: Mutex<Option<tokio::time::Instant>> = Mutex::new(None);
+/// The last simulated time shown, ms (for lines logged outside the runtime).
+static LAST_SIM_MS: AtomicU64 = AtomicU64::new(0);
+
+/// From now on, log lines carry the simulated time since this moment of the
+/// current runtime's (paused) clock. Call it inside the runtime of a run in
+/// simulated time.
+pub fn start_sim_clock() {
+    if let Ok(mut epoch) = SIM_EPOCH.lock() {
+        *epoch = Some(tokio::time::Instant::now());
+    }
+    LAST_SIM_MS.store(0, Ordering::Relaxed);
+}
+
+/// The simulated time a log line shows now, if the log shows simulated time.
+pub fn sim_time() -> Option<Duration> {
+    let epoch = (*SIM_EPOCH.lock().ok()?)?;
+    if tokio::runtime::Handle::try_current().is_err() {
+        // Outside the runtime its clock cannot be read: the last time shown.
+        return Some(Duration::from_millis(LAST_SIM_MS.load(Ordering::Relaxed)));
+    }
+    let t = tokio::time::Instant::now().saturating_duration_since(epoch);
+    LAST_SIM_MS.fetch_max(t.as_millis() as u64, Ordering::Relaxed);
+    Some(t)
+}
+
+/// The log's timestamps: simulated time after [`start_sim_clock`], else the wall clock.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LogClock;
+
+impl FormatTime for LogClock {
+    fn format_time(&self, w: &mut Writer<'_>) -> std::fmt::Result {
+        match sim_time() {
+            Some(t) => write!(w, "t={:.1}s", t.as_secs_f64()),
+            None => SystemTime.format_time(w),
+        }
+    }
 }
 
 /// Log writes to stderr that failed (and were dropped).

@@ -40,6 +40,7 @@ use crate::journal::{Journal, RuntimeEvent};
 use crate::mode::ModeMachine;
 use crate::persist::{persist_all, EndReason, PersistHook, SessionRecord};
 use crate::restart::{ExitKind, RestartBook, RestartDecision, RestartLimits};
+use crate::service::{ActorLife, Beating, Liveness};
 
 /// The error an actor generation ends with.
 pub type ActorError = Box<dyn std::error::Error + Send + Sync>;
@@ -70,6 +71,8 @@ struct Child {
     factory: ActorFactory,
     /// Its policy and restart history.
     book: RestartBook,
+    /// Its beats for the service watchdog (permanent children only).
+    life: Option<Arc<ActorLife>>,
 }
 
 /// How the supervised run ended.
@@ -124,6 +127,10 @@ pub struct Supervisor {
     journal: Journal,
     /// Scheduled panics, armed into each generation.
     faults: FaultPlan,
+    /// Scheduled stalls, armed into each generation.
+    stalls: FaultPlan,
+    /// The permanent children's beats (for the service watchdog).
+    liveness: Arc<Liveness>,
     /// What to write on exit; `None` writes nothing (unit tests).
     persistence: Option<Persistence>,
     /// For the session record only.
@@ -152,6 +159,8 @@ impl Supervisor {
             driver,
             journal,
             faults: FaultPlan::default(),
+            stalls: FaultPlan::default(),
+            liveness: Arc::new(Liveness::default()),
             persistence: None,
             driver_counters: None,
             mode,
@@ -165,6 +174,24 @@ impl Supervisor {
     pub fn with_faults(mut self, faults: FaultPlan) -> Self {
         self.faults = faults;
         self
+    }
+
+    /// Arms these scheduled stalls into the children's generations.
+    pub fn with_stalls(mut self, stalls: FaultPlan) -> Self {
+        self.stalls = stalls;
+        self
+    }
+
+    /// Records the permanent children's beats on this board (set it before
+    /// adding children).
+    pub fn with_liveness(mut self, liveness: Arc<Liveness>) -> Self {
+        self.liveness = liveness;
+        self
+    }
+
+    /// The permanent children's beats.
+    pub fn liveness(&self) -> Arc<Liveness> {
+        self.liveness.clone()
     }
 
     /// Persists into `dir` with these hooks on every exit path.
@@ -188,10 +215,12 @@ impl Supervisor {
             .get(&name)
             .copied()
             .unwrap_or(RestartPolicy::Permanent);
+        let life = (policy == RestartPolicy::Permanent).then(|| self.liveness.register(&name));
         self.children.push(Child {
             name,
             factory,
             book: RestartBook::new(policy, self.limits),
+            life,
         });
     }
 
@@ -227,8 +256,14 @@ impl Supervisor {
         let cancel = ctx.cancel.clone();
         let body = (child.factory)(ctx);
         let name = child.name.clone();
+        let life = child.life.clone();
+        if let Some(life) = &life {
+            // Not on duty until the backoff is over and the generation runs.
+            life.waiting();
+        }
         let journal = self.journal.clone();
         let faults = self.faults.clone();
+        let stalls = self.stalls.clone();
         let run_start = tokio::time::Instant::now() - journal.elapsed();
         let span = tracing::info_span!("actor", actor = %name, generation);
         let task = async move {
@@ -244,6 +279,17 @@ impl Supervisor {
                 generation,
             });
             tracing::info!("actor started");
+            let body: ActorFuture = match life {
+                Some(life) => {
+                    life.running();
+                    Box::pin(Beating::new(body, life))
+                }
+                None => body,
+            };
+            let body = match stalls.next(&name) {
+                None => body,
+                Some(at) => stalling(body, run_start + at, stalls, name.clone()),
+            };
             match faults.next(&name) {
                 None => body.await,
                 Some(at) => {
@@ -289,11 +335,20 @@ impl Supervisor {
     fn apply_mode_cause(&mut self, cause: ModeCause) {
         match self.mode.apply(cause.clone()) {
             Some(t) => {
-                tracing::info!(from = ?t.from, to = ?t.to, cause = ?t.cause, "mode transition");
+                tracing::info!(
+                    from = %crate::service::mode_name(t.from),
+                    to = %crate::service::mode_name(t.to),
+                    cause = %t.cause,
+                    "mode transition"
+                );
                 self.mode_tx.send(t.to);
             }
             None => {
-                tracing::debug!(mode = ?self.mode.mode(), ?cause, "mode cause ignored in this mode")
+                tracing::debug!(
+                    mode = %crate::service::mode_name(self.mode.mode()),
+                    %cause,
+                    "mode cause ignored in this mode"
+                )
             }
         }
     }
@@ -494,6 +549,28 @@ impl Supervisor {
             run_time,
         }
     }
+}
+
+/// `body` until `at`, then frozen: never polled again but kept alive (its
+/// channel ends stay open, as a deadlocked actor's would).
+fn stalling(
+    mut body: ActorFuture,
+    at: tokio::time::Instant,
+    stalls: FaultPlan,
+    name: String,
+) -> ActorFuture {
+    Box::pin(async move {
+        tokio::select! {
+            biased;
+            result = &mut body => return result,
+            _ = tokio::time::sleep_until(at) => {}
+        }
+        stalls.fire(&name);
+        tracing::warn!("injected stall: the actor stops making progress");
+        std::future::pending::<()>().await;
+        drop(body);
+        Ok(())
+    })
 }
 
 /// The text of a panic payload (`&str` or `String`, as `panic!` makes them).

@@ -6,8 +6,12 @@
 //! SIGHUP, SIGQUIT and SIGUSR1 do the same graceful stop (a daemon that
 //! loses its terminal, or is poked by mistake, must not leave the robot
 //! driving); there is no config reload.
-//! Under a systemd-style service manager it reports `READY=1` and
-//! `STOPPING=1` on `NOTIFY_SOCKET`.
+//! Under a systemd-style service manager (`NOTIFY_SOCKET`, see
+//! [`crate::service`]) it reports `READY=1` after the first sensor frame,
+//! `STATUS=` with every heartbeat, `WATCHDOG=1` while every actor on duty
+//! shows life (when `WATCHDOG_USEC` is set) and `STOPPING=1` on a
+//! termination signal. With `sim.real_time = false` its log lines carry the
+//! simulated time, as `cogmap sim`'s do.
 
 use std::path::{Path, PathBuf};
 
@@ -15,6 +19,7 @@ use cogmap_config::Config;
 use tokio::signal::unix::{signal, Signal, SignalKind};
 
 use crate::error::CommandError;
+use crate::service::Notifier;
 use crate::{daemon, logging};
 
 /// Arguments of `cogmap run`.
@@ -30,6 +35,10 @@ pub struct RunArgs {
     /// Make an actor panic at a time since the start (fault injection); repeatable.
     #[arg(long = "inject-panic", value_name = "ACTOR@SECONDS")]
     pub inject_panic: Vec<crate::fault::Injection>,
+    /// Make an actor stop making progress at a time since the start (fault
+    /// injection: only the service watchdog notices); repeatable.
+    #[arg(long = "inject-stall", value_name = "ACTOR@SECONDS")]
+    pub inject_stall: Vec<crate::fault::Injection>,
 }
 
 /// The configuration of a command: the file given, or the embedded default.
@@ -98,49 +107,28 @@ impl Termination {
     }
 }
 
-/// Tells a systemd-style service manager about the daemon's state
-/// (`READY=1`, `STOPPING=1`) on the datagram socket named by
-/// `NOTIFY_SOCKET` (a path, or `@name` for an abstract socket). Without the
-/// variable it does nothing; a failure is logged, never fatal.
-pub fn notify_service_manager(state: &str) {
-    let Some(target) = std::env::var_os("NOTIFY_SOCKET") else {
-        return;
-    };
-    let result = (|| -> std::io::Result<()> {
-        use std::os::unix::net::{SocketAddr, UnixDatagram};
-        let socket = UnixDatagram::unbound()?;
-        let target = target.to_string_lossy();
-        let addr = match target.strip_prefix('@') {
-            Some(name) => {
-                use std::os::linux::net::SocketAddrExt;
-                SocketAddr::from_abstract_name(name.as_bytes())?
-            }
-            None => SocketAddr::from_pathname(target.as_ref())?,
-        };
-        socket.send_to_addr(state.as_bytes(), &addr)?;
-        Ok(())
-    })();
-    if let Err(e) = result {
-        tracing::warn!(error = %e, state, "could not notify the service manager");
-    }
-}
-
 /// Runs `cogmap run`.
 pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
     let config = load_config(args.config.as_deref())?;
     logging::init(&config.log)?;
     let runtime = build_runtime(config.sim.real_time)?;
+    let paused = !config.sim.real_time;
     runtime.block_on(async {
+        if paused {
+            logging::start_sim_clock();
+        }
         let termination = Termination::install()?;
-        // Ready as soon as a stop request can be honoured.
-        notify_service_manager("READY=1");
+        // READY=1 comes from the daemon after the first sensor frame.
         let options = daemon::RunOptions {
             fresh: args.fresh,
             inject_panic: args.inject_panic.clone(),
+            inject_stall: args.inject_stall.clone(),
+            notify: true,
         };
+        let notifier = Notifier::from_env();
         let summary = daemon::run_with(config, options, async {
             termination.wait().await;
-            notify_service_manager("STOPPING=1");
+            notifier.stopping();
         })
         .await?;
         tracing::info!(

@@ -615,6 +615,8 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
     };
     let runtime = build_runtime(false)?;
     let run = runtime.block_on(async {
+        // Every log line of the run carries the simulated time.
+        logging::start_sim_clock();
         let termination = super::run::Termination::install()?;
         run_batch_until(&config, &options, termination.wait()).await
     })?;
