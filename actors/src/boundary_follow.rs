@@ -1003,7 +1003,7 @@ pub async fn run(
             .unwrap_or_default();
         tracing::info!(
             known_lines = existing.len(),
-            target_mm = ?target.map(|(x, y)| ((x * 1000.0).round(), (y * 1000.0).round())),
+            target_mm = %target.map_or_else(|| "none".into(), |(x, y)| format!("({:.0}, {:.0})", x * 1000.0, y * 1000.0)),
             "modelling an obstacle"
         );
         interpreter.reset();

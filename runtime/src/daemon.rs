@@ -685,22 +685,13 @@ async fn supervise_in(
             utility: utility_curve.clone(),
             last_event,
             interval: Duration::from_secs_f64(config.log.status_interval_s),
+            watchdog: sd_notify::watchdog_enabled()
+                .filter(|_| notifier.enabled())
+                .map(|period| (period, liveness)),
         },
         notifier.clone(),
         heartbeat_stop.clone(),
     ));
-    let watchdog = match sd_notify::watchdog_enabled().filter(|_| notifier.enabled()) {
-        None => None,
-        Some(period) => {
-            match service::spawn_watchdog(period, liveness, supervisor.mode(), notifier.clone()) {
-                Ok(guard) => Some(guard),
-                Err(e) => {
-                    tracing::error!(error = %e, "cannot start the watchdog thread: no WATCHDOG=1 will be sent");
-                    None
-                }
-            }
-        }
-    };
     let stop = CancellationToken::new();
     // The supervisor runs in its own task so that even a bug in it (a
     // panic) comes back here as a `JoinError`, and the robot still gets
@@ -716,7 +707,6 @@ async fn supervise_in(
             supervisor_task.await
         }
     };
-    drop(watchdog);
     heartbeat_stop.cancel();
     let _ = heartbeat_task.await;
     let outcome = match joined {

@@ -398,6 +398,9 @@ pub struct HeartbeatInputs {
     pub last_event: LastEvent,
     /// `log.status_interval_s`.
     pub interval: Duration,
+    /// The watchdog to start after `READY=1`: `WATCHDOG_USEC`'s period and
+    /// the actors' beats (None: no watchdog).
+    pub watchdog: Option<(Duration, Arc<Liveness>)>,
 }
 
 /// One heartbeat's figures.
@@ -457,10 +460,12 @@ impl HeartbeatInputs {
 
 /// The heartbeat task: `READY=1` after the first sensor frame (on
 /// `first_frame`, subscribed before the actors start so that it cannot be
-/// missed), then every `interval` a heartbeat line and `STATUS=`, until `stop`.
+/// missed), then the watchdog pinger if one is asked for, and every
+/// `interval` a heartbeat line and `STATUS=`, until `stop` (which also
+/// ends the pinger).
 pub async fn heartbeat(
     mut first_frame: broadcast::Receiver<SensorFrame>,
-    inputs: HeartbeatInputs,
+    mut inputs: HeartbeatInputs,
     notifier: Notifier,
     stop: CancellationToken,
 ) {
@@ -480,6 +485,18 @@ pub async fn heartbeat(
         tracing::info!(status = %status.line(), "first sensor frame: READY=1 sent to the service manager");
     }
     notifier.ready(&status.line());
+    let _watchdog = match inputs.watchdog.take() {
+        None => None,
+        Some((period, liveness)) => {
+            match spawn_watchdog(period, liveness, inputs.mode.clone(), notifier.clone()) {
+                Ok(guard) => Some(guard),
+                Err(e) => {
+                    tracing::error!(error = %e, "cannot start the watchdog thread: no WATCHDOG=1 will be sent");
+                    None
+                }
+            }
+        }
+    };
     let start = tokio::time::Instant::now();
     let mut ticks = tokio::time::interval_at(start + inputs.interval, inputs.interval);
     ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);

@@ -211,7 +211,7 @@ fn run_and_signal(tag: &str, signal: Signal, log_format: &str) -> Signalled {
             }
         }
     }
-    let mut buf = [0u8; 64];
+    let mut buf = [0u8; 4096];
     let mut receive = |notify: &UnixDatagram| {
         let n = notify.recv(&mut buf).expect("a notification");
         String::from_utf8_lossy(&buf[..n]).to_string()
@@ -233,7 +233,15 @@ fn run_and_signal(tag: &str, signal: Signal, log_format: &str) -> Signalled {
         std::thread::sleep(Duration::from_millis(10));
     };
     let took = sent.elapsed();
-    notifications.push(receive(&notify));
+    // Heartbeats (every 10 s) may come before STOPPING=1.
+    loop {
+        let note = receive(&notify);
+        let stopping = note.starts_with("STOPPING=1");
+        notifications.push(note);
+        if stopping {
+            break;
+        }
+    }
     while let Ok(line) = rx.recv_timeout(Duration::from_secs(2)) {
         lines.push(line);
     }
@@ -268,7 +276,15 @@ fn sigterm_stops_the_robot_and_exits_0_within_2_s() {
     } = run_and_signal("sigterm", Signal::SIGTERM, "pretty");
     assert_eq!(code, Some(0), "{lines:#?}");
     assert!(took < Duration::from_secs(2), "took {took:?}");
-    assert_eq!(notifications, ["READY=1", "STOPPING=1"]);
+    // READY=1 with a first STATUS=, then (after any STATUS= heartbeats) STOPPING=1.
+    assert!(
+        notifications[0].starts_with("READY=1\nSTATUS="),
+        "{notifications:?}"
+    );
+    assert_eq!(
+        notifications.last().map(String::as_str),
+        Some("STOPPING=1\n")
+    );
     let tail = after(&lines, "SIGTERM");
     let last_stop = tail
         .iter()
