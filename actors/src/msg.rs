@@ -339,6 +339,16 @@ pub enum StopReason {
     Goal,
 }
 
+/// For logs: the variant's name, `ActorFailed(motion)` for a failed actor.
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::ActorFailed { actor } => write!(f, "ActorFailed({actor})"),
+            other => write!(f, "{other:?}"),
+        }
+    }
+}
+
 /// Why a driver-handle call failed.
 #[derive(Debug, thiserror::Error)]
 pub enum HandleError {

@@ -421,8 +421,8 @@ impl Serve {
                 self.counters.stops.fetch_add(1, Ordering::Relaxed);
                 count_error(&self.counters, &result);
                 match &result {
-                    Ok(()) => tracing::info!(?reason, "robot stopped (zero velocity)"),
-                    Err(e) => tracing::error!(?reason, error = %e, "stopping the robot failed"),
+                    Ok(()) => tracing::info!(%reason, "robot stopped (zero velocity)"),
+                    Err(e) => tracing::error!(%reason, error = %e, "stopping the robot failed"),
                 }
                 self.journal.record(RuntimeEvent::RobotStopped { reason });
                 let _ = reply.send(result);

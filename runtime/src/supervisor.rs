@@ -535,8 +535,12 @@ impl Supervisor {
                 Err(e) => persist_error = Some(format!("the persisting thread failed: {e}")),
             }
         }
+        let end_text = match &end {
+            End::Shutdown => "shutdown".to_string(),
+            End::Escalated { actor, .. } => format!("escalated ({actor})"),
+        };
         tracing::info!(
-            ?end,
+            end = %end_text,
             robot_stopped,
             run_time_s = run_time.as_secs_f64(),
             "supervisor finished"
