@@ -1001,7 +1001,7 @@ pub async fn run(
             .unwrap_or_default();
         tracing::info!(
             known_lines = existing.len(),
-            target_mm = ?target.map(|(x, y)| ((x * 1000.0).round(), (y * 1000.0).round())),
+            target_mm = %target.map_or_else(|| "none".into(), |(x, y)| format!("({:.0}, {:.0})", x * 1000.0, y * 1000.0)),
             "modelling an obstacle"
         );
         interpreter.reset();
@@ -1050,7 +1050,7 @@ pub async fn run(
                                 }
                             }
                             Step::Done(outcome) => {
-                                tracing::info!(?outcome, lines = modeller.lines().len(), "modelling finished");
+                                tracing::info!(%outcome, lines = modeller.lines().len(), "modelling finished");
                                 outcomes.send(outcome).await.map_err(|_| BoundaryFollowError::OutcomesClosed)?;
                                 finished = true;
                             }
