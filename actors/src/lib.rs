@@ -24,3 +24,4 @@ pub mod motion;
 pub mod msg;
 pub mod neural;
 pub mod sensor_poll;
+pub mod wall_tracker;

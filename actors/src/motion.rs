@@ -31,6 +31,7 @@ use tokio_util::sync::CancellationToken;
 use crate::msg::{
     DriverHandle, HandleError, MotionGoal, SensorFrame, StopReason, VelocityCmd, WallSide,
 };
+use crate::wall_tracker::WallTracker;
 
 /// How one proximity reading is turned into an activation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,6 +76,42 @@ fn ir_scale(ir: &IrModel, params: &MotionSection) -> ResponseScale {
             contact: ir.max_value.max(ir.noise_floor.max(1.0) * 2.0),
         }
     }
+}
+
+/// The stand-off on `side` as a distance from the robot's centre: where the
+/// side's most square proximity sensor reads `wall_follow_activation`.
+/// `None` if that side has no proximity sensor or the level maps to no range.
+fn stand_off(model: &RobotModel, params: &MotionSection, side: WallSide) -> Option<f64> {
+    let square = match side {
+        WallSide::Left => 90.0,
+        WallSide::Right => -90.0,
+    };
+    let sensor = model
+        .sensors
+        .iter()
+        .filter(|s| s.kind != SensorKind::Bump)
+        .min_by(|a, b| {
+            (a.heading_deg - square)
+                .abs()
+                .total_cmp(&(b.heading_deg - square).abs())
+        })?;
+    if (sensor.heading_deg - square).abs() > 45.0 {
+        return None;
+    }
+    let a = params.wall_follow_activation;
+    let range = match sensor.kind {
+        SensorKind::Sonar => {
+            let (react, contact) = (params.sonar_react_distance, params.sonar_contact_distance);
+            react - a * (react - contact)
+        }
+        _ => match ir_scale(&model.ir, params) {
+            ResponseScale::IrCounts { react, contact } => {
+                model.ir.distance_at(react * (contact / react).powf(a))?
+            }
+            ResponseScale::SonarMetres { .. } => return None,
+        },
+    };
+    Some(sensor.y.abs() + range)
 }
 
 /// One proximity sensor as the controller sees it.
@@ -184,6 +221,11 @@ const AHEAD_SIDE_SINE: f64 = 0.34;
 /// activation is at least this fraction of `wall_follow_activation`.
 const WALL_SEEN_FRACTION: f64 = 0.05;
 
+/// A wall estimate is steered on while the wall runs within this of the
+/// heading (about 20°); beyond it the side sensors see a corner, not a
+/// wall to keep, and the activation law turns the robot through it.
+const TRACKED_WALL_ANGLE: f64 = 0.35;
+
 /// A sensor whose bearing sine exceeds this (about 65°) looks square to its side.
 const SQUARE_SIDE_SINE: f64 = 0.9;
 
@@ -216,6 +258,12 @@ pub struct ReactiveController {
     /// Direction of the last avoidance turn (+1 left, −1 right): reused when
     /// an obstacle is dead ahead so the robot does not dither in corners.
     turn_memory: f64,
+    /// The wall's distance and angle from the readings, for wall following.
+    tracker: WallTracker,
+    /// The distance from the robot's centre at which the wall is kept, on
+    /// the left and on the right: where the side's most square sensor reads
+    /// `wall_follow_activation` (the configured stand-off, as a distance).
+    stand_off: [Option<f64>; 2],
 }
 
 impl ReactiveController {
@@ -271,6 +319,8 @@ impl ReactiveController {
             frame_at: None,
             escape_until: None,
             turn_memory: -1.0,
+            tracker: WallTracker::new(model),
+            stand_off: [WallSide::Left, WallSide::Right].map(|side| stand_off(model, params, side)),
         }
     }
 
@@ -483,10 +533,31 @@ impl ReactiveController {
                         s.front_left.max(s.front_left_sonar),
                     ),
                 };
-                // Too close → turn away from the wall side; nothing seen → curve towards it.
-                let keep = -sign
-                    * self.params.avoid_turn_gain
-                    * (seen - self.params.wall_follow_activation);
+                // The wall's distance and angle, where two or more sensors
+                // range it: regulated by the pursuit law. Otherwise (a
+                // corner: the wall is leaving the side sensors) by its side
+                // activation: too close → turn away; nothing seen → curve
+                // towards it.
+                let stand_off = self.stand_off[match side {
+                    WallSide::Left => 0,
+                    WallSide::Right => 1,
+                }];
+                let tracked = stand_off.and_then(|d| {
+                    let frame = self.frame.as_ref()?;
+                    let wall = self
+                        .tracker
+                        .estimate(frame, side)
+                        .filter(|w| w.points >= 2 && w.angle.abs() <= TRACKED_WALL_ANGLE)?;
+                    Some(self.tracker.steer(&wall, side, d, speed_limit))
+                });
+                let keep = match tracked {
+                    Some(_) => 0.0,
+                    None => {
+                        -sign
+                            * self.params.avoid_turn_gain
+                            * (seen - self.params.wall_follow_activation)
+                    }
+                };
                 // Something ahead → turn away from the wall side. Of the
                 // forward sonars on the wall side only what the side wall
                 // does not explain counts (see `square_left_sonar`). And
@@ -503,7 +574,8 @@ impl ReactiveController {
                 let wall_seen = seen >= WALL_SEEN_FRACTION * self.params.wall_follow_activation;
                 let ahead_level = front - if wall_seen { free_side } else { 0.0 };
                 let ahead = -sign * self.params.avoid_turn_gain * ahead_level;
-                let omega = self.avoid_turn_rate * (keep + ahead).clamp(-1.0, 1.0);
+                let omega =
+                    self.avoid_turn_rate * (keep + ahead).clamp(-1.0, 1.0) + tracked.unwrap_or(0.0);
                 Decision {
                     cmd: self.clamp(speed_limit, omega),
                     activity: Activity::FollowingWall,
@@ -965,21 +1037,11 @@ mod tests {
     fn a_nomad_follows_a_wall_its_forward_sonars_see_beside_it() {
         // Sonar cones echo off the side wall: on the Nomad the −45° and
         // −67.5° sonars read it nearly as near as the −90° one. That is the
-        // wall beside, not something ahead: keep the heading (a slight
-        // correction towards the wall), do not turn away from it.
+        // wall beside, not something ahead: keep the heading, do not turn
+        // away from it; and a wall slightly too far is approached.
         let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
-        let readings: Vec<f64> = nomad
-            .sensors
-            .iter()
-            .filter(|s| s.kind != SensorKind::Bump)
-            .map(|s| match s.kind {
-                SensorKind::Sonar if s.heading_deg == -90.0 => 0.45,
-                SensorKind::Sonar if s.heading_deg == -67.5 => 0.45,
-                SensorKind::Sonar if s.heading_deg == -45.0 => 0.48,
-                SensorKind::Sonar => 6.5,
-                _ => nomad.ir.noise_floor,
-            })
-            .collect();
+        let section = MotionSection::default();
+        let keep = stand_off(&nomad, &section, WallSide::Right).expect("a stand-off");
         let bumps = vec![
             false;
             nomad
@@ -988,30 +1050,44 @@ mod tests {
                 .filter(|s| s.kind == SensorKind::Bump)
                 .count()
         ];
-        let mut c = ReactiveController::new(&nomad, &MotionSection::default(), PERIOD);
-        c.on_goal(
-            at(0),
-            MotionGoal::FollowWall {
-                side: WallSide::Right,
-            },
-        );
-        c.on_frame(
-            at(0),
-            SensorFrame {
-                t: Duration::ZERO,
-                odometry: Pose::default(),
-                readings,
-                bumps,
-            },
-        );
-        let d = c.decide(at(0));
-        assert_eq!(d.activity, Activity::FollowingWall);
+        let decide_at = |distance: f64| {
+            let mut c = ReactiveController::new(&nomad, &section, PERIOD);
+            c.on_goal(
+                at(0),
+                MotionGoal::FollowWall {
+                    side: WallSide::Right,
+                },
+            );
+            let readings = crate::wall_tracker::readings_for_wall(&nomad, (0.0, -distance), 0.0);
+            c.on_frame(
+                at(0),
+                SensorFrame {
+                    t: Duration::ZERO,
+                    odometry: Pose::default(),
+                    readings,
+                    bumps: bumps.clone(),
+                },
+            );
+            c.decide(at(0))
+        };
+        let on_line = decide_at(keep);
+        assert_eq!(on_line.activity, Activity::FollowingWall);
         assert!(
-            d.cmd.omega <= 0.0 && d.cmd.omega > -0.3,
-            "a slight turn towards the wall on the right, got {}",
-            d.cmd.omega
+            on_line.cmd.omega.abs() < 0.05,
+            "keeps its heading along the wall, got {}",
+            on_line.cmd.omega
         );
-        assert!(d.cmd.v > 0.03, "drives on along the wall, got {}", d.cmd.v);
+        assert!(
+            on_line.cmd.v > 0.03,
+            "drives on along the wall, got {}",
+            on_line.cmd.v
+        );
+        let far = decide_at(keep + 0.1);
+        assert!(
+            far.cmd.omega < 0.0 && far.cmd.omega > -0.3,
+            "a slight turn towards the wall on the right, got {}",
+            far.cmd.omega
+        );
     }
 
     /// What the shell asked of a stand-in driver actor, with paused-clock times.
