@@ -44,6 +44,12 @@ pub enum Strategy {
     Active,
     /// A uniformly random free partition.
     Random,
+    /// Frontier-based (Yamauchi 1997, as ROS explore_lite does it): the
+    /// nearest reachable free partition the robot has never been in — the
+    /// boundary between explored and unexplored free space of P. With no
+    /// frontier left it picks as `Active` does. Counters decay as for the
+    /// others, so U_m stays comparable.
+    Frontier,
 }
 
 /// The explore actor's constants.
@@ -51,7 +57,7 @@ pub enum Strategy {
 pub struct ExploreParams {
     /// λ and K.
     pub utility: ExplorationUtility,
-    /// Active or random.
+    /// Active, random or frontier.
     pub strategy: Strategy,
     /// How far into a partition a crossing goes, and how far from the
     /// walls the coverage of a target stays, metres (about a diameter).
@@ -159,6 +165,9 @@ enum Phase {
 pub struct Explorer {
     params: ExploreParams,
     rng: Pcg64,
+    /// The partitions the robot has been in (by odometry), for the
+    /// frontier strategy: the others are unexplored.
+    entered: std::collections::BTreeSet<PartitionId>,
     phase: Phase,
     /// U_m after each selection: `[t_s, U_m]` (bounded, see [`push_bounded`]).
     curve: Vec<[f64; 2]>,
@@ -223,6 +232,7 @@ impl Explorer {
         Explorer {
             params,
             rng,
+            entered: std::collections::BTreeSet::new(),
             phase: Phase::Idle,
             curve: Vec::new(),
             last_selection: None,
@@ -252,6 +262,9 @@ impl Explorer {
         let p = &*map.partitioning;
         if p.free_partitions().next().is_none() {
             return self.straight(t, here);
+        }
+        if let Some(q) = p.partition_at(here.0, here.1) {
+            self.entered.insert(q.id);
         }
         let mut out = Vec::new();
         let mut failed = false;
@@ -411,6 +424,12 @@ impl Explorer {
                 .params
                 .utility
                 .select_random(&mut p, &eligible, &mut self.rng),
+            Strategy::Frontier => {
+                let entered = &self.entered;
+                let frontier = |id: PartitionId| eligible(id) && !entered.contains(&id);
+                select_frontier(&self.params.utility, &mut p, graph, here, &frontier)
+                    .or_else(|| self.params.utility.select_target(&mut p, &eligible))
+            }
         };
         let Some(selection) = selection else {
             // Everything reachable is tabu: forget the tabu, try again next step.
@@ -504,6 +523,34 @@ impl Explorer {
         };
         Some(ExploreOutput::Goal(MotionGoal::Waypoints(route)))
     }
+}
+
+/// The frontier rule: decays the counters as the others do, then picks
+/// the `frontier` partition with the shortest planned path from `here`
+/// (ties: the lower id). `None` if no frontier partition can be planned to.
+fn select_frontier(
+    utility: &ExplorationUtility,
+    p: &mut Partitioning,
+    graph: &crate::map::TopologicalGraph,
+    here: Point,
+    frontier: &dyn Fn(PartitionId) -> bool,
+) -> Option<Selection> {
+    let candidates: Vec<PartitionId> = p
+        .free_partitions()
+        .map(|q| q.id)
+        .filter(|&id| frontier(id))
+        .collect();
+    let (target, _) = candidates
+        .into_iter()
+        .filter_map(|id| Some((id, shortest_path(p, graph, here, id).ok()?.cost)))
+        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))?;
+    p.decay_visits(utility.lambda);
+    let visits = p.get(target)?.visits;
+    Some(Selection {
+        target,
+        utility: utility.utility(visits),
+        mean_utility: utility.mean_utility(p)?,
+    })
 }
 
 /// The explore actor's channel ends (the same for every generation).
@@ -622,5 +669,48 @@ mod bounded_curve_tests {
         assert_eq!(curve.first().map(|p| p[0]), Some(0.0));
         assert_eq!(curve.last().map(|p| p[0]), Some(99_999.0));
         assert!(curve.windows(2).all(|w| w[1][0] > w[0][0]));
+    }
+}
+
+#[cfg(test)]
+mod frontier_tests {
+    use super::*;
+    use crate::map::TopologicalGraph;
+
+    /// In the room around the block, the frontier rule takes the nearest
+    /// partition the robot has not been in, never one it has, and none
+    /// once every partition was entered.
+    #[test]
+    fn the_frontier_is_the_nearest_partition_never_entered() {
+        let mut p = crate::map::fixtures::room();
+        let graph = TopologicalGraph::build(&p, 0.3);
+        let utility = ExplorationUtility {
+            lambda: 0.9,
+            k: 2.0,
+        };
+        let here = (0.5, 0.5);
+        let start = p.partition_at(here.0, here.1).expect("free").id;
+        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        assert!(free.len() >= 4, "a ring of free partitions");
+        // Only the robot's own partition entered: the target is another
+        // one, and the nearest by plan among those.
+        let entered = [start];
+        let frontier = |id: PartitionId| !entered.contains(&id);
+        let chosen =
+            select_frontier(&utility, &mut p.clone(), &graph, here, &frontier).expect("a frontier");
+        assert_ne!(chosen.target, start);
+        let cost = |id| shortest_path(&p, &graph, here, id).expect("planned").cost;
+        for &id in free.iter().filter(|&&id| id != start) {
+            assert!(
+                cost(chosen.target) <= cost(id),
+                "{} is nearer than {}",
+                id,
+                chosen.target
+            );
+        }
+        assert!(chosen.utility.is_finite() && chosen.mean_utility.is_finite());
+        // Everything entered: no frontier.
+        let none = |_: PartitionId| false;
+        assert!(select_frontier(&utility, &mut p, &graph, here, &none).is_none());
     }
 }

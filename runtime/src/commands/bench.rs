@@ -845,6 +845,7 @@ fn explorer_colour(e: ExploreStrategy) -> &'static str {
     match e {
         ExploreStrategy::Active => "#1f5fbf",
         ExploreStrategy::Random => "#d0651a",
+        ExploreStrategy::Frontier => "#2e9e4a",
     }
 }
 

@@ -62,6 +62,9 @@ pub enum ExploreStrategy {
     Active,
     /// A random walk.
     Random,
+    /// The nearest free partition never entered (frontier exploration,
+    /// Yamauchi 1997).
+    Frontier,
 }
 
 impl From<ExploreStrategy> for Strategy {
@@ -69,6 +72,7 @@ impl From<ExploreStrategy> for Strategy {
         match e {
             ExploreStrategy::Active => Strategy::Active,
             ExploreStrategy::Random => Strategy::Random,
+            ExploreStrategy::Frontier => Strategy::Frontier,
         }
     }
 }
