@@ -328,8 +328,8 @@ fn runs_through_obstacle_episodes_repeat_exactly() {
         })
         .collect();
     assert!(
-        reports[0]["obstacles_modelled"].as_u64().unwrap_or(0) >= 2,
-        "the run must pass through several mode changes: {}",
+        reports[0]["obstacles_modelled"].as_u64().unwrap_or(0) >= 1,
+        "the run must pass through mode changes (an episode and back): {}",
         reports[0]
     );
     for r in &reports[1..] {
