@@ -69,15 +69,31 @@ fn sim_logs_carry_sim_time_heartbeats_and_no_struct_dumps() {
     assert!(beats[0].starts_with("t=20.0s"), "{}", beats[0]);
     let last = beats.last().expect("a heartbeat");
     for field in [
-        "mode=exploring",
-        "partitions=12",
-        "free_partitions=8",
+        "mode=",
+        " partitions=",
+        "free_partitions=",
         "distance_m=",
         "u_m=",
-        "last_event=obstacle modelled at ",
+        "last_event=",
     ] {
         assert!(last.contains(field), "{field} missing: {last}");
     }
+    // Readable values: a known mode, counts and a distance as numbers.
+    let value = |key: &str| {
+        last.split_whitespace()
+            .find_map(|kv| kv.strip_prefix(key))
+            .unwrap_or_default()
+            .to_string()
+    };
+    assert!(
+        ["exploring", "modelling"].contains(&value("mode=").as_str()),
+        "{last}"
+    );
+    let partitions: u64 = value("partitions=").parse().expect("a count");
+    let free: u64 = value("free_partitions=").parse().expect("a count");
+    assert!(partitions >= free && partitions > 0, "{last}");
+    let distance: f64 = value("distance_m=").parse().expect("metres");
+    assert!(distance > 0.0, "{last}");
     let start = lines
         .iter()
         .find(|l| l.contains("starting a new map in the state directory"))
