@@ -36,12 +36,17 @@ pub enum Command {
     Bench(commands::bench::BenchArgs),
     /// Exports a learned map: ROS map_server PGM + YAML, or GeoJSON.
     Export(commands::export::ExportArgs),
+    /// Runs the learner again on a recording (`--record`): the same map from a sim's recording.
+    Replay(commands::replay::ReplayArgs),
 }
 
 impl Command {
     /// Whether the command sets up logging itself (from its config's `[log]`).
     pub fn configures_logging(&self) -> bool {
-        matches!(self, Command::Run(_) | Command::Sim(_) | Command::Bench(_))
+        matches!(
+            self,
+            Command::Run(_) | Command::Sim(_) | Command::Bench(_) | Command::Replay(_)
+        )
     }
 
     /// Runs the command.
@@ -57,6 +62,7 @@ impl Command {
             Command::Worlds(a) => commands::worlds::execute(a),
             Command::Bench(a) => commands::bench::execute(a),
             Command::Export(a) => commands::export::execute(a),
+            Command::Replay(a) => commands::replay::execute(a),
         }
     }
 }

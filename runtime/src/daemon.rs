@@ -123,6 +123,9 @@ pub struct Observers {
     /// Publish the map snapshots on this `watch` instead of a private one,
     /// so that the caller can sample the learned map as it grows.
     pub snapshots: Option<watch::Sender<Option<MapSnapshot>>>,
+    /// Record the run (`--record`): the driver's frames and commands, the
+    /// modes, causes, outcomes and map changes (see [`crate::record`]).
+    pub record: Option<cogmap_replay::RecordHandle>,
 }
 
 /// The modelling figures the cause tap counts.
@@ -300,6 +303,16 @@ pub async fn run_with(
     run_options: RunOptions,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RunSummary, CommandError> {
+    run_recorded(config, run_options, None, shutdown).await
+}
+
+/// [`run_with`], recording the run to `record` when given (`--record`).
+pub async fn run_recorded(
+    config: Config,
+    run_options: RunOptions,
+    record: Option<cogmap_replay::RecordHandle>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<RunSummary, CommandError> {
     let model = config.robot_model()?;
     let options = LoopOptions {
         learning: true,
@@ -341,7 +354,10 @@ pub async fn run_with(
         driver,
         faults,
         options,
-        Observers::default(),
+        Observers {
+            record,
+            ..Observers::default()
+        },
         service,
         shutdown,
     )
@@ -475,6 +491,17 @@ async fn supervise_in(
 ) -> Result<RunSummary, CommandError> {
     let store = state.store.clone();
     let journal = Journal::new();
+    // The recording's time origin: the driver's, as near as the runtime can tell.
+    let record_start = tokio::time::Instant::now();
+    let record = observers.record;
+    let driver: Box<dyn RobotDriver> = match &record {
+        Some(r) => Box::new(crate::record::RecordingDriver::new(
+            driver,
+            r.clone(),
+            record_start,
+        )),
+        None => driver,
+    };
     let (handle, driver_actor) = driver_actor::spawn(driver, journal.clone());
     let (frames_tx, _) = broadcast::channel::<SensorFrame>(FRAME_BUFFER);
     // Explore sends goals; the sender kept here is for boundary-follow and
@@ -499,6 +526,7 @@ async fn supervise_in(
         None => watch::channel::<Option<MapSnapshot>>(None),
     };
     let heartbeat_snapshots = snapshots_rx.clone();
+    let tap_snapshots = snapshots_rx.clone();
     let obstacles_modelled = Arc::new(AtomicU32::new(0));
     let utility_curve = Arc::new(std::sync::Mutex::new(Vec::<[f64; 2]>::new()));
 
@@ -521,6 +549,7 @@ async fn supervise_in(
         counts.clone(),
         last_event.clone(),
         journal.clone(),
+        record.clone().map(|r| (r, record_start)),
     );
 
     let poll = poll_period(config.rates.sensor_poll_hz);
@@ -698,6 +727,9 @@ async fn supervise_in(
         notifier.clone(),
         heartbeat_stop.clone(),
     ));
+    let record_taps = record.clone().map(|r| {
+        crate::record::spawn_taps(r, record_start, supervisor.mode(), tap_snapshots)
+    });
     let stop = CancellationToken::new();
     // The supervisor runs in its own task so that even a bug in it (a
     // panic) comes back here as a `JoinError`, and the robot still gets
@@ -715,6 +747,26 @@ async fn supervise_in(
     };
     heartbeat_stop.cancel();
     let _ = heartbeat_task.await;
+    if let Some(taps) = record_taps {
+        taps.abort();
+    }
+    if let Some(r) = &record {
+        let (run_time, end) = match &joined {
+            Ok(o) => (
+                o.run_time,
+                match o.end {
+                    End::Shutdown => "shutdown",
+                    End::Escalated { .. } => "escalated",
+                },
+            ),
+            Err(_) => (record_start.elapsed(), "supervisor-failed"),
+        };
+        r.end(
+            cogmap_replay::schema::nanos(record_start.elapsed()),
+            cogmap_replay::schema::nanos(run_time),
+            end,
+        );
+    }
     let outcome = match joined {
         Ok(outcome) => outcome,
         Err(e) => {
@@ -774,10 +826,14 @@ fn cause_tap(
     counts: Arc<std::sync::Mutex<CauseCounts>>,
     last_event: LastEvent,
     journal: Journal,
+    record: Option<(cogmap_replay::RecordHandle, tokio::time::Instant)>,
 ) -> (mpsc::Sender<ModeCause>, tokio::task::JoinHandle<()>) {
     let (tx, mut rx) = mpsc::channel::<ModeCause>(CAUSE_BUFFER);
     let task = tokio::spawn(async move {
         while let Some(cause) = rx.recv().await {
+            if let Some((r, start)) = &record {
+                crate::record::record_cause(r, *start, &cause);
+            }
             let what = match EpisodeOutcome::of_cause(&cause) {
                 None => "incoherency".to_string(),
                 Some(EpisodeOutcome::Modelled) => "obstacle modelled".to_string(),

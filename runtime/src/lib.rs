@@ -18,6 +18,7 @@
 //! - [`service`]: sd-notify (READY, STATUS, WATCHDOG, STOPPING), the watchdog's
 //!   liveness rule and the heartbeat line.
 //! - [`output`]: stdout, stderr and output files, never panicking.
+//! - [`record`]: `--record`'s taps on the runtime's channels (MCAP through `cogmap-replay`).
 
 #![warn(missing_docs)]
 
@@ -33,6 +34,7 @@ pub mod logging;
 pub mod mode;
 pub mod output;
 pub mod persist;
+pub mod record;
 pub mod restart;
 pub mod service;
 pub mod supervisor;

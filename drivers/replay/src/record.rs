@@ -77,6 +77,14 @@ struct Queued {
     encode: Encode,
 }
 
+/// What travels on the queue.
+enum Item {
+    /// A message to write.
+    Message(Queued),
+    /// Finish the file now, even while handles are still alive.
+    Close,
+}
+
 /// What a finished recording holds.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize)]
 pub struct RecordStats {
@@ -97,7 +105,7 @@ pub struct RecordStats {
 /// The sending end, cheap to clone; every send is non-blocking.
 #[derive(Clone)]
 pub struct RecordHandle {
-    tx: SyncSender<Queued>,
+    tx: SyncSender<Item>,
     dropped: Arc<AtomicU64>,
 }
 
@@ -129,7 +137,7 @@ impl RecordHandle {
             t_ns,
             encode: Box::new(encode),
         };
-        match self.tx.try_send(queued) {
+        match self.tx.try_send(Item::Message(queued)) {
             Ok(()) => {}
             Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
                 self.dropped.fetch_add(1, Ordering::Relaxed);
@@ -230,14 +238,17 @@ impl Recorder {
         self.handle.clone()
     }
 
-    /// Closes the queue (every handle must be gone, or the thread waits for
-    /// them), writes what is queued and the summary, and joins the thread.
+    /// Writes what is queued and the summary, and joins the thread; later
+    /// sends from handles still alive are dropped (and counted).
     pub fn finish(mut self) -> RecordStats {
         self.close()
     }
 
     fn close(&mut self) -> RecordStats {
-        self.handle = None;
+        if let Some(handle) = self.handle.take() {
+            // Behind whatever is queued; waits only for the thread to drain.
+            let _ = handle.tx.send(Item::Close);
+        }
         let mut stats = match self.thread.take().map(JoinHandle::join) {
             Some(Ok(stats)) => stats,
             Some(Err(_)) => RecordStats {
@@ -420,7 +431,7 @@ impl Part {
 /// The thread's loop: encode, bound, write; finish the last part when the
 /// queue closes.
 fn write_loop(
-    rx: Receiver<Queued>,
+    rx: Receiver<Item>,
     first: Part,
     base: PathBuf,
     options: RecordOptions,
@@ -434,7 +445,11 @@ fn write_loop(
     let mut k = 0u32;
     let start = session.started_unix_ns;
     let limit = options.max_bytes.saturating_sub(SUMMARY_RESERVE);
-    for queued in rx {
+    for item in rx {
+        let queued = match item {
+            Item::Message(q) => q,
+            Item::Close => break,
+        };
         let Some(current) = part.as_mut() else {
             stats.dropped_at_limit += 1;
             continue;

@@ -544,6 +544,7 @@ fn execute_one(
             learning: true,
             inject_panic: Vec::new(),
             progress: false,
+            record: None,
         };
         let runtime = build_runtime(false)?;
         runtime.block_on(run_batch(&config, &options))
@@ -1141,6 +1142,7 @@ mod tests {
 
     fn report(error: f64, coverage: f64, t90: Option<f64>) -> SimReport {
         SimReport {
+            recording: None,
             world: "w".into(),
             robot: "khepera".into(),
             seed: 1,

@@ -6,6 +6,7 @@ pub mod eval_network;
 pub mod export;
 pub mod ideal;
 pub mod render;
+pub mod replay;
 pub mod run;
 pub mod sim;
 pub mod train;

@@ -39,6 +39,9 @@ pub struct RunArgs {
     /// injection: only the service watchdog notices); repeatable.
     #[arg(long = "inject-stall", value_name = "ACTOR@SECONDS")]
     pub inject_stall: Vec<crate::fault::Injection>,
+    /// `--record FILE.mcap` and its bounds.
+    #[command(flatten)]
+    pub record: crate::record::RecordArgs,
 }
 
 /// The configuration of a command: the file given, or the embedded default.
@@ -110,10 +113,15 @@ impl Termination {
 /// Runs `cogmap run`.
 pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
     let config = load_config(args.config.as_deref())?;
+    args.record.options()?;
     logging::init(&config.log)?;
     let runtime = build_runtime(config.sim.real_time)?;
     let paused = !config.sim.real_time;
-    runtime.block_on(async {
+    let recorder = args
+        .record
+        .start("run", &config, "active", !args.fresh)?;
+    let record = recorder.as_ref().and_then(|r| r.handle());
+    let result = runtime.block_on(async {
         if paused {
             logging::start_sim_clock();
         }
@@ -126,7 +134,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
             notify: true,
         };
         let notifier = Notifier::from_env();
-        let summary = daemon::run_with(config, options, async {
+        let summary = daemon::run_recorded(config, options, record, async {
             termination.wait().await;
             notifier.stopping();
         })
@@ -140,5 +148,11 @@ pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
             "cogmap run finished"
         );
         Ok(())
-    })
+    });
+    // Closed on every way out of the run, a failure included.
+    if let (Some(recorder), Some(path)) = (recorder, &args.record.record) {
+        let stats = recorder.finish();
+        tracing::info!("{}", crate::record::stats_line(path, &stats));
+    }
+    result
 }

@@ -110,6 +110,9 @@ pub struct SimArgs {
     /// daemon's map is never touched.
     #[arg(long, value_name = "DIR")]
     pub state_dir: Option<PathBuf>,
+    /// `--record FILE.mcap` and its bounds.
+    #[command(flatten)]
+    pub record: crate::record::RecordArgs,
 }
 
 /// What a batch run needs beyond the configuration.
@@ -127,6 +130,8 @@ pub struct BatchOptions {
     pub inject_panic: Vec<Injection>,
     /// Show a progress bar (only drawn on a terminal).
     pub progress: bool,
+    /// Record the run (`--record`).
+    pub record: Option<cogmap_replay::RecordHandle>,
 }
 
 /// The JSON report (docs/architecture.md §5 field names and units).
@@ -180,6 +185,10 @@ pub struct SimReport {
     pub partitions_over_p_min: f64,
     /// Simulated time over wall time.
     pub speedup: f64,
+    /// What `--record` wrote (absent without it): files, messages per
+    /// channel, drops.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording: Option<cogmap_replay::RecordStats>,
 }
 
 /// A figure at 50, 90 and 95 % coverage; `null` where coverage never got there.
@@ -351,6 +360,7 @@ pub async fn run_batch_until(
         },
         Observers {
             snapshots: Some(snapshots_tx),
+            record: options.record.clone(),
         },
         end,
     )
@@ -390,6 +400,7 @@ pub async fn run_batch_until(
         p_min: figures.p_min as u32,
         partitions_over_p_min: figures.p_over_p_min,
         speedup: sim_time_s / wall_time_s.max(1e-9),
+        recording: None,
     };
     let interrupted = interrupted.lock().ok().and_then(|s| *s);
     Ok(BatchRun {
@@ -598,14 +609,16 @@ pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError>
         learning: true,
         inject_panic: args.inject_panic.clone(),
         progress: true,
+        record: None,
     };
     Ok((config, options))
 }
 
 /// Runs `cogmap sim`.
 pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
-    let (mut config, options) = configure(args)?;
+    let (mut config, mut options) = configure(args)?;
     super::ideal::check_outputs(&args.report, &args.svg)?;
+    args.record.options()?;
     logging::init(&config.log)?;
     // Never a daemon's state by accident (docs/architecture.md §5).
     let _temp_state = match explicit_state_dir(args, &config) {
@@ -619,13 +632,28 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
             Some(temp)
         }
     };
+    let explorer = match options.explorer {
+        ExploreStrategy::Active => "active",
+        ExploreStrategy::Random => "random",
+    };
+    let recorder = args.record.start("sim", &config, explorer, false)?;
+    options.record = recorder.as_ref().and_then(|r| r.handle());
     let runtime = build_runtime(false)?;
     let run = runtime.block_on(async {
         // Every log line of the run carries the simulated time.
         logging::start_sim_clock();
         let termination = super::run::Termination::install()?;
         run_batch_until(&config, &options, termination.wait()).await
-    })?;
+    });
+    options.record = None;
+    // Closed on every way out of the run, an error included.
+    let recording = recorder.map(|r| r.finish());
+    let mut run = run?;
+    let record_line = match (&recording, &args.record.record) {
+        (Some(stats), Some(path)) => Some(crate::record::stats_line(path, stats)),
+        _ => None,
+    };
+    run.report.recording = recording;
     let r = &run.report;
     let summary_line = format!(
         "cogmap sim: {} / {} / seed {}: {:.1} sim s in {:.2} wall s ({:.0}x), {:.2} m travelled, \
@@ -668,6 +696,9 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
     }
     // Last, so a closed stdout loses only the summary line, not the files.
     crate::output::stdout(&(summary_line + "\n"))?;
+    if let Some(line) = record_line {
+        crate::output::stdout(&(line + "\n"))?;
+    }
     // A signal → exit 128 + N, escalation → exit 70 (after the report is
     // written); a failed final stop or persist → exit 1.
     if let Some((signal, number)) = run.interrupted {
