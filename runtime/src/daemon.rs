@@ -727,9 +727,9 @@ async fn supervise_in(
         notifier.clone(),
         heartbeat_stop.clone(),
     ));
-    let record_taps = record.clone().map(|r| {
-        crate::record::spawn_taps(r, record_start, supervisor.mode(), tap_snapshots)
-    });
+    let record_taps = record
+        .clone()
+        .map(|r| crate::record::spawn_taps(r, record_start, supervisor.mode(), tap_snapshots));
     let stop = CancellationToken::new();
     // The supervisor runs in its own task so that even a bug in it (a
     // panic) comes back here as a `JoinError`, and the robot still gets

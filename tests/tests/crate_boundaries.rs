@@ -11,8 +11,14 @@ use std::process::Command;
 use serde_json::Value;
 
 /// Crates the learner must not reach: they hold worlds, true poses, sensor
-/// noise, or the evaluation that reads them.
-const FORBIDDEN: &[&str] = &["cogmap-sim", "cogmap-khepera", "cogmap-runtime"];
+/// noise, the evaluation that reads them, or the replay driver (the
+/// learner must not know whether its frames are live or replayed).
+const FORBIDDEN: &[&str] = &[
+    "cogmap-sim",
+    "cogmap-khepera",
+    "cogmap-replay",
+    "cogmap-runtime",
+];
 
 fn workspace_root() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))

@@ -145,7 +145,10 @@ impl Recording {
         }
         let session = session.ok_or_else(|| ReplayError::Invalid {
             path: path.to_path_buf(),
-            message: format!("no {} message (not a cogmap recording?)", Topic::Session.name()),
+            message: format!(
+                "no {} message (not a cogmap recording?)",
+                Topic::Session.name()
+            ),
         })?;
         Ok(Recording {
             files,
@@ -157,12 +160,16 @@ impl Recording {
         })
     }
 
-    /// The recorded run's length: the end message's run time, else the
-    /// last frame's time.
+    /// The recorded run's length: the end message's run time, else just
+    /// past the last frame's time (so that the last frame is replayed).
     pub fn run_time(&self) -> Duration {
         match &self.end {
             Some(end) => Duration::from_nanos(end.run_time_ns),
-            None => self.frames.last().map(|f| f.t).unwrap_or_default(),
+            None => self
+                .frames
+                .last()
+                .map(|f| f.t + Duration::from_nanos(1))
+                .unwrap_or_default(),
         }
     }
 }
@@ -270,7 +277,11 @@ impl ReplayDriver {
         let now = self.start.elapsed();
         let sent = CommandMsg::new(now, cmd, stop);
         let expected = self.commands.pop_front();
-        let mut check = self.progress.check.lock().unwrap_or_else(|e| e.into_inner());
+        let mut check = self
+            .progress
+            .check
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         check.sent += 1;
         match expected {
             Some(e) if e == sent => check.matching += 1,
@@ -362,8 +373,7 @@ mod tests {
     fn a_recording_reads_back_with_every_frame() {
         let dir = temp("roundtrip");
         let path = dir.join("run.mcap");
-        let recorder =
-            Recorder::start(&path, RecordOptions::default(), session()).expect("starts");
+        let recorder = Recorder::start(&path, RecordOptions::default(), session()).expect("starts");
         let handle = recorder.handle().expect("handle");
         for i in 0..100 {
             let f = frame(i);
@@ -405,9 +415,17 @@ mod tests {
         }
         let rec = Recording::open(&path).expect("reads every part");
         assert_eq!(rec.files.len(), 3);
+        assert!(rec.end.is_none(), "the end fell beyond the bound");
+        assert_eq!(
+            rec.run_time(),
+            rec.frames[rec.frames.len() - 1].t + Duration::from_nanos(1)
+        );
         let written = stats.messages.get("/robot/frame").copied().unwrap_or(0);
         assert_eq!(rec.frames.len() as u64, written);
-        assert_eq!(rec.frames[..], (0..written).map(frame).collect::<Vec<_>>()[..]);
+        assert_eq!(
+            rec.frames[..],
+            (0..written).map(frame).collect::<Vec<_>>()[..]
+        );
         let _ = std::fs::remove_dir_all(dir);
     }
 

@@ -139,7 +139,8 @@ fn odometry_distance(recording: &Recording) -> f64 {
 /// Runs `cogmap replay`.
 pub fn execute(args: &ReplayArgs) -> Result<(), CommandError> {
     super::ideal::check_outputs(&args.report, &args.svg)?;
-    let recording = Recording::open(&args.recording).map_err(|e| CommandError::Input(e.to_string()))?;
+    let recording =
+        Recording::open(&args.recording).map_err(|e| CommandError::Input(e.to_string()))?;
     let mut config = configure(args, &recording)?;
     logging::init(&config.log)?;
     let _temp_state = match &args.state_dir {
@@ -165,9 +166,8 @@ pub fn execute(args: &ReplayArgs) -> Result<(), CommandError> {
         logging::start_sim_clock();
         let termination = super::run::Termination::install()?;
         // Made where `cogmap sim` makes its simulator: the clocks agree.
-        let driver = ReplayDriver::new(&recording, model.clone()).map_err(|e| {
-            CommandError::Input(format!("{}: {e}", args.recording.display()))
-        })?;
+        let driver = ReplayDriver::new(&recording, model.clone())
+            .map_err(|e| CommandError::Input(format!("{}: {e}", args.recording.display())))?;
         let progress = driver.progress();
         let start = tokio::time::Instant::now();
         let interrupted = std::sync::Mutex::new(None);

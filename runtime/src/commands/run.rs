@@ -117,9 +117,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
     logging::init(&config.log)?;
     let runtime = build_runtime(config.sim.real_time)?;
     let paused = !config.sim.real_time;
-    let recorder = args
-        .record
-        .start("run", &config, "active", !args.fresh)?;
+    let recorder = args.record.start("run", &config, "active", !args.fresh)?;
     let record = recorder.as_ref().and_then(|r| r.handle());
     let result = runtime.block_on(async {
         if paused {
