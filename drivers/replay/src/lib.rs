@@ -179,12 +179,19 @@ impl Recording {
 pub struct CommandCheck {
     /// Commands (stops included) the replayed learner sent.
     pub sent: u64,
-    /// Of those, equal to the recorded command at the same place and time.
+    /// Of those, equal to the recorded command at the same place in the
+    /// sequence (the same speeds, stop or not), sent within
+    /// [`COMMAND_TIME_TOLERANCE`] of its recorded time (a replayed `sim`
+    /// recording's commands come at exactly the recorded times; a real-time
+    /// recording's came with the scheduler's jitter).
     pub matching: u64,
     /// The time (s since the start) of the first command that differed,
     /// if one did.
     pub first_mismatch_s: Option<f64>,
 }
+
+/// How far from its recorded time a replayed command may come and still match.
+pub const COMMAND_TIME_TOLERANCE: Duration = Duration::from_millis(50);
 
 /// What a [`ReplayDriver`] shares with its owner while it runs.
 #[derive(Debug, Default)]
@@ -284,7 +291,14 @@ impl ReplayDriver {
             .unwrap_or_else(|e| e.into_inner());
         check.sent += 1;
         match expected {
-            Some(e) if e == sent => check.matching += 1,
+            Some(e)
+                if e.v == sent.v
+                    && e.omega == sent.omega
+                    && e.stop == sent.stop
+                    && e.t_ns.abs_diff(sent.t_ns) <= schema::nanos(COMMAND_TIME_TOLERANCE) =>
+            {
+                check.matching += 1
+            }
             _ => {
                 check.first_mismatch_s.get_or_insert(now.as_secs_f64());
             }
