@@ -5,7 +5,8 @@
 //!   queue is full the message is dropped and counted
 //!   ([`RecordStats::dropped`], also in the `/cogmap/end` message). The
 //!   queue holds [`QUEUE`] messages; JSON encoding and file I/O happen on
-//!   the recorder's thread.
+//!   the recorder's thread, which drains the queue every few milliseconds
+//!   rather than waiting on it, so that a send never has to wake it.
 //! - **Bounded.** Each file stays under [`RecordOptions::max_bytes`]: before
 //!   a message would take the file past it (less a reserve for the summary
 //!   section), the file is finished and the recording continues in the next
@@ -26,7 +27,7 @@ use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
@@ -37,6 +38,9 @@ use crate::ReplayError;
 
 /// Messages that may wait for the recorder's thread before new ones are dropped.
 pub const QUEUE: usize = 1 << 16;
+/// How long the recorder's thread sleeps when the queue is empty (the
+/// queue holds far more than a run produces in this time).
+const POLL: std::time::Duration = std::time::Duration::from_millis(5);
 /// Bytes each file keeps free for its summary section (schemas, channels,
 /// statistics, chunk and metadata indexes are written again at the end).
 const SUMMARY_RESERVE: u64 = 24 * 1024;
@@ -445,10 +449,16 @@ fn write_loop(
     let mut k = 0u32;
     let start = session.started_unix_ns;
     let limit = options.max_bytes.saturating_sub(SUMMARY_RESERVE);
-    for item in rx {
-        let queued = match item {
-            Item::Message(q) => q,
-            Item::Close => break,
+    loop {
+        // Polled, never a blocking `recv`: a sender then never has to wake
+        // a parked thread (a futex call per message on the runtime's thread).
+        let queued = match rx.try_recv() {
+            Ok(Item::Message(q)) => q,
+            Ok(Item::Close) | Err(TryRecvError::Disconnected) => break,
+            Err(TryRecvError::Empty) => {
+                std::thread::sleep(POLL);
+                continue;
+            }
         };
         let Some(current) = part.as_mut() else {
             stats.dropped_at_limit += 1;
