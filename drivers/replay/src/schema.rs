@@ -249,7 +249,7 @@ pub struct SessionMsg {
     pub config_toml: String,
     /// The directory its relative robot and world paths resolve against.
     pub base_dir: Option<String>,
-    /// The exploration strategy (`active` or `random`).
+    /// The exploration strategy, by its `--explorer` name (`active`, `random`, …).
     pub explorer: String,
     /// Whether the run resumed a persisted map (a replay always starts empty).
     pub resumed: bool,

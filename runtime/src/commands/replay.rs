@@ -28,7 +28,7 @@ use cogmap_replay::{CommandCheck, Recording, ReplayDriver};
 use serde::Serialize;
 
 use crate::commands::run::build_runtime;
-use crate::commands::sim::{ModellingCounts, TempStateDir};
+use crate::commands::sim::{ExploreStrategy, ModellingCounts, TempStateDir};
 use crate::daemon::{self, LoopOptions, Observers};
 use crate::error::CommandError;
 use crate::evaluation::picture::{render_svg, Picture};
@@ -155,10 +155,16 @@ pub fn execute(args: &ReplayArgs) -> Result<(), CommandError> {
         }
     };
     let model = config.robot_model()?;
-    let strategy = match recording.session.explorer.as_str() {
-        "random" => Strategy::Random,
-        _ => Strategy::Active,
-    };
+    let strategy: Strategy =
+        <ExploreStrategy as clap::ValueEnum>::from_str(&recording.session.explorer, false)
+            .map_err(|_| {
+                CommandError::Input(format!(
+                    "{}: the recorded explorer {:?} is not one this cogmap knows",
+                    args.recording.display(),
+                    recording.session.explorer
+                ))
+            })?
+            .into();
     let duration = recording.run_time();
     let wall = std::time::Instant::now();
     let runtime = build_runtime(false)?;

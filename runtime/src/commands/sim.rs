@@ -632,11 +632,10 @@ pub fn execute(args: &SimArgs) -> Result<(), CommandError> {
             Some(temp)
         }
     };
-    let explorer = match options.explorer {
-        ExploreStrategy::Active => "active",
-        ExploreStrategy::Random => "random",
-    };
-    let recorder = args.record.start("sim", &config, explorer, false)?;
+    let explorer = clap::ValueEnum::to_possible_value(&options.explorer)
+        .map(|v| v.get_name().to_string())
+        .unwrap_or_default();
+    let recorder = args.record.start("sim", &config, &explorer, false)?;
     options.record = recorder.as_ref().and_then(|r| r.handle());
     let runtime = build_runtime(false)?;
     let run = runtime.block_on(async {
