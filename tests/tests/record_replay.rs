@@ -9,7 +9,9 @@
 //! 3. a tiny `--record-max-mb` rotates into bounded files and then stops,
 //!    and the cut-off recording still replays;
 //! 4. a corrupt recording or a bad bound is refused with exit 2, naming the
-//!    file or the flag.
+//!    file or the flag;
+//! 5. a run stopped by SIGINT leaves a whole recording that replays to the
+//!    same map.
 //!
 //! The Python reader is installed by `.ci/run` (`pip install --user mcap`);
 //! without it the reader check is skipped with a note, except under CI
@@ -232,5 +234,46 @@ fn a_corrupt_recording_and_a_bad_bound_are_refused() {
     ]);
     assert_eq!(run.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&run.stderr).contains("--record-max-mb"));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// A run stopped by SIGINT still leaves a whole recording (its end message
+/// and summary written on the way out), and every frame it read is
+/// replayed: the same map, every command as recorded.
+#[test]
+fn a_run_stopped_by_a_signal_leaves_a_whole_recording() {
+    use nix::sys::signal::{kill, Signal};
+    use nix::unistd::Pid;
+    let dir = scratch_dir("record-signal");
+    let (recording, state) = (dir.join("cut.mcap"), dir.join("sim-state"));
+    let child = Command::new(cogmap_tests::cogmap_binary())
+        .args(["sim", "--duration", "100000", "--state-dir", path(&state)])
+        .args(["--record", path(&recording)])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("cogmap starts");
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let pid = Pid::from_raw(i32::try_from(child.id()).expect("a pid"));
+    kill(pid, Signal::SIGINT).expect("SIGINT sent");
+    let status = child.wait_with_output().expect("cogmap ends").status;
+    assert_eq!(status.code(), Some(130), "a sim ended by SIGINT exits 130");
+    let report = dir.join("replay.json");
+    cogmap_ok(&[
+        "replay",
+        path(&recording),
+        "--state-dir",
+        path(&dir.join("replay-state")),
+        "--report",
+        path(&report),
+    ]);
+    let r = json_file(&report);
+    assert_eq!(r["recording_complete"], true, "{r}");
+    assert_eq!(r["frames_replayed"], r["frames_recorded"], "{r}");
+    assert_eq!(r["commands"]["sent"], r["commands"]["matching"], "{r}");
+    let sim_map = std::fs::read(state.join("map.json")).expect("the sim's map.json");
+    let replay_map =
+        std::fs::read(dir.join("replay-state").join("map.json")).expect("the replay's map.json");
+    assert!(sim_map == replay_map, "the replayed map differs");
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -160,16 +160,19 @@ impl Recording {
         })
     }
 
-    /// The recorded run's length: the end message's run time, else just
-    /// past the last frame's time (so that the last frame is replayed).
+    /// How long a replay runs: the recorded run time (the end message's),
+    /// but at least until just past the last frame, so that every
+    /// recorded frame is replayed (a run stopped by a signal read its last
+    /// frame at the instant it stopped; a cut-off recording has no end).
     pub fn run_time(&self) -> Duration {
+        let past_last = self
+            .frames
+            .last()
+            .map(|f| f.t + Duration::from_nanos(1))
+            .unwrap_or_default();
         match &self.end {
-            Some(end) => Duration::from_nanos(end.run_time_ns),
-            None => self
-                .frames
-                .last()
-                .map(|f| f.t + Duration::from_nanos(1))
-                .unwrap_or_default(),
+            Some(end) => Duration::from_nanos(end.run_time_ns).max(past_last),
+            None => past_last,
         }
     }
 }
