@@ -225,12 +225,17 @@ fn minimal_strategy_carries_identities_counters_and_d() {
 }
 
 /// The goal of issue 4 on the built-in worlds: P ≤ 1.25·p_min with the
-/// paper's rule, P = p_min with `minimal`, error 0 with either.
+/// paper's rule, ≤ 1.1·p_min with `local` (issue 9), P = p_min with
+/// `minimal`, error 0 with each.
 #[test]
 fn builtin_worlds_meet_the_partition_goals() {
     for name in ["lab", "office", "corridor"] {
         let world = World::resolve(name).unwrap();
-        for strategy in [PartitionStrategy::Paper, PartitionStrategy::Minimal] {
+        for strategy in [
+            PartitionStrategy::Paper,
+            PartitionStrategy::Local,
+            PartitionStrategy::Minimal,
+        ] {
             let params = PartitionParams {
                 strategy,
                 universe_margin: 0.1,
@@ -243,6 +248,14 @@ fn builtin_worlds_meet_the_partition_goals() {
                 PartitionStrategy::Paper => {
                     assert!(
                         e.partitions as f64 <= 1.25 * e.p_min as f64,
+                        "{name}: P = {} p_min = {}",
+                        e.partitions,
+                        e.p_min
+                    )
+                }
+                PartitionStrategy::Local => {
+                    assert!(
+                        e.partitions as f64 <= 1.1 * e.p_min as f64,
                         "{name}: P = {} p_min = {}",
                         e.partitions,
                         e.p_min

@@ -87,6 +87,18 @@ impl NegativeExperiences {
             .map(|(&(a, b), &boundary)| NegativeExperience { a, b, boundary })
     }
 
+    /// The entries involving `id`, as (partner, segment), ordered by partner.
+    pub fn involving(
+        &self,
+        id: PartitionId,
+    ) -> impl Iterator<Item = (PartitionId, AxisSegment)> + '_ {
+        self.partners
+            .get(&id)
+            .into_iter()
+            .flatten()
+            .filter_map(move |&p| self.entries.get(&key(id, p)).map(|&seg| (p, seg)))
+    }
+
     /// Removes and returns every entry involving `id`, as (partner, segment).
     pub fn take_involving(&mut self, id: PartitionId) -> Vec<(PartitionId, AxisSegment)> {
         let Some(partners) = self.partners.remove(&id) else {

@@ -43,6 +43,15 @@ use super::grid::{coord_index, sorted_unique, CellGrid};
 use super::negative::NegativeExperiences;
 use super::{minimal, MapError};
 
+/// Rings of neighbours around the touched partitions that the `local`
+/// strategy re-partitions with them.
+const LOCAL_RINGS: usize = 2;
+/// Rounds of `local` re-partitioning one update may take.
+const LOCAL_ROUNDS: usize = 8;
+/// Rings stop growing once the region holds this many partitions (the
+/// grid of a region of n partitions has up to (2n)² cells).
+const LOCAL_MAX_REGION: usize = 64;
+
 /// A partition's stable identity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(transparent)]
@@ -133,6 +142,8 @@ pub struct InsertReport {
     pub splits: usize,
     /// Merges of redundant partitions.
     pub merges: usize,
+    /// Partitions saved by re-partitioning afterwards (`local`, `minimal`).
+    pub saved: usize,
 }
 
 /// Lookup of partitions by the coordinate of each of their four edges, so
@@ -662,10 +673,17 @@ impl Partitioning {
             }
         }
 
-        report.merges = self.merge_redundant(changed);
-        if self.params.strategy == PartitionStrategy::Minimal {
-            self.repartition_minimal();
+        let mut touched = changed.clone();
+        report.merges = self.merge_redundant(changed, &mut touched);
+        let before = self.parts.len();
+        match self.params.strategy {
+            PartitionStrategy::Paper => {}
+            PartitionStrategy::Minimal => self.repartition_minimal(),
+            PartitionStrategy::Local => {
+                self.repartition_local(touched);
+            }
         }
+        report.saved = before.saturating_sub(self.parts.len());
         Ok(report)
     }
 
@@ -698,8 +716,13 @@ impl Partitioning {
         None
     }
 
-    /// Merges redundant partitions, starting from `worklist`; returns the count.
-    fn merge_redundant(&mut self, mut worklist: BTreeSet<PartitionId>) -> usize {
+    /// Merges redundant partitions, starting from `worklist`; returns the
+    /// count and adds every merged partition's id to `touched`.
+    fn merge_redundant(
+        &mut self,
+        mut worklist: BTreeSet<PartitionId>,
+        touched: &mut BTreeSet<PartitionId>,
+    ) -> usize {
         let mut merges = 0;
         while let Some(id) = worklist.pop_first() {
             if !self.parts.contains_key(&id) {
@@ -728,46 +751,106 @@ impl Partitioning {
             self.remap_negative(b.id, &[keep]);
             worklist.remove(&other);
             worklist.insert(keep);
+            touched.insert(keep);
             merges += 1;
         }
         merges
     }
 
-    /// The `minimal` strategy: every label region re-partitioned into the
-    /// fewest rectangles (D's boundaries between same-label partitions kept
-    /// as walls), identities and counters carried over by overlap.
-    fn repartition_minimal(&mut self) {
-        if self.parts.is_empty() {
-            return;
+    /// The `local` strategy: rounds of [`Self::repartition_region`] over the
+    /// partitions `seeds` touched by an update plus [`LOCAL_RINGS`] rings of
+    /// their neighbours. A round that saves partitions seeds the next with
+    /// the pieces whose rectangles are new (an improvement can open another
+    /// next to it); a round that saves none ends it. Returns the partitions saved.
+    fn repartition_local(&mut self, seeds: BTreeSet<PartitionId>) -> usize {
+        let mut seeds: BTreeSet<PartitionId> = seeds
+            .into_iter()
+            .filter(|id| self.parts.contains_key(id))
+            .collect();
+        let mut saved = 0;
+        for _ in 0..LOCAL_ROUNDS {
+            if seeds.is_empty() {
+                break;
+            }
+            let mut region = seeds.clone();
+            let mut frontier = seeds;
+            for _ in 0..LOCAL_RINGS {
+                if region.len() >= LOCAL_MAX_REGION {
+                    break;
+                }
+                let mut next = BTreeSet::new();
+                for &id in &frontier {
+                    for (n, _) in self.neighbours(id) {
+                        if region.insert(n) {
+                            next.insert(n);
+                        }
+                    }
+                }
+                frontier = next;
+            }
+            let before = self.parts.len();
+            let Some(reshaped) = self.repartition_region(&region) else {
+                break;
+            };
+            let mut touched = reshaped.iter().copied().collect::<BTreeSet<_>>();
+            self.merge_redundant(touched.clone(), &mut touched);
+            saved += before.saturating_sub(self.parts.len());
+            seeds = touched
+                .into_iter()
+                .filter(|id| self.parts.contains_key(id))
+                .collect();
+        }
+        saved
+    }
+
+    /// Re-partitions the union of the partitions `region` (any labels) into
+    /// the fewest rectangles the walls allow — the region's outline, the
+    /// boundaries between labels and D's boundaries between free partitions
+    /// (a failed crossing stays where it was recorded) — if that saves at
+    /// least one partition; otherwise P is left as it was, so a region that
+    /// is already minimal keeps every rectangle and id. Identities, counters
+    /// and D follow the module's rule. Returns the ids of the pieces whose
+    /// rectangle is new (not an old partition's, unchanged), or `None`.
+    fn repartition_region(&mut self, region: &BTreeSet<PartitionId>) -> Option<Vec<PartitionId>> {
+        let members: Vec<Partition> = region
+            .iter()
+            .filter_map(|id| self.parts.get(id).copied())
+            .collect();
+        if members.len() < 2 {
+            return None;
         }
         let xs = sorted_unique(
-            self.parts
-                .values()
+            members
+                .iter()
                 .flat_map(|p| [p.rect.x0, p.rect.x1])
                 .collect(),
         );
         let ys = sorted_unique(
-            self.parts
-                .values()
+            members
+                .iter()
                 .flat_map(|p| [p.rect.y0, p.rect.y1])
                 .collect(),
         );
         let mut grid = CellGrid::new(xs, ys);
-        let mut owner = vec![PartitionId(u64::MAX); grid.nx * grid.ny];
-        let mut class = vec![u32::MAX; grid.nx * grid.ny];
-        for p in self.parts.values() {
+        // Cells of the grid's bounding box that no member covers belong to
+        // partitions outside the region: walled on every side, so no face
+        // or cut reaches them and they keep their partitions.
+        const OUTSIDE: u32 = 2;
+        let mut owner = vec![usize::MAX; grid.nx * grid.ny];
+        let mut class = vec![OUTSIDE; grid.nx * grid.ny];
+        for (k, p) in members.iter().enumerate() {
             let (Some(i0), Some(i1), Some(j0), Some(j1)) = (
                 coord_index(&grid.xs, p.rect.x0),
                 coord_index(&grid.xs, p.rect.x1),
                 coord_index(&grid.ys, p.rect.y0),
                 coord_index(&grid.ys, p.rect.y1),
             ) else {
-                continue;
+                return None;
             };
             for j in j0..j1 {
                 for i in i0..i1 {
                     let c = grid.cell(i, j);
-                    owner[c] = p.id;
+                    owner[c] = k;
                     class[c] = match p.label {
                         Label::Free => 0,
                         Label::Occupied => 1,
@@ -776,31 +859,66 @@ impl Partitioning {
             }
         }
         grid.wall_between_classes(&class);
-        for e in self.negative.iter() {
-            let free = |id| self.parts.get(&id).is_some_and(|p| p.label == Label::Free);
-            if free(e.a) && free(e.b) {
-                wall_segment(&mut grid, &e.boundary);
+        for j in 0..grid.ny {
+            for i in 0..grid.nx {
+                if class[grid.cell(i, j)] == OUTSIDE {
+                    grid.set_vwall(i, j);
+                    grid.set_vwall(i + 1, j);
+                    grid.set_hwall(i, j);
+                    grid.set_hwall(i, j + 1);
+                }
+            }
+        }
+        let index_of: BTreeMap<PartitionId, usize> =
+            members.iter().enumerate().map(|(k, p)| (p.id, k)).collect();
+        for p in members.iter().filter(|p| p.label == Label::Free) {
+            for (q, seg) in self.negative.involving(p.id) {
+                let Some(&kq) = index_of.get(&q) else {
+                    continue;
+                };
+                let other = &members[kq];
+                if q > p.id && other.label == Label::Free {
+                    if let Some(s) =
+                        shared_boundary(&p.rect, &other.rect).and_then(|b| b.overlap(&seg))
+                    {
+                        wall_segment(&mut grid, &s);
+                    }
+                }
             }
         }
         minimal::cut_optimally(&mut grid);
-        let rects = grid.face_rects();
+        let faces: Vec<(usize, usize, usize, usize)> = grid
+            .face_rects()
+            .into_iter()
+            .filter(|&(i0, j0, _, _)| class[grid.cell(i0, j0)] != OUTSIDE)
+            .collect();
+        if faces.len() >= members.len() {
+            return None;
+        }
 
         // Overlaps between new rectangles and old partitions.
-        let mut overlaps: Vec<(f64, usize, PartitionId)> = Vec::new();
-        let mut new_parts = Vec::with_capacity(rects.len());
-        for (k, &(i0, j0, i1, j1)) in rects.iter().enumerate() {
-            let mut per_owner: BTreeMap<PartitionId, f64> = BTreeMap::new();
+        let mut overlaps: Vec<(f64, usize, usize)> = Vec::new();
+        let mut new_parts = Vec::with_capacity(faces.len());
+        for (f, &(i0, j0, i1, j1)) in faces.iter().enumerate() {
+            let mut per_owner: BTreeMap<usize, f64> = BTreeMap::new();
             for j in j0..j1 {
                 for i in i0..i1 {
                     *per_owner.entry(owner[grid.cell(i, j)]).or_default() += grid.cell_area(i, j);
                 }
             }
-            let area: f64 = per_owner.values().sum();
-            let visits = per_owner
-                .iter()
-                .map(|(id, a)| self.parts.get(id).map_or(0.0, |p| p.visits) * a)
-                .sum::<f64>()
-                / area;
+            // Inside one old partition: its counter as it was (a split);
+            // over several: their area-weighted mean (a merge).
+            let visits = match per_owner.len() {
+                1 => per_owner.keys().next().map_or(0.0, |&k| members[k].visits),
+                _ => {
+                    let area: f64 = per_owner.values().sum();
+                    per_owner
+                        .iter()
+                        .map(|(&k, a)| members[k].visits * a)
+                        .sum::<f64>()
+                        / area
+                }
+            };
             let label = if class[grid.cell(i0, j0)] == 0 {
                 Label::Free
             } else {
@@ -813,24 +931,57 @@ impl Partitioning {
                 y1: grid.ys[j1],
             };
             new_parts.push((rect, label, visits));
-            overlaps.extend(per_owner.into_iter().map(|(id, a)| (a, k, id)));
+            overlaps.extend(per_owner.into_iter().map(|(k, a)| (a, f, k)));
         }
-        overlaps.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)).then(a.1.cmp(&b.1)));
-        let mut assigned: Vec<Option<PartitionId>> = vec![None; new_parts.len()];
-        let mut used = BTreeSet::new();
-        for (_, k, id) in overlaps {
-            if assigned[k].is_none() && !used.contains(&id) {
-                assigned[k] = Some(id);
-                used.insert(id);
+        // Greedy, largest overlap first (ties: the smaller old id, then the
+        // earlier piece), each old id used once.
+        overlaps.sort_by(|a, b| {
+            b.0.total_cmp(&a.0)
+                .then(members[a.2].id.cmp(&members[b.2].id))
+                .then(a.1.cmp(&b.1))
+        });
+        let mut assigned: Vec<Option<usize>> = vec![None; new_parts.len()];
+        let mut used = vec![false; members.len()];
+        for (_, f, k) in overlaps {
+            if assigned[f].is_none() && !used[k] {
+                assigned[f] = Some(k);
+                used[k] = true;
             }
         }
-        let negative = self.negative.take_all();
-        self.parts.clear();
-        self.index = EdgeIndex::default();
-        for (k, (rect, label, visits)) in new_parts.into_iter().enumerate() {
-            let id = match assigned[k] {
-                Some(id) => id,
-                None => self.fresh_id(),
+
+        // D: every entry of a member, clipped to the boundary it was on.
+        let mut entries: Vec<AxisSegment> = Vec::new();
+        for p in &members {
+            for (q, seg) in self.negative.take_involving(p.id) {
+                let rq = match index_of.get(&q) {
+                    Some(&kq) => members[kq].rect,
+                    None => match self.parts.get(&q) {
+                        Some(o) => o.rect,
+                        None => continue,
+                    },
+                };
+                if let Some(s) = shared_boundary(&p.rect, &rq).and_then(|b| b.overlap(&seg)) {
+                    entries.push(s);
+                }
+            }
+        }
+        for p in &members {
+            self.remove_part(p.id);
+        }
+        let mut reshaped = Vec::new();
+        for (f, (rect, label, visits)) in new_parts.into_iter().enumerate() {
+            let id = match assigned[f] {
+                Some(k) => {
+                    if members[k].rect != rect {
+                        reshaped.push(members[k].id);
+                    }
+                    members[k].id
+                }
+                None => {
+                    let id = self.fresh_id();
+                    reshaped.push(id);
+                    id
+                }
             };
             self.insert_part(Partition {
                 id,
@@ -839,36 +990,46 @@ impl Partitioning {
                 visits,
             });
         }
-        // D: every pair now on the two sides of a recorded boundary.
-        for e in negative {
-            let seg = e.boundary;
-            let (lo_edges, hi_edges) = match seg.orientation {
-                Orientation::Vertical => (&self.index.by_x1, &self.index.by_x0),
-                Orientation::Horizontal => (&self.index.by_y1, &self.index.by_y0),
-            };
-            // Partitions ending at the boundary, and those starting at it.
-            let on_edge = |edges: &HashMap<u64, Vec<PartitionId>>| -> Vec<&Partition> {
-                edges
-                    .get(&bits(seg.at))
-                    .into_iter()
-                    .flatten()
-                    .map(|id| &self.parts[id])
-                    .collect()
-            };
-            let (lo_side, hi_side) = (on_edge(lo_edges), on_edge(hi_edges));
-            let mut add = Vec::new();
-            for a in &lo_side {
-                for b in &hi_side {
-                    if let Some(ov) =
-                        shared_boundary(&a.rect, &b.rect).and_then(|s| s.overlap(&seg))
-                    {
-                        add.push((a.id, b.id, ov));
-                    }
+        for seg in entries {
+            self.reattach_negative(&seg);
+        }
+        Some(reshaped)
+    }
+
+    /// The `minimal` strategy: all of P as one region.
+    fn repartition_minimal(&mut self) {
+        let all: BTreeSet<PartitionId> = self.parts.keys().copied().collect();
+        self.repartition_region(&all);
+    }
+
+    /// Records a forbidden transition for every pair of partitions now on
+    /// the two sides of `seg` whose shared boundary overlaps it (D carried
+    /// over a re-partitioning).
+    fn reattach_negative(&mut self, seg: &AxisSegment) {
+        let (lo_edges, hi_edges) = match seg.orientation {
+            Orientation::Vertical => (&self.index.by_x1, &self.index.by_x0),
+            Orientation::Horizontal => (&self.index.by_y1, &self.index.by_y0),
+        };
+        // Partitions ending at the boundary, and those starting at it.
+        let on_edge = |edges: &HashMap<u64, Vec<PartitionId>>| -> Vec<&Partition> {
+            edges
+                .get(&bits(seg.at))
+                .into_iter()
+                .flatten()
+                .map(|id| &self.parts[id])
+                .collect()
+        };
+        let (lo_side, hi_side) = (on_edge(lo_edges), on_edge(hi_edges));
+        let mut add = Vec::new();
+        for a in &lo_side {
+            for b in &hi_side {
+                if let Some(ov) = shared_boundary(&a.rect, &b.rect).and_then(|s| s.overlap(seg)) {
+                    add.push((a.id, b.id, ov));
                 }
             }
-            for (a, b, ov) in add {
-                self.negative.insert(a, b, ov);
-            }
+        }
+        for (a, b, ov) in add {
+            self.negative.insert(a, b, ov);
         }
     }
 }

@@ -18,6 +18,12 @@ pub enum PartitionStrategy {
     /// After each update every label region is re-partitioned into the
     /// minimum number of rectangles (identities carried over by overlap).
     Minimal,
+    /// The paper's rule, then the region the update touched (its
+    /// partitions and their neighbours) re-partitioned into the fewest
+    /// rectangles whenever that saves any, so that P stays near p_min
+    /// whatever order the obstacles are met in (identities carried over
+    /// by overlap).
+    Local,
 }
 
 /// Parameters of the map subsystem.
@@ -51,7 +57,7 @@ pub struct MapSection {
     /// When an obstacle is modelled outside the known universe, the universe
     /// grows to its bounding box plus this margin, metres (free until proven otherwise).
     pub universe_margin: f64,
-    /// `paper` or `minimal`.
+    /// `paper`, `minimal` or `local`.
     pub strategy: PartitionStrategy,
 }
 

@@ -35,6 +35,8 @@ pub enum StrategyArg {
     Paper,
     /// Every label region re-partitioned into the fewest rectangles.
     Minimal,
+    /// The paper's rule, then the touched region re-partitioned into the fewest rectangles.
+    Local,
 }
 
 /// Arguments of `cogmap ideal`.
@@ -131,6 +133,7 @@ pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
         strategy: match args.strategy {
             StrategyArg::Paper => PartitionStrategy::Paper,
             StrategyArg::Minimal => PartitionStrategy::Minimal,
+            StrategyArg::Local => PartitionStrategy::Local,
         },
         ..MapSection::default()
     };
@@ -150,6 +153,7 @@ pub fn execute(args: &IdealArgs) -> Result<(), CommandError> {
     let strategy = match args.strategy {
         StrategyArg::Paper => "paper",
         StrategyArg::Minimal => "minimal",
+        StrategyArg::Local => "local",
     };
     let order_name = match args.order {
         OrderArg::Given => "given",
