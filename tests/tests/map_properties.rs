@@ -2,11 +2,14 @@
 //! insertion orders (fixed proptest seed, modest case counts): tiling,
 //! labels against the truth, no redundant pair left, graph connectivity
 //! against a brute-force robot search, p_min against a brute-force minimum,
-//! and the `minimal` strategy reaching p_min.
+//! the `minimal` strategy reaching p_min, and the `local` strategy staying
+//! within 1.1·p_min in any insertion order while carrying identities,
+//! visit counters and D.
 
-use cogmap_actors::map::geom::union_is_rect;
+use cogmap_actors::map::geom::{shared_boundary, union_is_rect};
 use cogmap_actors::map::{
-    BoundaryKind, Label, PartitionParams, Partitioning, RectilinearPolygon, TopologicalGraph,
+    BoundaryKind, Label, Orientation, Partition, PartitionId, PartitionParams, Partitioning,
+    RectilinearPolygon, TopologicalGraph,
 };
 use cogmap_config::sections::map::PartitionStrategy;
 use cogmap_config::{Pose, Rect};
@@ -325,6 +328,236 @@ proptest! {
             prop_assert_eq!(map.len(), pm);
             prop_assert_eq!(evaluate(&map, &world).error, 0.0);
         }
+    }
+}
+
+/// A point on the recorded boundary of a failed crossing and the two
+/// points just off it on either side.
+#[derive(Debug, Clone, Copy)]
+struct Spot {
+    sides: [(f64, f64); 2],
+}
+
+impl Spot {
+    fn on(seg: &cogmap_actors::map::AxisSegment) -> Spot {
+        // Off the middle, so that on integer worlds it never falls on a corner.
+        let along = seg.from + 0.37 * seg.length();
+        let d = 1e-3;
+        let sides = match seg.orientation {
+            Orientation::Vertical => [(seg.at - d, along), (seg.at + d, along)],
+            Orientation::Horizontal => [(along, seg.at - d), (along, seg.at + d)],
+        };
+        Spot { sides }
+    }
+}
+
+/// The `local` strategy's rule for one insertion, checked against the
+/// partitions before it (`old`, with the universe they tiled): fresh ids
+/// only from `old_next`; a surviving id stays where it was (its new
+/// rectangle overlaps its old one); a partition left exactly as it was
+/// keeps its id and counter; a piece inside one old partition keeps that
+/// partition's counter, one over several lies between their counters;
+/// and while the universe stays put, Σ c·A is conserved (splits copy,
+/// merges and re-partitions take area-weighted means).
+fn check_carried(
+    old: &[Partition],
+    old_universe: Option<Rect>,
+    old_next: u64,
+    map: &Partitioning,
+) -> Result<(), TestCaseError> {
+    for p in map.partitions() {
+        let before = old.iter().find(|o| o.id == p.id);
+        match before {
+            None => prop_assert!(p.id.0 >= old_next, "{} reused", p.id),
+            Some(o) => prop_assert!(o.rect.overlaps(&p.rect), "{} moved away", p.id),
+        }
+        let over: Vec<&Partition> = old.iter().filter(|o| o.rect.overlaps(&p.rect)).collect();
+        if let [o] = over.as_slice() {
+            if o.rect.contains_rect(&p.rect) {
+                prop_assert_eq!(p.visits, o.visits, "{} inside {}", p.id, o.id);
+            }
+        }
+        if !over.is_empty() {
+            let lo = over.iter().map(|o| o.visits).fold(f64::INFINITY, f64::min);
+            let hi = over
+                .iter()
+                .map(|o| o.visits)
+                .fold(f64::NEG_INFINITY, f64::max);
+            // Area outside the old universe is new and unvisited.
+            let lo = if old_universe.is_some_and(|u| u.contains_rect(&p.rect)) {
+                lo
+            } else {
+                0.0
+            };
+            prop_assert!(
+                p.visits >= lo - 1e-9 && p.visits <= hi + 1e-9,
+                "{} counter {} outside [{}, {}]",
+                p.id,
+                p.visits,
+                lo,
+                hi
+            );
+        }
+    }
+    for o in old {
+        if let Some(p) = map
+            .partitions()
+            .find(|p| p.rect == o.rect && p.label == o.label)
+        {
+            prop_assert_eq!(p.id, o.id, "unchanged {:?} renamed", o.rect);
+            prop_assert_eq!(p.visits, o.visits);
+        }
+    }
+    if old_universe.is_some() && old_universe == map.universe() {
+        let mass = |it: &mut dyn Iterator<Item = &Partition>| {
+            it.map(|p| p.visits * p.rect.area()).sum::<f64>()
+        };
+        let (a, b) = (mass(&mut old.iter()), mass(&mut map.partitions()));
+        prop_assert!(
+            (a - b).abs() <= 1e-9 * a.max(1.0),
+            "Σ c·A {} became {}",
+            a,
+            b
+        );
+    }
+    Ok(())
+}
+
+/// D stays meaningful: every entry lies on its pair's shared boundary, and
+/// every recorded failed crossing still forbids crossing there while both
+/// sides are free (a boundary with a failed crossing is never erased).
+fn check_negative(map: &Partitioning, spots: &[Spot]) -> Result<(), TestCaseError> {
+    for e in map.negative().iter() {
+        let (a, b) = (map.get(e.a), map.get(e.b));
+        prop_assert!(a.is_some() && b.is_some(), "stale entry {:?}", e);
+        let (a, b) = (a.unwrap(), b.unwrap());
+        let on = shared_boundary(&a.rect, &b.rect).and_then(|s| s.overlap(&e.boundary));
+        prop_assert!(
+            on.is_some(),
+            "entry {:?} off the boundary of {:?} and {:?}",
+            e,
+            a.rect,
+            b.rect
+        );
+    }
+    for spot in spots {
+        let [pa, pb] = spot.sides.map(|(x, y)| map.partition_at(x, y).copied());
+        let (Some(pa), Some(pb)) = (pa, pb) else {
+            continue;
+        };
+        if pa.label == Label::Free && pb.label == Label::Free {
+            prop_assert_ne!(pa.id, pb.id, "the failed crossing at {:?} was erased", spot);
+            prop_assert!(
+                map.negative().contains(pa.id, pb.id),
+                "the failed crossing at {:?} between {} and {} was lost",
+                spot,
+                pa.id,
+                pb.id
+            );
+        }
+    }
+    Ok(())
+}
+
+/// One case of `local_carries_identities_counters_and_d` (failed
+/// crossings recorded only if `crossings`).
+fn carry_case(world: &World, seed: u64, crossings: bool) -> Result<(), TestCaseError> {
+    let mut items: Vec<(RectilinearPolygon, BoundaryKind)> = std::iter::once((
+        RectilinearPolygon::from_rect(&world.bounds),
+        BoundaryKind::Enclosure,
+    ))
+    .chain(
+        world
+            .obstacle_rects()
+            .map(|r| (RectilinearPolygon::from_rect(&r), BoundaryKind::Obstacle)),
+    )
+    .collect();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    for k in (1..items.len()).rev() {
+        items.swap(k, rng.random_range(0..=k));
+    }
+    let mut map = Partitioning::new(params(PartitionStrategy::Local));
+    let mut spots = Vec::new();
+    for (poly, kind) in &items {
+        // The robot's history since the last insertion: visits to a few
+        // free partitions, a decay, perhaps a failed crossing.
+        let free: Vec<PartitionId> = map.free_partitions().map(|p| p.id).collect();
+        for _ in 0..free.len().min(4) {
+            let id = free[rng.random_range(0..free.len())];
+            for _ in 0..rng.random_range(1..4) {
+                map.record_visit(id).unwrap();
+            }
+        }
+        map.decay_visits(0.9);
+        if crossings && !free.is_empty() && rng.random_bool(0.5) {
+            let a = free[rng.random_range(0..free.len())];
+            let pairs: Vec<_> = map
+                .neighbours(a)
+                .into_iter()
+                .filter(|(b, _)| map.get(*b).is_some_and(|p| p.label == Label::Free))
+                .collect();
+            if !pairs.is_empty() {
+                let (b, seg) = pairs[rng.random_range(0..pairs.len())];
+                map.record_failed_crossing(a, b).unwrap();
+                spots.push(Spot::on(&seg));
+            }
+        }
+        let old: Vec<Partition> = map.partitions().copied().collect();
+        let (old_universe, old_next) = (map.universe(), map.next_id());
+        map.insert_obstacle(poly, *kind).unwrap();
+        assert_tiles(&map);
+        check_carried(&old, old_universe, old_next, &map)?;
+        check_negative(&map, &spots)?;
+    }
+    let e = evaluate(&map, world);
+    prop_assert_eq!(e.error, 0.0);
+    if spots.is_empty() {
+        // Failed crossings are walls the minimum does not know about.
+        prop_assert!(
+            e.partitions as f64 <= 1.1 * e.p_min as f64,
+            "P = {} for p_min {}",
+            e.partitions,
+            e.p_min
+        );
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(config(200))]
+
+    /// The ideal map with `local` in a random order: exact labels, tiling,
+    /// no redundant pair, and P ≤ 1.1·p_min — against the reports' p_min
+    /// when the ideal regions are the world's, else against the minimum
+    /// for the ideal labels (`minimal`, which reaches p_min in that case).
+    #[test]
+    fn local_ideal_map_is_near_minimal_in_any_order(world in world_strategy(9, 7, 9), seed in 0u64..1000) {
+        let (map, outlines) = ideal_map(&world, params(PartitionStrategy::Local), InsertionOrder::Random, seed).unwrap();
+        assert_tiles(&map);
+        assert_no_redundant_pair(&map);
+        let e = evaluate(&map, &world);
+        prop_assert_eq!(e.false_free_area, 0.0);
+        let bbox = outlines.enclosure.bounds();
+        let unreachable = unreachable_unit_cells(&world);
+        let inside_bbox = unreachable.iter().filter(|c| bbox.contains(c.0, c.1)).count();
+        prop_assert!((e.false_occupied_area - inside_bbox as f64).abs() < 1e-9);
+        let bound = if outlines.unreachable_free_area == 0.0 && bbox == world.bounds {
+            prop_assert_eq!(e.error, 0.0);
+            e.p_min
+        } else {
+            ideal_map(&world, params(PartitionStrategy::Minimal), InsertionOrder::Given, 0).unwrap().0.len()
+        };
+        prop_assert!(e.partitions as f64 <= 1.1 * bound as f64, "P = {} for a minimum of {}", e.partitions, bound);
+    }
+
+    /// The room and each obstacle rectangle inserted on its own, all in a
+    /// random order, with visits and failed crossings recorded between
+    /// insertions (or none): after every insertion P tiles the universe and the
+    /// identity, counter and D rules hold; at the end the map is the truth
+    /// (error 0) and, without failed crossings, P ≤ 1.1·p_min.
+    #[test]
+    fn local_carries_identities_counters_and_d(world in world_strategy(9, 7, 8), seed in 0u64..1000, crossings in any::<bool>()) {
+        carry_case(&world, seed, crossings)?;
     }
 }
 

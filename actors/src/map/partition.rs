@@ -197,6 +197,20 @@ pub struct Partitioning {
     next_id: u64,
     negative: NegativeExperiences,
     index: EdgeIndex,
+    /// While an insertion runs under `local` or `minimal`: every partition
+    /// it removed or changed, as it was before (see [`Journal`]).
+    journal: Option<Journal>,
+}
+
+/// The partitions an insertion touched, as they were before it, so that
+/// identities and counters can be settled against them at its end rather
+/// than through the split/merge/re-partition steps in between.
+#[derive(Debug, Clone)]
+struct Journal {
+    /// `next_id` when the insertion began: ids from here on are its own.
+    start_next: u64,
+    /// The pre-insertion state of each partition removed or changed.
+    before: BTreeMap<PartitionId, Partition>,
 }
 
 impl Partitioning {
@@ -210,6 +224,7 @@ impl Partitioning {
             next_id: 0,
             negative: NegativeExperiences::new(),
             index: EdgeIndex::default(),
+            journal: None,
         }
     }
 
@@ -456,6 +471,11 @@ impl Partitioning {
     fn remove_part(&mut self, id: PartitionId) -> Option<Partition> {
         let p = self.parts.remove(&id)?;
         self.index.remove(id, &p.rect);
+        if let Some(j) = &mut self.journal {
+            if id.0 < j.start_next {
+                j.before.entry(id).or_insert(p);
+            }
+        }
         Some(p)
     }
 
@@ -574,6 +594,12 @@ impl Partitioning {
             return Err(MapError::BadPolygon("the outline encloses no area".into()));
         }
         let bbox = outline.bounds();
+        if self.params.strategy != PartitionStrategy::Paper {
+            self.journal = Some(Journal {
+                start_next: self.next_id,
+                before: BTreeMap::new(),
+            });
+        }
         let mut changed = BTreeSet::new();
         match kind {
             BoundaryKind::Obstacle => {
@@ -684,7 +710,106 @@ impl Partitioning {
             }
         }
         report.saved = before.saturating_sub(self.parts.len());
+        if let Some(j) = self.journal.take() {
+            self.settle_identities(j);
+        }
         Ok(report)
+    }
+
+    /// The identity and counter rule of `local` and `minimal`, applied once
+    /// per insertion between P before and after it: each partition the
+    /// insertion produced or changed takes the id of the pre-insertion
+    /// partition it overlaps most (greedy, largest overlap first, ties to
+    /// the smaller old id, each old id used once; a piece that gets none
+    /// keeps or gets a fresh id) and the area-weighted mean of the
+    /// pre-insertion counters under it (area the universe gained counts 0;
+    /// inside a single old partition, exactly its counter). D follows the
+    /// renaming: its entries are by id, their segments do not move.
+    fn settle_identities(&mut self, journal: Journal) {
+        let Journal { start_next, before } = journal;
+        if before.is_empty() {
+            return;
+        }
+        // Produced or changed by this insertion: a fresh id, or an old one
+        // that went through `remove_part`.
+        let touched: Vec<Partition> = self
+            .parts
+            .values()
+            .filter(|p| p.id.0 >= start_next || before.contains_key(&p.id))
+            .copied()
+            .collect();
+        let mut old: Vec<Partition> = before.into_values().collect();
+        old.sort_by(|a, b| a.rect.x0.total_cmp(&b.rect.x0).then(a.id.cmp(&b.id)));
+        // Overlaps, old partitions swept by x0.
+        let mut pairs: Vec<(f64, PartitionId, usize)> = Vec::new();
+        let mut visits = Vec::with_capacity(touched.len());
+        for (f, p) in touched.iter().enumerate() {
+            let end = old.partition_point(|o| o.rect.x0 < p.rect.x1);
+            let mut weighted = 0.0;
+            let mut under: Vec<&Partition> = Vec::new();
+            for o in old[..end].iter().filter(|o| o.rect.x1 > p.rect.x0) {
+                let Some(ov) = o.rect.intersection(&p.rect) else {
+                    continue;
+                };
+                let a = ov.area();
+                if a > 0.0 {
+                    pairs.push((a, o.id, f));
+                    weighted += o.visits * a;
+                    under.push(o);
+                }
+            }
+            visits.push(match under.as_slice() {
+                [o] if o.rect.contains_rect(&p.rect) => o.visits,
+                [] => p.visits,
+                _ => weighted / p.rect.area(),
+            });
+        }
+        pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let mut assigned: Vec<Option<PartitionId>> = vec![None; touched.len()];
+        let mut used = BTreeSet::new();
+        for (_, id, f) in pairs {
+            if assigned[f].is_none() && used.insert(id) {
+                assigned[f] = Some(id);
+            }
+        }
+        let mut rename: BTreeMap<PartitionId, PartitionId> = BTreeMap::new();
+        for (f, p) in touched.iter().enumerate() {
+            let id = match assigned[f] {
+                Some(id) => id,
+                None if p.id.0 >= start_next => p.id,
+                None => self.fresh_id(),
+            };
+            if id != p.id {
+                rename.insert(p.id, id);
+            }
+            if let Some(q) = self.parts.get_mut(&p.id) {
+                q.visits = visits[f];
+            }
+        }
+        if rename.is_empty() {
+            return;
+        }
+        let mut entries = Vec::new();
+        let mut moved = Vec::with_capacity(rename.len());
+        for &from in rename.keys() {
+            for (other, seg) in self.negative.take_involving(from) {
+                entries.push((from, other, seg));
+            }
+            if let Some(p) = self.parts.remove(&from) {
+                self.index.remove(from, &p.rect);
+                moved.push(p);
+            }
+        }
+        for mut p in moved {
+            if let Some(&to) = rename.get(&p.id) {
+                p.id = to;
+            }
+            self.insert_part(p);
+        }
+        let map = |id: PartitionId| rename.get(&id).copied().unwrap_or(id);
+        for (a, b, seg) in entries {
+            self.negative.insert(map(a), map(b), seg);
+        }
     }
 
     /// A merge partner of `id`: same label, a whole common edge and, for
@@ -819,19 +944,42 @@ impl Partitioning {
         if members.len() < 2 {
             return None;
         }
-        let xs = sorted_unique(
-            members
-                .iter()
-                .flat_map(|p| [p.rect.x0, p.rect.x1])
-                .collect(),
-        );
-        let ys = sorted_unique(
-            members
-                .iter()
-                .flat_map(|p| [p.rect.y0, p.rect.y1])
-                .collect(),
-        );
-        let mut grid = CellGrid::new(xs, ys);
+        let index_of: BTreeMap<PartitionId, usize> =
+            members.iter().enumerate().map(|(k, p)| (p.id, k)).collect();
+        // D's boundaries between two free members: walls. Their ends need
+        // not be partition corners (a failed crossing covers the boundary
+        // as it was then), so they join the grid's coordinates.
+        let mut d_walls = Vec::new();
+        for p in members.iter().filter(|p| p.label == Label::Free) {
+            for (q, seg) in self.negative.involving(p.id) {
+                let Some(&kq) = index_of.get(&q) else {
+                    continue;
+                };
+                let other = &members[kq];
+                if q > p.id && other.label == Label::Free {
+                    if let Some(s) =
+                        shared_boundary(&p.rect, &other.rect).and_then(|b| b.overlap(&seg))
+                    {
+                        d_walls.push(s);
+                    }
+                }
+            }
+        }
+        let mut xs: Vec<f64> = members
+            .iter()
+            .flat_map(|p| [p.rect.x0, p.rect.x1])
+            .collect();
+        let mut ys: Vec<f64> = members
+            .iter()
+            .flat_map(|p| [p.rect.y0, p.rect.y1])
+            .collect();
+        for s in &d_walls {
+            match s.orientation {
+                Orientation::Vertical => ys.extend([s.from, s.to]),
+                Orientation::Horizontal => xs.extend([s.from, s.to]),
+            }
+        }
+        let mut grid = CellGrid::new(sorted_unique(xs), sorted_unique(ys));
         // Cells of the grid's bounding box that no member covers belong to
         // partitions outside the region: walled on every side, so no face
         // or cut reaches them and they keep their partitions.
@@ -869,22 +1017,8 @@ impl Partitioning {
                 }
             }
         }
-        let index_of: BTreeMap<PartitionId, usize> =
-            members.iter().enumerate().map(|(k, p)| (p.id, k)).collect();
-        for p in members.iter().filter(|p| p.label == Label::Free) {
-            for (q, seg) in self.negative.involving(p.id) {
-                let Some(&kq) = index_of.get(&q) else {
-                    continue;
-                };
-                let other = &members[kq];
-                if q > p.id && other.label == Label::Free {
-                    if let Some(s) =
-                        shared_boundary(&p.rect, &other.rect).and_then(|b| b.overlap(&seg))
-                    {
-                        wall_segment(&mut grid, &s);
-                    }
-                }
-            }
+        for s in &d_walls {
+            wall_segment(&mut grid, s);
         }
         minimal::cut_optimally(&mut grid);
         let faces: Vec<(usize, usize, usize, usize)> = grid
