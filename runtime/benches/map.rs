@@ -2,8 +2,12 @@
 //! cogmap-actors --bench map` run:
 //! - `ideal/<world>/<strategy>`: building the ideal map of a built-in world
 //!   (P and p_min are printed once per world);
-//! - `insert/one_into_1000_obstacles`: inserting one obstacle into a map of
-//!   1,000 obstacles (goal ≤ 1 ms);
+//! - `insert/one_into_1000_obstacles/<strategy>`: inserting one obstacle
+//!   into a map of 1,000 obstacles (goal ≤ 1 ms), with the default `local`
+//!   strategy (the paper's rule plus re-partitioning of the touched region)
+//!   and the paper's rule alone; `insert/repartition_in_1000_obstacles`: an
+//!   insertion there that the local re-partitioning improves (a box joining
+//!   two lattice boxes, so the paper's cuts leave extra partitions);
 //! - `path/partition_graph` vs `path/grid_astar_5cm`: shortest-path queries
 //!   from the start to every reachable partition of the office, on the
 //!   partition graph against A* on a 5 cm uniform grid of the same world
@@ -37,6 +41,7 @@ fn bench_ideal(c: &mut Criterion) {
         let world = World::resolve(name).expect("built-in world");
         for (label, strategy) in [
             ("paper", PartitionStrategy::Paper),
+            ("local", PartitionStrategy::Local),
             ("minimal", PartitionStrategy::Minimal),
         ] {
             let (map, _) =
@@ -63,9 +68,9 @@ fn bench_ideal(c: &mut Criterion) {
 
 /// A 50 × 20 m hall with 1,000 boxes (0.2–0.4 m) jittered on a
 /// 1.25 × 0.8 m lattice (seeded), so that few edges line up.
-fn thousand_obstacle_map() -> Partitioning {
+fn thousand_obstacle_map(strategy: PartitionStrategy) -> Partitioning {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
-    let mut map = Partitioning::new(params(PartitionStrategy::Paper));
+    let mut map = Partitioning::new(params(strategy));
     let hall = Rect::from([0.0, 0.0, 50.0, 20.0]);
     map.insert_obstacle(
         &RectilinearPolygon::from_rect(&hall),
@@ -85,27 +90,83 @@ fn thousand_obstacle_map() -> Partitioning {
 }
 
 fn bench_insert(c: &mut Criterion) {
-    let map = thousand_obstacle_map();
-    println!("insert: base map of 1000 obstacles has P = {}", map.len());
     // A new box in the free band between lattice rows 12 and 13
     // (row j's boxes lie within y ∈ [0.2 + 0.8·j, 0.8 + 0.8·j]).
     let new_box = RectilinearPolygon::from_rect(&Rect::from([25.13, 10.43, 25.31, 10.57]));
+    for (label, strategy) in [
+        ("local", PartitionStrategy::Local),
+        ("paper", PartitionStrategy::Paper),
+    ] {
+        let map = thousand_obstacle_map(strategy);
+        println!(
+            "insert ({label}): base map of 1000 obstacles has P = {}",
+            map.len()
+        );
+        let report = map
+            .clone()
+            .insert_obstacle(&new_box, BoundaryKind::Obstacle)
+            .expect("insert");
+        println!("insert ({label}): {report:?}");
+        c.bench_function(&format!("insert/one_into_1000_obstacles/{label}"), |b| {
+            b.iter_batched(
+                || map.clone(),
+                |mut m| {
+                    m.insert_obstacle(black_box(&new_box), BoundaryKind::Obstacle)
+                        .expect("insert");
+                    m
+                },
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    let map = thousand_obstacle_map(PartitionStrategy::Local);
+    let joining = repartitioning_box(&map);
     let report = map
         .clone()
-        .insert_obstacle(&new_box, BoundaryKind::Obstacle)
+        .insert_obstacle(&joining, BoundaryKind::Obstacle)
         .expect("insert");
-    println!("insert: {report:?}");
-    c.bench_function("insert/one_into_1000_obstacles", |b| {
+    println!(
+        "insert (local, re-partitioning): {:?} {report:?}",
+        joining.bounds()
+    );
+    c.bench_function("insert/repartition_in_1000_obstacles", |b| {
         b.iter_batched(
             || map.clone(),
             |mut m| {
-                m.insert_obstacle(black_box(&new_box), BoundaryKind::Obstacle)
+                m.insert_obstacle(black_box(&joining), BoundaryKind::Obstacle)
                     .expect("insert");
                 m
             },
             BatchSize::LargeInput,
         )
     });
+}
+
+/// The first of a few blocks over the middle of the hall, each covering
+/// several lattice boxes, whose insertion the local re-partitioning
+/// improves (`saved > 0`: the cuts the covered boxes left around them are
+/// no longer needed); the last candidate if none does.
+fn repartitioning_box(map: &Partitioning) -> RectilinearPolygon {
+    let mut last = RectilinearPolygon::from_rect(&Rect::from([25.13, 10.43, 25.31, 10.57]));
+    for k in 0..24 {
+        let (cx, cy) = (22.0 + 0.37 * k as f64, 9.7 + 0.11 * k as f64);
+        let half = 0.9 + 0.07 * k as f64;
+        let block = RectilinearPolygon::from_rect(&Rect::from([
+            cx - half,
+            cy - 0.6 * half,
+            cx + half,
+            cy + 0.6 * half,
+        ]));
+        let saved = map
+            .clone()
+            .insert_obstacle(&block, BoundaryKind::Obstacle)
+            .map_or(0, |r| r.saved);
+        last = block;
+        if saved > 0 {
+            break;
+        }
+    }
+    last
 }
 
 /// A* on a uniform grid: 4-connected, Manhattan heuristic (the robot moves

@@ -187,33 +187,38 @@ impl CellGrid {
         i > 0 && i < self.nx && j > 0 && j < self.ny
     }
 
-    /// The walls at an interior grid point, as a list of directions.
-    fn walls_at(&self, i: usize, j: usize) -> Vec<Dir> {
-        Dir::ALL
-            .into_iter()
-            .filter(|&d| self.edge(i, j, d) == Some(true))
-            .collect()
+    /// The walls at an interior grid point: how many, and the first two
+    /// in [`Dir::ALL`] order (no allocation: this runs for every grid point
+    /// on every pass of a cut).
+    fn walls_at(&self, i: usize, j: usize) -> (usize, [Dir; 2]) {
+        let mut n = 0;
+        let mut first = [Dir::Right; 2];
+        for d in Dir::ALL {
+            if self.edge(i, j, d) == Some(true) {
+                if n < 2 {
+                    first[n] = d;
+                }
+                n += 1;
+            }
+        }
+        (n, first)
     }
 
     /// If `(i, j)` is a reflex corner (two perpendicular walls) or a dangling
-    /// wall end (one wall), the directions a cut may take from it.
-    pub(crate) fn cut_candidates(&self, i: usize, j: usize) -> Vec<Dir> {
+    /// wall end (one wall), the directions a cut may take from it (at most
+    /// two; the count first).
+    pub(crate) fn cut_candidates(&self, i: usize, j: usize) -> (usize, [Dir; 2]) {
         if !self.is_interior_point(i, j) {
-            return Vec::new();
+            return (0, [Dir::Right; 2]);
         }
-        let walls = self.walls_at(i, j);
-        match walls.as_slice() {
-            [a] => vec![a.opposite()],
-            [a, b] if a.is_horizontal() != b.is_horizontal() => {
+        match self.walls_at(i, j) {
+            (1, [a, _]) => (1, [a.opposite(), a.opposite()]),
+            (2, [a, b]) if a.is_horizontal() != b.is_horizontal() => {
                 // Horizontal cut first: on equal length the tie goes to it.
-                let (h, v) = if a.is_horizontal() {
-                    (*a, *b)
-                } else {
-                    (*b, *a)
-                };
-                vec![h.opposite(), v.opposite()]
+                let (h, v) = if a.is_horizontal() { (a, b) } else { (b, a) };
+                (2, [h.opposite(), v.opposite()])
             }
-            _ => Vec::new(),
+            _ => (0, [Dir::Right; 2]),
         }
     }
 
@@ -222,8 +227,7 @@ impl CellGrid {
         if !self.is_interior_point(i, j) {
             return false;
         }
-        let walls = self.walls_at(i, j);
-        matches!(walls.as_slice(), [a, b] if a.is_horizontal() != b.is_horizontal())
+        matches!(self.walls_at(i, j), (2, [a, b]) if a.is_horizontal() != b.is_horizontal())
     }
 
     /// Walks from `(i, j)` along `d` over open edges until the first grid
@@ -270,7 +274,8 @@ impl CellGrid {
     /// shorter wins, then the horizontal one. Returns whether a cut was made.
     pub(crate) fn cut_reflex_at(&mut self, i: usize, j: usize) -> bool {
         let mut best: Option<(bool, f64, usize, Dir)> = None;
-        for d in self.cut_candidates(i, j) {
+        let (n, dirs) = self.cut_candidates(i, j);
+        for &d in &dirs[..n] {
             if let Some((len, steps, chord)) = self.trace_cut(i, j, d) {
                 let better =
                     best.is_none_or(|(bc, bl, _, _)| (chord && !bc) || (chord == bc && len < bl));

@@ -50,7 +50,7 @@ const LOCAL_RINGS: usize = 2;
 const LOCAL_ROUNDS: usize = 8;
 /// Rings stop growing once the region holds this many partitions (the
 /// grid of a region of n partitions has up to (2n)² cells).
-const LOCAL_MAX_REGION: usize = 64;
+const LOCAL_MAX_REGION: usize = 48;
 
 /// A partition's stable identity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -899,13 +899,13 @@ impl Partitioning {
             }
             let mut region = seeds.clone();
             let mut frontier = seeds;
-            for _ in 0..LOCAL_RINGS {
-                if region.len() >= LOCAL_MAX_REGION {
-                    break;
-                }
+            'rings: for _ in 0..LOCAL_RINGS {
                 let mut next = BTreeSet::new();
                 for &id in &frontier {
                     for (n, _) in self.neighbours(id) {
+                        if region.len() >= LOCAL_MAX_REGION {
+                            break 'rings;
+                        }
                         if region.insert(n) {
                             next.insert(n);
                         }
@@ -1034,35 +1034,38 @@ impl Partitioning {
         let mut overlaps: Vec<(f64, usize, usize)> = Vec::new();
         let mut new_parts = Vec::with_capacity(faces.len());
         for (f, &(i0, j0, i1, j1)) in faces.iter().enumerate() {
-            let mut per_owner: BTreeMap<usize, f64> = BTreeMap::new();
-            for j in j0..j1 {
-                for i in i0..i1 {
-                    *per_owner.entry(owner[grid.cell(i, j)]).or_default() += grid.cell_area(i, j);
-                }
-            }
+            let rect = Rect {
+                x0: grid.xs[i0],
+                y0: grid.ys[j0],
+                x1: grid.xs[i1],
+                y1: grid.ys[j1],
+            };
+            let per_owner: Vec<(usize, f64)> = members
+                .iter()
+                .enumerate()
+                .filter_map(|(k, m)| {
+                    let a = m.rect.intersection(&rect)?.area();
+                    (a > 0.0).then_some((k, a))
+                })
+                .collect();
             // Inside one old partition: its counter as it was (a split);
-            // over several: their area-weighted mean (a merge).
-            let visits = match per_owner.len() {
-                1 => per_owner.keys().next().map_or(0.0, |&k| members[k].visits),
+            // over several: their area-weighted mean (a merge). (Under
+            // `local` and `minimal` the insertion's end settles counters
+            // against P before it anyway.)
+            let visits = match per_owner.as_slice() {
+                [(k, _)] => members[*k].visits,
                 _ => {
-                    let area: f64 = per_owner.values().sum();
                     per_owner
                         .iter()
-                        .map(|(&k, a)| members[k].visits * a)
+                        .map(|&(k, a)| members[k].visits * a)
                         .sum::<f64>()
-                        / area
+                        / rect.area()
                 }
             };
             let label = if class[grid.cell(i0, j0)] == 0 {
                 Label::Free
             } else {
                 Label::Occupied
-            };
-            let rect = Rect {
-                x0: grid.xs[i0],
-                y0: grid.ys[j0],
-                x1: grid.xs[i1],
-                y1: grid.ys[j1],
             };
             new_parts.push((rect, label, visits));
             overlaps.extend(per_owner.into_iter().map(|(k, a)| (a, f, k)));

@@ -13,7 +13,6 @@ use crate::validate::{ensure, FieldError};
 pub enum PartitionStrategy {
     /// The paper's rule: each new corner is connected to the closest
     /// perpendicular edge, then redundant partitions are merged.
-    #[default]
     Paper,
     /// After each update every label region is re-partitioned into the
     /// minimum number of rectangles (identities carried over by overlap).
@@ -22,7 +21,9 @@ pub enum PartitionStrategy {
     /// partitions and their neighbours) re-partitioned into the fewest
     /// rectangles whenever that saves any, so that P stays near p_min
     /// whatever order the obstacles are met in (identities carried over
-    /// by overlap).
+    /// by overlap). The default: the paper's rule alone depends on the
+    /// order (up to 1.64·p_min on the built-in worlds).
+    #[default]
     Local,
 }
 
@@ -73,7 +74,7 @@ impl Default for MapSection {
             max_slope: 0.15,
             door_margin: 0.01,
             universe_margin: 0.1,
-            strategy: PartitionStrategy::Paper,
+            strategy: PartitionStrategy::Local,
         }
     }
 }

@@ -52,7 +52,7 @@ pub struct IdealArgs {
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
     /// Partitioning strategy.
-    #[arg(long, value_enum, default_value = "paper")]
+    #[arg(long, value_enum, default_value = "local")]
     pub strategy: StrategyArg,
     /// The robot whose diameter decides which passages become graph arcs.
     #[arg(long, value_name = "NAME|FILE", default_value = "khepera")]
