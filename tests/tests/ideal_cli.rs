@@ -24,14 +24,14 @@ fn report(path: &Path) -> serde_json::Value {
 #[test]
 fn ideal_reports_the_goals_on_builtin_worlds() {
     for world in ["lab", "office", "corridor"] {
-        let paper = scratch(&format!("{world}-paper.json"));
+        let local = scratch(&format!("{world}-local.json"));
         let svg = scratch(&format!("{world}.svg"));
         let out = run(&[
             "ideal",
             "--world",
             world,
             "--report",
-            paper.to_str().unwrap(),
+            local.to_str().unwrap(),
             "--svg",
             svg.to_str().unwrap(),
         ]);
@@ -42,7 +42,7 @@ fn ideal_reports_the_goals_on_builtin_worlds() {
         );
         let stdout = String::from_utf8_lossy(&out.stdout);
         assert!(stdout.contains("p_min"), "{stdout}");
-        let r = report(&paper);
+        let r = report(&local);
         for key in [
             "partitions",
             "free_partitions",
@@ -55,13 +55,14 @@ fn ideal_reports_the_goals_on_builtin_worlds() {
             assert!(r.get(key).is_some(), "{world}: no {key} in {r}");
         }
         assert_eq!(r["world"], world);
-        assert_eq!(r["strategy"], "paper");
+        // The default strategy: the paper's rule plus local re-partitioning.
+        assert_eq!(r["strategy"], "local");
         let (p, p_min) = (
             r["partitions"].as_u64().unwrap(),
             r["p_min"].as_u64().unwrap(),
         );
         assert!(
-            p as f64 <= 1.25 * p_min as f64,
+            p as f64 <= 1.1 * p_min as f64,
             "{world}: P = {p}, p_min = {p_min}"
         );
         assert_eq!(r["error"].as_f64(), Some(0.0));
@@ -116,6 +117,12 @@ fn random_order_is_deterministic_per_seed() {
         (r["order"].as_str(), r["seed"].as_u64()),
         (Some("random"), Some(7))
     );
+    // Whatever the order, `local` stays within 1.1·p_min (issue 9).
+    let (p, p_min) = (
+        r["partitions"].as_u64().unwrap(),
+        r["p_min"].as_u64().unwrap(),
+    );
+    assert!(p as f64 <= 1.1 * p_min as f64, "P = {p}, p_min = {p_min}");
 }
 
 #[test]

@@ -17,15 +17,39 @@
 //! neighbours, and redundant partitions (same label, union a rectangle,
 //! and for free ones a transition not forbidden in D) are merged over all of P.
 //!
+//! The paper's rule depends on the order the obstacles are met in (up to
+//! 1.64·p_min over random orders of the built-in worlds). The `local`
+//! strategy (the default) then re-partitions the region the insertion
+//! touched — its partitions plus two rings of neighbours, at most 48 —
+//! into the fewest rectangles its walls allow (the region's outline, label
+//! boundaries, and D's boundaries between free partitions, so a failed
+//! crossing stays where it was recorded), whenever that saves a partition;
+//! a saving round starts another around the reshaped pieces. A region
+//! that saves nothing is left exactly as it was. `minimal` does the same
+//! over all of P.
+//!
 //! **Identities and visit counters** (the documented rule):
-//! - split: the largest piece keeps the id (ties: the first piece in
-//!   row-major order from the lower left), the others get new ids; every
+//! - `paper`, split: the largest piece keeps the id (ties: the first piece
+//!   in row-major order from the lower left), the others get new ids; every
 //!   piece inherits the counter (the robot visited that whole area);
-//! - merge: the larger partition's id survives (ties: the smaller id); the
-//!   counter is the area-weighted mean of the two;
-//! - `minimal` re-partitioning: each new rectangle takes the id of the old
-//!   partition it overlaps most (greedy, largest overlap first, each old id
-//!   used once) and the area-weighted mean of the counters it overlaps.
+//! - `paper`, merge: the larger partition's id survives (ties: the smaller
+//!   id); the counter is the area-weighted mean of the two;
+//! - `local` and `minimal`: settled once per insertion between P before and
+//!   after it. Every partition the insertion produced or changed takes the
+//!   id of the pre-insertion partition it overlaps most (greedy, largest
+//!   overlap first, ties to the smaller old id, each old id used once; one
+//!   that gets none has a fresh id) and the area-weighted mean of the
+//!   pre-insertion counters under it (area the universe gained counts 0;
+//!   inside a single old partition, exactly its counter — the split rule;
+//!   over several, the merge rule). So an id never moves to where it was
+//!   not, a partition left as it was keeps id and counter, and Σ c·A is
+//!   conserved while the universe stays put.
+//!
+//! **D** follows geometry, not ids: an entry keeps the boundary segment
+//! where the transition failed; when partitions change, it is carried to
+//! every pair of new partitions on the two sides of that segment whose
+//! shared boundary overlaps it (clipped to the overlap), and a renaming
+//! only relabels its pair.
 //!
 //! Merging only after an update is equivalent to a pass over all of P: P
 //! had no redundant pair before, so every redundant pair involves a
@@ -732,10 +756,11 @@ impl Partitioning {
         }
         // Produced or changed by this insertion: a fresh id, or an old one
         // that went through `remove_part`.
-        let touched: Vec<Partition> = self
-            .parts
-            .values()
-            .filter(|p| p.id.0 >= start_next || before.contains_key(&p.id))
+        // (Fresh ids are a range of the map: no scan of all of P.)
+        let touched: Vec<Partition> = before
+            .keys()
+            .filter_map(|id| self.parts.get(id))
+            .chain(self.parts.range(PartitionId(start_next)..).map(|(_, p)| p))
             .copied()
             .collect();
         let mut old: Vec<Partition> = before.into_values().collect();
