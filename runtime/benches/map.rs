@@ -1,13 +1,13 @@
 //! Benchmarks of the map core (issue 4 goals), one `cargo bench -p
-//! cogmap-actors --bench map` run:
+//! cogmap-runtime --bench map` run:
 //! - `ideal/<world>/<strategy>`: building the ideal map of a built-in world
 //!   (P and p_min are printed once per world);
 //! - `insert/one_into_1000_obstacles/<strategy>`: inserting one obstacle
 //!   into a map of 1,000 obstacles (goal ≤ 1 ms), with the default `local`
 //!   strategy (the paper's rule plus re-partitioning of the touched region)
 //!   and the paper's rule alone; `insert/repartition_in_1000_obstacles`: an
-//!   insertion there that the local re-partitioning improves (a box joining
-//!   two lattice boxes, so the paper's cuts leave extra partitions);
+//!   insertion there that the local re-partitioning improves (a block
+//!   covering several lattice boxes, whose cuts it no longer needs);
 //! - `path/partition_graph` vs `path/grid_astar_5cm`: shortest-path queries
 //!   from the start to every reachable partition of the office, on the
 //!   partition graph against A* on a 5 cm uniform grid of the same world
