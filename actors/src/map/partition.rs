@@ -17,15 +17,39 @@
 //! neighbours, and redundant partitions (same label, union a rectangle,
 //! and for free ones a transition not forbidden in D) are merged over all of P.
 //!
+//! The paper's rule depends on the order the obstacles are met in (up to
+//! 1.64·p_min over random orders of the built-in worlds). The `local`
+//! strategy (the default) then re-partitions the region the insertion
+//! touched — its partitions plus two rings of neighbours, at most 48 —
+//! into the fewest rectangles its walls allow (the region's outline, label
+//! boundaries, and D's boundaries between free partitions, so a failed
+//! crossing stays where it was recorded), whenever that saves a partition;
+//! a saving round starts another around the reshaped pieces. A region
+//! that saves nothing is left exactly as it was. `minimal` does the same
+//! over all of P.
+//!
 //! **Identities and visit counters** (the documented rule):
-//! - split: the largest piece keeps the id (ties: the first piece in
-//!   row-major order from the lower left), the others get new ids; every
+//! - `paper`, split: the largest piece keeps the id (ties: the first piece
+//!   in row-major order from the lower left), the others get new ids; every
 //!   piece inherits the counter (the robot visited that whole area);
-//! - merge: the larger partition's id survives (ties: the smaller id); the
-//!   counter is the area-weighted mean of the two;
-//! - `minimal` re-partitioning: each new rectangle takes the id of the old
-//!   partition it overlaps most (greedy, largest overlap first, each old id
-//!   used once) and the area-weighted mean of the counters it overlaps.
+//! - `paper`, merge: the larger partition's id survives (ties: the smaller
+//!   id); the counter is the area-weighted mean of the two;
+//! - `local` and `minimal`: settled once per insertion between P before and
+//!   after it. Every partition the insertion produced or changed takes the
+//!   id of the pre-insertion partition it overlaps most (greedy, largest
+//!   overlap first, ties to the smaller old id, each old id used once; one
+//!   that gets none has a fresh id) and the area-weighted mean of the
+//!   pre-insertion counters under it (area the universe gained counts 0;
+//!   inside a single old partition, exactly its counter — the split rule;
+//!   over several, the merge rule). So an id never moves to where it was
+//!   not, a partition left as it was keeps id and counter, and Σ c·A is
+//!   conserved while the universe stays put.
+//!
+//! **D** follows geometry, not ids: an entry keeps the boundary segment
+//! where the transition failed; when partitions change, it is carried to
+//! every pair of new partitions on the two sides of that segment whose
+//! shared boundary overlaps it (clipped to the overlap), and a renaming
+//! only relabels its pair.
 //!
 //! Merging only after an update is equivalent to a pass over all of P: P
 //! had no redundant pair before, so every redundant pair involves a
@@ -42,6 +66,15 @@ use super::geom::{shared_boundary, union_is_rect, AxisSegment, Orientation, Rect
 use super::grid::{coord_index, sorted_unique, CellGrid};
 use super::negative::NegativeExperiences;
 use super::{minimal, MapError};
+
+/// Rings of neighbours around the touched partitions that the `local`
+/// strategy re-partitions with them.
+const LOCAL_RINGS: usize = 2;
+/// Rounds of `local` re-partitioning one update may take.
+const LOCAL_ROUNDS: usize = 8;
+/// Rings stop growing once the region holds this many partitions (the
+/// grid of a region of n partitions has up to (2n)² cells).
+const LOCAL_MAX_REGION: usize = 48;
 
 /// A partition's stable identity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -133,6 +166,8 @@ pub struct InsertReport {
     pub splits: usize,
     /// Merges of redundant partitions.
     pub merges: usize,
+    /// Partitions saved by re-partitioning afterwards (`local`, `minimal`).
+    pub saved: usize,
 }
 
 /// Lookup of partitions by the coordinate of each of their four edges, so
@@ -186,6 +221,20 @@ pub struct Partitioning {
     next_id: u64,
     negative: NegativeExperiences,
     index: EdgeIndex,
+    /// While an insertion runs under `local` or `minimal`: every partition
+    /// it removed or changed, as it was before (see [`Journal`]).
+    journal: Option<Journal>,
+}
+
+/// The partitions an insertion touched, as they were before it, so that
+/// identities and counters can be settled against them at its end rather
+/// than through the split/merge/re-partition steps in between.
+#[derive(Debug, Clone)]
+struct Journal {
+    /// `next_id` when the insertion began: ids from here on are its own.
+    start_next: u64,
+    /// The pre-insertion state of each partition removed or changed.
+    before: BTreeMap<PartitionId, Partition>,
 }
 
 impl Partitioning {
@@ -199,6 +248,7 @@ impl Partitioning {
             next_id: 0,
             negative: NegativeExperiences::new(),
             index: EdgeIndex::default(),
+            journal: None,
         }
     }
 
@@ -445,6 +495,11 @@ impl Partitioning {
     fn remove_part(&mut self, id: PartitionId) -> Option<Partition> {
         let p = self.parts.remove(&id)?;
         self.index.remove(id, &p.rect);
+        if let Some(j) = &mut self.journal {
+            if id.0 < j.start_next {
+                j.before.entry(id).or_insert(p);
+            }
+        }
         Some(p)
     }
 
@@ -563,6 +618,12 @@ impl Partitioning {
             return Err(MapError::BadPolygon("the outline encloses no area".into()));
         }
         let bbox = outline.bounds();
+        if self.params.strategy != PartitionStrategy::Paper {
+            self.journal = Some(Journal {
+                start_next: self.next_id,
+                before: BTreeMap::new(),
+            });
+        }
         let mut changed = BTreeSet::new();
         match kind {
             BoundaryKind::Obstacle => {
@@ -662,11 +723,118 @@ impl Partitioning {
             }
         }
 
-        report.merges = self.merge_redundant(changed);
-        if self.params.strategy == PartitionStrategy::Minimal {
-            self.repartition_minimal();
+        let mut touched = changed.clone();
+        report.merges = self.merge_redundant(changed, &mut touched);
+        let before = self.parts.len();
+        match self.params.strategy {
+            PartitionStrategy::Paper => {}
+            PartitionStrategy::Minimal => self.repartition_minimal(),
+            PartitionStrategy::Local => {
+                self.repartition_local(touched);
+            }
+        }
+        report.saved = before.saturating_sub(self.parts.len());
+        if let Some(j) = self.journal.take() {
+            self.settle_identities(j);
         }
         Ok(report)
+    }
+
+    /// The identity and counter rule of `local` and `minimal`, applied once
+    /// per insertion between P before and after it: each partition the
+    /// insertion produced or changed takes the id of the pre-insertion
+    /// partition it overlaps most (greedy, largest overlap first, ties to
+    /// the smaller old id, each old id used once; a piece that gets none
+    /// keeps or gets a fresh id) and the area-weighted mean of the
+    /// pre-insertion counters under it (area the universe gained counts 0;
+    /// inside a single old partition, exactly its counter). D follows the
+    /// renaming: its entries are by id, their segments do not move.
+    fn settle_identities(&mut self, journal: Journal) {
+        let Journal { start_next, before } = journal;
+        if before.is_empty() {
+            return;
+        }
+        // Produced or changed by this insertion: a fresh id, or an old one
+        // that went through `remove_part`.
+        // (Fresh ids are a range of the map: no scan of all of P.)
+        let touched: Vec<Partition> = before
+            .keys()
+            .filter_map(|id| self.parts.get(id))
+            .chain(self.parts.range(PartitionId(start_next)..).map(|(_, p)| p))
+            .copied()
+            .collect();
+        let mut old: Vec<Partition> = before.into_values().collect();
+        old.sort_by(|a, b| a.rect.x0.total_cmp(&b.rect.x0).then(a.id.cmp(&b.id)));
+        // Overlaps, old partitions swept by x0.
+        let mut pairs: Vec<(f64, PartitionId, usize)> = Vec::new();
+        let mut visits = Vec::with_capacity(touched.len());
+        for (f, p) in touched.iter().enumerate() {
+            let end = old.partition_point(|o| o.rect.x0 < p.rect.x1);
+            let mut weighted = 0.0;
+            let mut under: Vec<&Partition> = Vec::new();
+            for o in old[..end].iter().filter(|o| o.rect.x1 > p.rect.x0) {
+                let Some(ov) = o.rect.intersection(&p.rect) else {
+                    continue;
+                };
+                let a = ov.area();
+                if a > 0.0 {
+                    pairs.push((a, o.id, f));
+                    weighted += o.visits * a;
+                    under.push(o);
+                }
+            }
+            visits.push(match under.as_slice() {
+                [o] if o.rect.contains_rect(&p.rect) => o.visits,
+                [] => p.visits,
+                _ => weighted / p.rect.area(),
+            });
+        }
+        pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let mut assigned: Vec<Option<PartitionId>> = vec![None; touched.len()];
+        let mut used = BTreeSet::new();
+        for (_, id, f) in pairs {
+            if assigned[f].is_none() && used.insert(id) {
+                assigned[f] = Some(id);
+            }
+        }
+        let mut rename: BTreeMap<PartitionId, PartitionId> = BTreeMap::new();
+        for (f, p) in touched.iter().enumerate() {
+            let id = match assigned[f] {
+                Some(id) => id,
+                None if p.id.0 >= start_next => p.id,
+                None => self.fresh_id(),
+            };
+            if id != p.id {
+                rename.insert(p.id, id);
+            }
+            if let Some(q) = self.parts.get_mut(&p.id) {
+                q.visits = visits[f];
+            }
+        }
+        if rename.is_empty() {
+            return;
+        }
+        let mut entries = Vec::new();
+        let mut moved = Vec::with_capacity(rename.len());
+        for &from in rename.keys() {
+            for (other, seg) in self.negative.take_involving(from) {
+                entries.push((from, other, seg));
+            }
+            if let Some(p) = self.parts.remove(&from) {
+                self.index.remove(from, &p.rect);
+                moved.push(p);
+            }
+        }
+        for mut p in moved {
+            if let Some(&to) = rename.get(&p.id) {
+                p.id = to;
+            }
+            self.insert_part(p);
+        }
+        let map = |id: PartitionId| rename.get(&id).copied().unwrap_or(id);
+        for (a, b, seg) in entries {
+            self.negative.insert(map(a), map(b), seg);
+        }
     }
 
     /// A merge partner of `id`: same label, a whole common edge and, for
@@ -698,8 +866,13 @@ impl Partitioning {
         None
     }
 
-    /// Merges redundant partitions, starting from `worklist`; returns the count.
-    fn merge_redundant(&mut self, mut worklist: BTreeSet<PartitionId>) -> usize {
+    /// Merges redundant partitions, starting from `worklist`; returns the
+    /// count and adds every merged partition's id to `touched`.
+    fn merge_redundant(
+        &mut self,
+        mut worklist: BTreeSet<PartitionId>,
+        touched: &mut BTreeSet<PartitionId>,
+    ) -> usize {
         let mut merges = 0;
         while let Some(id) = worklist.pop_first() {
             if !self.parts.contains_key(&id) {
@@ -728,46 +901,129 @@ impl Partitioning {
             self.remap_negative(b.id, &[keep]);
             worklist.remove(&other);
             worklist.insert(keep);
+            touched.insert(keep);
             merges += 1;
         }
         merges
     }
 
-    /// The `minimal` strategy: every label region re-partitioned into the
-    /// fewest rectangles (D's boundaries between same-label partitions kept
-    /// as walls), identities and counters carried over by overlap.
-    fn repartition_minimal(&mut self) {
-        if self.parts.is_empty() {
-            return;
+    /// The `local` strategy: rounds of [`Self::repartition_region`] over the
+    /// partitions `seeds` touched by an update plus [`LOCAL_RINGS`] rings of
+    /// their neighbours. A round that saves partitions seeds the next with
+    /// the pieces whose rectangles are new (an improvement can open another
+    /// next to it); a round that saves none ends it. Returns the partitions saved.
+    fn repartition_local(&mut self, seeds: BTreeSet<PartitionId>) -> usize {
+        let mut seeds: BTreeSet<PartitionId> = seeds
+            .into_iter()
+            .filter(|id| self.parts.contains_key(id))
+            .collect();
+        let mut saved = 0;
+        for _ in 0..LOCAL_ROUNDS {
+            if seeds.is_empty() {
+                break;
+            }
+            let mut region = seeds.clone();
+            let mut frontier = seeds;
+            'rings: for _ in 0..LOCAL_RINGS {
+                let mut next = BTreeSet::new();
+                for &id in &frontier {
+                    for (n, _) in self.neighbours(id) {
+                        if region.len() >= LOCAL_MAX_REGION {
+                            break 'rings;
+                        }
+                        if region.insert(n) {
+                            next.insert(n);
+                        }
+                    }
+                }
+                frontier = next;
+            }
+            let before = self.parts.len();
+            let Some(reshaped) = self.repartition_region(&region) else {
+                break;
+            };
+            let mut touched = reshaped.iter().copied().collect::<BTreeSet<_>>();
+            self.merge_redundant(touched.clone(), &mut touched);
+            saved += before.saturating_sub(self.parts.len());
+            seeds = touched
+                .into_iter()
+                .filter(|id| self.parts.contains_key(id))
+                .collect();
         }
-        let xs = sorted_unique(
-            self.parts
-                .values()
-                .flat_map(|p| [p.rect.x0, p.rect.x1])
-                .collect(),
-        );
-        let ys = sorted_unique(
-            self.parts
-                .values()
-                .flat_map(|p| [p.rect.y0, p.rect.y1])
-                .collect(),
-        );
-        let mut grid = CellGrid::new(xs, ys);
-        let mut owner = vec![PartitionId(u64::MAX); grid.nx * grid.ny];
-        let mut class = vec![u32::MAX; grid.nx * grid.ny];
-        for p in self.parts.values() {
+        saved
+    }
+
+    /// Re-partitions the union of the partitions `region` (any labels) into
+    /// the fewest rectangles the walls allow — the region's outline, the
+    /// boundaries between labels and D's boundaries between free partitions
+    /// (a failed crossing stays where it was recorded) — if that saves at
+    /// least one partition; otherwise P is left as it was, so a region that
+    /// is already minimal keeps every rectangle and id. Identities, counters
+    /// and D follow the module's rule. Returns the ids of the pieces whose
+    /// rectangle is new (not an old partition's, unchanged), or `None`.
+    fn repartition_region(&mut self, region: &BTreeSet<PartitionId>) -> Option<Vec<PartitionId>> {
+        let members: Vec<Partition> = region
+            .iter()
+            .filter_map(|id| self.parts.get(id).copied())
+            .collect();
+        if members.len() < 2 {
+            return None;
+        }
+        let index_of: BTreeMap<PartitionId, usize> =
+            members.iter().enumerate().map(|(k, p)| (p.id, k)).collect();
+        // D's boundaries between two free members: walls. Their ends need
+        // not be partition corners (a failed crossing covers the boundary
+        // as it was then), so they join the grid's coordinates.
+        let mut d_walls = Vec::new();
+        for p in members.iter().filter(|p| p.label == Label::Free) {
+            for (q, seg) in self.negative.involving(p.id) {
+                let Some(&kq) = index_of.get(&q) else {
+                    continue;
+                };
+                let other = &members[kq];
+                if q > p.id && other.label == Label::Free {
+                    if let Some(s) =
+                        shared_boundary(&p.rect, &other.rect).and_then(|b| b.overlap(&seg))
+                    {
+                        d_walls.push(s);
+                    }
+                }
+            }
+        }
+        let mut xs: Vec<f64> = members
+            .iter()
+            .flat_map(|p| [p.rect.x0, p.rect.x1])
+            .collect();
+        let mut ys: Vec<f64> = members
+            .iter()
+            .flat_map(|p| [p.rect.y0, p.rect.y1])
+            .collect();
+        for s in &d_walls {
+            match s.orientation {
+                Orientation::Vertical => ys.extend([s.from, s.to]),
+                Orientation::Horizontal => xs.extend([s.from, s.to]),
+            }
+        }
+        let mut grid = CellGrid::new(sorted_unique(xs), sorted_unique(ys));
+        // Cells of the grid's bounding box that no member covers belong to
+        // partitions outside the region: walled on every side, so no face
+        // or cut reaches them and they keep their partitions.
+        const OUTSIDE: u32 = 2;
+        let mut owner = vec![usize::MAX; grid.nx * grid.ny];
+        let mut class = vec![OUTSIDE; grid.nx * grid.ny];
+        for (k, p) in members.iter().enumerate() {
             let (Some(i0), Some(i1), Some(j0), Some(j1)) = (
                 coord_index(&grid.xs, p.rect.x0),
                 coord_index(&grid.xs, p.rect.x1),
                 coord_index(&grid.ys, p.rect.y0),
                 coord_index(&grid.ys, p.rect.y1),
             ) else {
-                continue;
+                return None;
             };
             for j in j0..j1 {
                 for i in i0..i1 {
                     let c = grid.cell(i, j);
-                    owner[c] = p.id;
+                    owner[c] = k;
                     class[c] = match p.label {
                         Label::Free => 0,
                         Label::Occupied => 1,
@@ -776,61 +1032,118 @@ impl Partitioning {
             }
         }
         grid.wall_between_classes(&class);
-        for e in self.negative.iter() {
-            let free = |id| self.parts.get(&id).is_some_and(|p| p.label == Label::Free);
-            if free(e.a) && free(e.b) {
-                wall_segment(&mut grid, &e.boundary);
-            }
-        }
-        minimal::cut_optimally(&mut grid);
-        let rects = grid.face_rects();
-
-        // Overlaps between new rectangles and old partitions.
-        let mut overlaps: Vec<(f64, usize, PartitionId)> = Vec::new();
-        let mut new_parts = Vec::with_capacity(rects.len());
-        for (k, &(i0, j0, i1, j1)) in rects.iter().enumerate() {
-            let mut per_owner: BTreeMap<PartitionId, f64> = BTreeMap::new();
-            for j in j0..j1 {
-                for i in i0..i1 {
-                    *per_owner.entry(owner[grid.cell(i, j)]).or_default() += grid.cell_area(i, j);
+        for j in 0..grid.ny {
+            for i in 0..grid.nx {
+                if class[grid.cell(i, j)] == OUTSIDE {
+                    grid.set_vwall(i, j);
+                    grid.set_vwall(i + 1, j);
+                    grid.set_hwall(i, j);
+                    grid.set_hwall(i, j + 1);
                 }
             }
-            let area: f64 = per_owner.values().sum();
-            let visits = per_owner
-                .iter()
-                .map(|(id, a)| self.parts.get(id).map_or(0.0, |p| p.visits) * a)
-                .sum::<f64>()
-                / area;
-            let label = if class[grid.cell(i0, j0)] == 0 {
-                Label::Free
-            } else {
-                Label::Occupied
-            };
+        }
+        for s in &d_walls {
+            wall_segment(&mut grid, s);
+        }
+        minimal::cut_optimally(&mut grid);
+        let faces: Vec<(usize, usize, usize, usize)> = grid
+            .face_rects()
+            .into_iter()
+            .filter(|&(i0, j0, _, _)| class[grid.cell(i0, j0)] != OUTSIDE)
+            .collect();
+        if faces.len() >= members.len() {
+            return None;
+        }
+
+        // Overlaps between new rectangles and old partitions.
+        let mut overlaps: Vec<(f64, usize, usize)> = Vec::new();
+        let mut new_parts = Vec::with_capacity(faces.len());
+        for (f, &(i0, j0, i1, j1)) in faces.iter().enumerate() {
             let rect = Rect {
                 x0: grid.xs[i0],
                 y0: grid.ys[j0],
                 x1: grid.xs[i1],
                 y1: grid.ys[j1],
             };
+            let per_owner: Vec<(usize, f64)> = members
+                .iter()
+                .enumerate()
+                .filter_map(|(k, m)| {
+                    let a = m.rect.intersection(&rect)?.area();
+                    (a > 0.0).then_some((k, a))
+                })
+                .collect();
+            // Inside one old partition: its counter as it was (a split);
+            // over several: their area-weighted mean (a merge). (Under
+            // `local` and `minimal` the insertion's end settles counters
+            // against P before it anyway.)
+            let visits = match per_owner.as_slice() {
+                [(k, _)] => members[*k].visits,
+                _ => {
+                    per_owner
+                        .iter()
+                        .map(|&(k, a)| members[k].visits * a)
+                        .sum::<f64>()
+                        / rect.area()
+                }
+            };
+            let label = if class[grid.cell(i0, j0)] == 0 {
+                Label::Free
+            } else {
+                Label::Occupied
+            };
             new_parts.push((rect, label, visits));
-            overlaps.extend(per_owner.into_iter().map(|(id, a)| (a, k, id)));
+            overlaps.extend(per_owner.into_iter().map(|(k, a)| (a, f, k)));
         }
-        overlaps.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)).then(a.1.cmp(&b.1)));
-        let mut assigned: Vec<Option<PartitionId>> = vec![None; new_parts.len()];
-        let mut used = BTreeSet::new();
-        for (_, k, id) in overlaps {
-            if assigned[k].is_none() && !used.contains(&id) {
-                assigned[k] = Some(id);
-                used.insert(id);
+        // Greedy, largest overlap first (ties: the smaller old id, then the
+        // earlier piece), each old id used once.
+        overlaps.sort_by(|a, b| {
+            b.0.total_cmp(&a.0)
+                .then(members[a.2].id.cmp(&members[b.2].id))
+                .then(a.1.cmp(&b.1))
+        });
+        let mut assigned: Vec<Option<usize>> = vec![None; new_parts.len()];
+        let mut used = vec![false; members.len()];
+        for (_, f, k) in overlaps {
+            if assigned[f].is_none() && !used[k] {
+                assigned[f] = Some(k);
+                used[k] = true;
             }
         }
-        let negative = self.negative.take_all();
-        self.parts.clear();
-        self.index = EdgeIndex::default();
-        for (k, (rect, label, visits)) in new_parts.into_iter().enumerate() {
-            let id = match assigned[k] {
-                Some(id) => id,
-                None => self.fresh_id(),
+
+        // D: every entry of a member, clipped to the boundary it was on.
+        let mut entries: Vec<AxisSegment> = Vec::new();
+        for p in &members {
+            for (q, seg) in self.negative.take_involving(p.id) {
+                let rq = match index_of.get(&q) {
+                    Some(&kq) => members[kq].rect,
+                    None => match self.parts.get(&q) {
+                        Some(o) => o.rect,
+                        None => continue,
+                    },
+                };
+                if let Some(s) = shared_boundary(&p.rect, &rq).and_then(|b| b.overlap(&seg)) {
+                    entries.push(s);
+                }
+            }
+        }
+        for p in &members {
+            self.remove_part(p.id);
+        }
+        let mut reshaped = Vec::new();
+        for (f, (rect, label, visits)) in new_parts.into_iter().enumerate() {
+            let id = match assigned[f] {
+                Some(k) => {
+                    if members[k].rect != rect {
+                        reshaped.push(members[k].id);
+                    }
+                    members[k].id
+                }
+                None => {
+                    let id = self.fresh_id();
+                    reshaped.push(id);
+                    id
+                }
             };
             self.insert_part(Partition {
                 id,
@@ -839,36 +1152,46 @@ impl Partitioning {
                 visits,
             });
         }
-        // D: every pair now on the two sides of a recorded boundary.
-        for e in negative {
-            let seg = e.boundary;
-            let (lo_edges, hi_edges) = match seg.orientation {
-                Orientation::Vertical => (&self.index.by_x1, &self.index.by_x0),
-                Orientation::Horizontal => (&self.index.by_y1, &self.index.by_y0),
-            };
-            // Partitions ending at the boundary, and those starting at it.
-            let on_edge = |edges: &HashMap<u64, Vec<PartitionId>>| -> Vec<&Partition> {
-                edges
-                    .get(&bits(seg.at))
-                    .into_iter()
-                    .flatten()
-                    .map(|id| &self.parts[id])
-                    .collect()
-            };
-            let (lo_side, hi_side) = (on_edge(lo_edges), on_edge(hi_edges));
-            let mut add = Vec::new();
-            for a in &lo_side {
-                for b in &hi_side {
-                    if let Some(ov) =
-                        shared_boundary(&a.rect, &b.rect).and_then(|s| s.overlap(&seg))
-                    {
-                        add.push((a.id, b.id, ov));
-                    }
+        for seg in entries {
+            self.reattach_negative(&seg);
+        }
+        Some(reshaped)
+    }
+
+    /// The `minimal` strategy: all of P as one region.
+    fn repartition_minimal(&mut self) {
+        let all: BTreeSet<PartitionId> = self.parts.keys().copied().collect();
+        self.repartition_region(&all);
+    }
+
+    /// Records a forbidden transition for every pair of partitions now on
+    /// the two sides of `seg` whose shared boundary overlaps it (D carried
+    /// over a re-partitioning).
+    fn reattach_negative(&mut self, seg: &AxisSegment) {
+        let (lo_edges, hi_edges) = match seg.orientation {
+            Orientation::Vertical => (&self.index.by_x1, &self.index.by_x0),
+            Orientation::Horizontal => (&self.index.by_y1, &self.index.by_y0),
+        };
+        // Partitions ending at the boundary, and those starting at it.
+        let on_edge = |edges: &HashMap<u64, Vec<PartitionId>>| -> Vec<&Partition> {
+            edges
+                .get(&bits(seg.at))
+                .into_iter()
+                .flatten()
+                .map(|id| &self.parts[id])
+                .collect()
+        };
+        let (lo_side, hi_side) = (on_edge(lo_edges), on_edge(hi_edges));
+        let mut add = Vec::new();
+        for a in &lo_side {
+            for b in &hi_side {
+                if let Some(ov) = shared_boundary(&a.rect, &b.rect).and_then(|s| s.overlap(seg)) {
+                    add.push((a.id, b.id, ov));
                 }
             }
-            for (a, b, ov) in add {
-                self.negative.insert(a, b, ov);
-            }
+        }
+        for (a, b, ov) in add {
+            self.negative.insert(a, b, ov);
         }
     }
 }

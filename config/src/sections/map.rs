@@ -13,11 +13,18 @@ use crate::validate::{ensure, FieldError};
 pub enum PartitionStrategy {
     /// The paper's rule: each new corner is connected to the closest
     /// perpendicular edge, then redundant partitions are merged.
-    #[default]
     Paper,
     /// After each update every label region is re-partitioned into the
     /// minimum number of rectangles (identities carried over by overlap).
     Minimal,
+    /// The paper's rule, then the region the update touched (its
+    /// partitions and their neighbours) re-partitioned into the fewest
+    /// rectangles whenever that saves any, so that P stays near p_min
+    /// whatever order the obstacles are met in (identities carried over
+    /// by overlap). The default: the paper's rule alone depends on the
+    /// order (up to 1.64·p_min on the built-in worlds).
+    #[default]
+    Local,
 }
 
 /// Parameters of the map subsystem.
@@ -51,7 +58,7 @@ pub struct MapSection {
     /// When an obstacle is modelled outside the known universe, the universe
     /// grows to its bounding box plus this margin, metres (free until proven otherwise).
     pub universe_margin: f64,
-    /// `paper` or `minimal`.
+    /// `paper`, `minimal` or `local`.
     pub strategy: PartitionStrategy,
 }
 
@@ -67,7 +74,7 @@ impl Default for MapSection {
             max_slope: 0.15,
             door_margin: 0.01,
             universe_margin: 0.1,
-            strategy: PartitionStrategy::Paper,
+            strategy: PartitionStrategy::Local,
         }
     }
 }
