@@ -542,14 +542,16 @@ impl ReactiveController {
                     WallSide::Left => 0,
                     WallSide::Right => 1,
                 }];
-                let tracked = stand_off.and_then(|d| {
-                    let frame = self.frame.as_ref()?;
-                    let wall = self
-                        .tracker
-                        .estimate(frame, side)
-                        .filter(|w| w.points >= 2 && w.angle.abs() <= TRACKED_WALL_ANGLE)?;
-                    Some(self.tracker.steer(&wall, side, d, speed_limit))
-                });
+                let tracked = stand_off
+                    .filter(|_| self.params.wall_tracking)
+                    .and_then(|d| {
+                        let frame = self.frame.as_ref()?;
+                        let wall = self
+                            .tracker
+                            .estimate(frame, side)
+                            .filter(|w| w.points >= 2 && w.angle.abs() <= TRACKED_WALL_ANGLE)?;
+                        Some(self.tracker.steer(&wall, side, d, speed_limit))
+                    });
                 let keep = match tracked {
                     Some(_) => 0.0,
                     None => {
@@ -1040,7 +1042,10 @@ mod tests {
         // wall beside, not something ahead: keep the heading, do not turn
         // away from it; and a wall slightly too far is approached.
         let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
-        let section = MotionSection::default();
+        let section = MotionSection {
+            wall_tracking: true,
+            ..MotionSection::default()
+        };
         let keep = stand_off(&nomad, &section, WallSide::Right).expect("a stand-off");
         let bumps = vec![
             false;

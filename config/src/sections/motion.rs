@@ -43,6 +43,11 @@ pub struct MotionSection {
     pub waypoint_tolerance_radii: f64,
     /// Wall following keeps the wall-side activation near this level (0..1).
     pub wall_follow_activation: f64,
+    /// Along straight walls, steer on the wall's distance and angle fitted
+    /// from the side sensors' ranges (a pursuit law) instead of the side
+    /// activation. Off by default: over the `khepera` suite it passed fewer
+    /// runs (203 vs 224 of 380 at the commit that measured it).
+    pub wall_tracking: bool,
     /// Deadman: no sensor frame (or, for a held velocity goal, no fresh goal)
     /// within this many control periods stops the robot.
     pub deadman_periods: f64,
@@ -64,6 +69,7 @@ impl Default for MotionSection {
             heading_gain: 2.0,
             waypoint_tolerance_radii: 0.5,
             wall_follow_activation: 0.4,
+            wall_tracking: false,
             deadman_periods: 3.0,
         }
     }
