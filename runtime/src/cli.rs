@@ -38,6 +38,8 @@ pub enum Command {
     Export(commands::export::ExportArgs),
     /// Runs the learner again on a recording (`--record`): the same map from a sim's recording.
     Replay(commands::replay::ReplayArgs),
+    /// Measures the robot's IR calibration against a flat wall and writes a robot file.
+    Calibrate(commands::calibrate::CalibrateArgs),
 }
 
 impl Command {
@@ -45,7 +47,11 @@ impl Command {
     pub fn configures_logging(&self) -> bool {
         matches!(
             self,
-            Command::Run(_) | Command::Sim(_) | Command::Bench(_) | Command::Replay(_)
+            Command::Run(_)
+                | Command::Sim(_)
+                | Command::Bench(_)
+                | Command::Replay(_)
+                | Command::Calibrate(_)
         )
     }
 
@@ -63,6 +69,7 @@ impl Command {
             Command::Bench(a) => commands::bench::execute(a),
             Command::Export(a) => commands::export::execute(a),
             Command::Replay(a) => commands::replay::execute(a),
+            Command::Calibrate(a) => commands::calibrate::execute(a),
         }
     }
 }

@@ -47,6 +47,16 @@
 //! ([`received`](EmulatorHandle::received)), so tests can check what
 //! reached the robot and in which order (the stop first after a
 //! reconnection). Ground truth stays here; the driver sees only the protocol.
+//!
+//! **A mis-calibrated robot** ([`EmulatorHandle::set_ir_calibration`]):
+//! the emulated IR sensors can be given a true gain and offset of their own
+//! that differ from the robot file's (real Khepera sensors differ from one
+//! another by tens of counts). Each simulated reading is turned back into
+//! the nominal response (`(reading − file offset) / file gain`) and out
+//! again with the emulator's figures (`gain × nominal + offset`), noise
+//! included, then rounded and clamped to 0–1023 as always. So a host that
+//! knows only the robot file sees a robot whose calibration it must
+//! measure: what `cogmap calibrate` is tested against.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -150,6 +160,8 @@ struct Control {
     /// The first [`RECEIVED_KEPT`] request lines, as received (a line that
     /// was not text is kept as `<error>`).
     received: Mutex<Vec<String>>,
+    /// The IR sensors' true (gain, offset), replacing the robot file's.
+    ir_calibration: Mutex<Option<[(f64, f64); SENSOR_COUNT]>>,
 }
 
 /// Raw bytes to put on the line as they are (fault injection).
@@ -245,6 +257,17 @@ impl EmulatorHandle {
     pub fn inject(&self, bytes: &[u8]) {
         // A stopped emulator has nobody to write them: nothing to do.
         let _ = self.inject.send(Raw(bytes.to_vec()));
+    }
+
+    /// Gives the emulated IR sensors a true calibration of their own: one
+    /// `(gain, offset)` per sensor in read-out order, replacing the robot
+    /// file's (see the module doc); `None` goes back to the file's.
+    pub fn set_ir_calibration(&self, calibration: Option<[(f64, f64); SENSOR_COUNT]>) {
+        *self
+            .control
+            .ir_calibration
+            .lock()
+            .unwrap_or_else(|e| e.into_inner()) = calibration;
     }
 
     /// Resets the robot as its reset button does: motors off, counters
@@ -585,8 +608,27 @@ impl KheperaEmulator {
             }
             Command::ReadProximity => {
                 let frame = sim.sense(now);
+                let true_calibration = *self
+                    .control
+                    .ir_calibration
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner());
+                let file_calibration: Vec<(f64, f64)> = sim
+                    .model()
+                    .sensors
+                    .iter()
+                    .filter(|s| s.kind != cogmap_config::SensorKind::Bump)
+                    .map(|s| (s.gain, s.offset))
+                    .collect();
                 let mut values = [0u16; SENSOR_COUNT];
-                for (value, reading) in values.iter_mut().zip(frame.readings) {
+                for (i, (value, reading)) in values.iter_mut().zip(frame.readings).enumerate() {
+                    let reading = match (true_calibration, file_calibration.get(i)) {
+                        (Some(truth), Some(&(file_gain, file_offset))) if file_gain > 0.0 => {
+                            let (gain, offset) = truth[i];
+                            gain * (reading - file_offset) / file_gain + offset
+                        }
+                        _ => reading,
+                    };
                     let r = if reading.is_finite() {
                         reading.round()
                     } else {

@@ -1,6 +1,7 @@
 //! One module per `cogmap` subcommand: its clap arguments and its body.
 
 pub mod bench;
+pub mod calibrate;
 pub mod check_config;
 pub mod eval_network;
 pub mod export;
