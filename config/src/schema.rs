@@ -17,6 +17,7 @@ pub use crate::sections::explore::ExploreSection;
 pub use crate::sections::map::MapSection;
 pub use crate::sections::motion::MotionSection;
 pub use crate::sections::neural::NeuralSection;
+pub use crate::sections::view::ViewSection;
 
 /// The whole configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -44,6 +45,8 @@ pub struct Config {
     pub map: MapSection,
     /// `[explore]`: the counter-based explorer.
     pub explore: ExploreSection,
+    /// `[view]`: the opt-in live view (a Foxglove WebSocket server).
+    pub view: ViewSection,
     /// The directory that relative robot and world paths are resolved
     /// against: the config file's directory when loaded from a file, `None`
     /// (the current directory) otherwise. Not a key of the file.
@@ -394,6 +397,7 @@ impl Config {
         in_section("neural", self.neural.validate())?;
         in_section("map", self.map.validate())?;
         in_section("explore", self.explore.validate())?;
+        in_section("view", self.view.validate())?;
         Ok(())
     }
 

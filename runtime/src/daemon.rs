@@ -255,6 +255,8 @@ struct ServiceOptions {
     notifier: Notifier,
     /// Scheduled stalls.
     stalls: FaultPlan,
+    /// The live view's address (`[view] listen`; `cogmap run` only).
+    view: Option<std::net::SocketAddr>,
 }
 
 /// What the map of this configuration maps: the robot, and the world (in
@@ -330,6 +332,7 @@ pub async fn run_recorded(
             Notifier::disabled()
         },
         stalls,
+        view: config.view.address(),
     };
     // The state directory before the robot: a start that cannot keep its
     // map must not start driving.
@@ -507,6 +510,14 @@ async fn supervise_in(
     // Explore sends goals; the sender kept here is for boundary-follow and
     // keeps the channel open so motion keeps its goal.
     let (goals_tx, goals_rx) = mpsc::channel::<MotionGoal>(GOAL_BUFFER);
+    // With the live view on, a tap keeps the latest goal (path, target).
+    let (goals_tx, view_goals) = match service.view {
+        Some(_) => {
+            let (tx, latest) = crate::view::goal_tap(goals_tx);
+            (tx, Some(latest))
+        }
+        None => (goals_tx, None),
+    };
     let goals = Arc::new(Mutex::new(goals_rx));
     // boundary-follow → map-update (which tells the supervisor).
     let (outcomes_tx, outcomes_rx) = mpsc::channel::<ModellingOutcome>(GOAL_BUFFER);
@@ -696,6 +707,16 @@ async fn supervise_in(
         supervisor.add_child(BOUNDARY_FOLLOW, boundary_follow_factory);
     }
 
+    if let Some(listen) = service.view {
+        let taps = crate::view::Taps {
+            frames: frames_tx.subscribe(),
+            snapshots: heartbeat_snapshots.clone(),
+            mode: supervisor.mode(),
+            goals: view_goals,
+            interpreter: crate::view::interpreter(config, model),
+        };
+        crate::view::spawn(listen, taps).await?;
+    }
     let driver_text = match config.driver.kind {
         DriverKind::Sim => format!("sim (world {})", config.sim.world),
         DriverKind::KheperaSerial => format!(

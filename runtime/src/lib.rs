@@ -39,5 +39,6 @@ pub mod restart;
 pub mod service;
 pub mod supervisor;
 pub mod training;
+pub mod view;
 
 pub use error::CommandError;

@@ -4,3 +4,4 @@ pub mod explore;
 pub mod map;
 pub mod motion;
 pub mod neural;
+pub mod view;
