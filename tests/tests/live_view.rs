@@ -216,3 +216,35 @@ fn a_listen_address_without_a_port_is_refused_naming_the_key() {
     assert!(stderr.contains("view.listen"), "{stderr}");
     assert!(stderr.contains("not an IP address and port"), "{stderr}");
 }
+
+/// The saved layout is JSON and names only topics the view advertises.
+#[test]
+fn the_foxglove_layout_names_only_advertised_topics() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../deploy/foxglove/cogmap-layout.json");
+    let text = std::fs::read_to_string(&path).expect("the layout file");
+    let layout: Value = serde_json::from_str(&text).expect("the layout is JSON");
+    fn strings<'a>(v: &'a Value, out: &mut Vec<&'a str>) {
+        match v {
+            Value::String(s) => out.push(s),
+            Value::Array(a) => a.iter().for_each(|v| strings(v, out)),
+            Value::Object(o) => o.iter().for_each(|(k, v)| {
+                out.push(k);
+                strings(v, out)
+            }),
+            _ => {}
+        }
+    }
+    let mut all = Vec::new();
+    strings(&layout, &mut all);
+    let advertised: Vec<&str> = cogmap_runtime::view::CHANNELS.iter().map(|c| c.1).collect();
+    let named: Vec<&str> = all
+        .into_iter()
+        .filter(|s| s.starts_with("/cogmap/"))
+        .map(|s| s.split('.').next().unwrap_or(s))
+        .collect();
+    assert!(named.contains(&"/cogmap/scene"), "{named:?}");
+    for topic in named {
+        assert!(advertised.contains(&topic), "{topic} is not advertised");
+    }
+}
