@@ -27,7 +27,11 @@
 //! publisher only ever `try`s — a broadcast of encoded messages to the
 //! clients, each of which skips what it fell behind on (a slow client gets
 //! fewer frames, nobody waits for it) — and it publishes at most every
-//! [`PUBLISH_PERIOD`] of the runtime's clock. A client that subscribes gets
+//! [`PUBLISH_PERIOD`] of the runtime's clock. On the daemon's runtime it
+//! only copies (the trajectory, the map snapshot's `Arc`s, the grid):
+//! building and encoding the JSON happens on a thread of its own
+//! (`cogmap-view`), which the publisher never waits for either (a bounded
+//! queue; a job that finds it full is dropped, a map retried next tick). A client that subscribes gets
 //! the latest message of the channel at once.
 //!
 //! The task ends with the daemon: when the sensor-frame channel closes.
@@ -166,7 +170,7 @@ pub async fn spawn(listen: SocketAddr, taps: Taps) -> Result<SocketAddr, Command
     let stop = CancellationToken::new();
     tokio::spawn(accept(listener, tx.clone(), latest.clone(), stop.clone()));
     tokio::spawn(async move {
-        publish(taps, tx, latest).await;
+        publish(taps, Publisher { tx, latest }).await;
         stop.cancel();
     });
     Ok(bound)
@@ -495,30 +499,153 @@ impl Publisher {
     }
 }
 
-async fn publish(mut taps: Taps, tx: broadcast::Sender<Arc<Encoded>>, latest: Latest) {
-    let out = Publisher { tx, latest };
+/// What the publisher hands the encoder thread: plain data, cheap to
+/// copy; building and encoding the JSON happens on the thread.
+enum Job {
+    Map {
+        t: Duration,
+        snapshot: MapSnapshot,
+    },
+    Mode {
+        t: Duration,
+        mode: Mode,
+    },
+    Goal {
+        t: Duration,
+        goal: Option<MotionGoal>,
+    },
+    Tick {
+        t: Duration,
+        pose: Pose,
+        trajectory: Vec<(f64, f64)>,
+        path: Vec<(f64, f64)>,
+    },
+    Grid {
+        t: Duration,
+        cells: usize,
+        cell_size: f64,
+        pose: Pose,
+        p: Vec<f64>,
+    },
+}
+
+/// Jobs that may wait for the encoder; beyond that the publisher drops them.
+const JOB_BUFFER: usize = 8;
+
+/// The encoder thread: builds and encodes every message and broadcasts it.
+/// Ends when the publisher drops its sender.
+fn encode(jobs: std::sync::mpsc::Receiver<Job>, out: Publisher) {
+    let mut map_entities: Vec<Value> = Vec::new();
+    while let Ok(job) = jobs.recv() {
+        match job {
+            Job::Map { t, snapshot } => {
+                let (message, entities) = map_message(t, &snapshot);
+                out.send(MAP, t, &message);
+                map_entities = entities;
+            }
+            Job::Mode { t, mode } => out.send(
+                MODE,
+                t,
+                &json!({ "t": t.as_secs_f64(), "mode": mode_name(mode) }),
+            ),
+            Job::Goal { t, goal } => out.send(GOAL, t, &goal_message(t, goal.as_ref())),
+            Job::Tick {
+                t,
+                pose,
+                trajectory,
+                path,
+            } => {
+                out.send(POSE, t, &pose_message(t, pose));
+                out.send(
+                    TRAJECTORY,
+                    t,
+                    &json!({
+                        "t": t.as_secs_f64(),
+                        "points": trajectory.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>(),
+                    }),
+                );
+                let mut entities = map_entities.clone();
+                entities.push(entity(
+                    t,
+                    "trajectory",
+                    json!({ "lines": [line_strip(&trajectory, rgba(0.9, 0.1, 0.1, 1.0))] }),
+                ));
+                let mut route = vec![(pose.x, pose.y)];
+                route.extend(path.iter().copied());
+                let target = path.last().map(|&(x, y)| {
+                    json!({
+                        "pose": { "position": point(x, y), "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 } },
+                        "size": { "x": 0.02, "y": 0.02, "z": 0.02 },
+                        "color": rgba(1.0, 0.6, 0.0, 1.0),
+                    })
+                });
+                let lines = if path.is_empty() {
+                    Vec::new()
+                } else {
+                    vec![line_strip(&route, rgba(1.0, 0.6, 0.0, 1.0))]
+                };
+                entities.push(entity(
+                    t,
+                    "path",
+                    json!({ "lines": lines, "spheres": target.into_iter().collect::<Vec<_>>() }),
+                ));
+                out.send(SCENE, t, &json!({ "deletions": [], "entities": entities }));
+            }
+            Job::Grid {
+                t,
+                cells,
+                cell_size,
+                pose,
+                p,
+            } => out.send(
+                GRID,
+                t,
+                &json!({
+                    "t": t.as_secs_f64(), "cells": cells, "cell_size": cell_size,
+                    "pose": [pose.x, pose.y, pose.theta], "p": p,
+                }),
+            ),
+        }
+    }
+}
+
+/// The publisher: follows the taps on the daemon's runtime, doing only
+/// cheap copies there, and hands jobs to the encoder thread without ever
+/// waiting (a job that finds the encoder behind is dropped; a dropped map
+/// is retried at the next tick).
+async fn publish(mut taps: Taps, out: Publisher) {
+    let (jobs, queue) = std::sync::mpsc::sync_channel::<Job>(JOB_BUFFER);
+    let encoder = std::thread::Builder::new()
+        .name("cogmap-view".into())
+        .spawn(move || encode(queue, out));
+    if let Err(e) = encoder {
+        tracing::warn!(error = %e, "live view: cannot start its encoder thread; no view");
+        return;
+    }
+    let offer = |job: Job| jobs.try_send(job).is_ok();
     let mut tick = tokio::time::interval(PUBLISH_PERIOD);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut last: Option<SensorFrame> = None;
     let mut trajectory: std::collections::VecDeque<(f64, f64)> = Default::default();
     let mut mode = taps.mode.current();
     let mut map_dirty = true;
+    let mut map_open = true;
     let mut grid_dirty = false;
     let mut frames_seen = false;
-    let mut map_entities: Vec<Value> = Vec::new();
     let mut goal_seen: Option<Option<MotionGoal>> = None;
-    let mut map_open = true;
-    out.send(
-        MODE,
-        Duration::ZERO,
-        &json!({ "t": 0.0, "mode": mode_name(mode) }),
-    );
+    let _ = offer(Job::Mode {
+        t: Duration::ZERO,
+        mode,
+    });
     loop {
         tokio::select! {
             frame = taps.frames.recv() => match frame {
                 Ok(frame) => {
                     let (x, y) = (frame.odometry.x, frame.odometry.y);
-                    if trajectory.back().is_none_or(|&(px, py)| (x - px).hypot(y - py) >= TRAJECTORY_STEP) {
+                    if trajectory
+                        .back()
+                        .is_none_or(|&(px, py)| (x - px).hypot(y - py) >= TRAJECTORY_STEP)
+                    {
                         trajectory.push_back((x, y));
                         if trajectory.len() > TRAJECTORY_POINTS {
                             trajectory.pop_front();
@@ -548,62 +675,44 @@ async fn publish(mut taps: Taps, tx: broadcast::Sender<Arc<Encoded>>, latest: La
                         interpreter.reset();
                     }
                     let t = last.as_ref().map_or(Duration::ZERO, |f| f.t);
-                    out.send(MODE, t, &json!({ "t": t.as_secs_f64(), "mode": mode_name(mode) }));
+                    let _ = offer(Job::Mode { t, mode });
                 }
             }
             _ = tick.tick() => {
                 let t = last.as_ref().map_or(Duration::ZERO, |f| f.t);
                 if map_dirty {
-                    map_dirty = false;
                     let snapshot = taps.snapshots.borrow_and_update().clone();
-                    if let Some(snapshot) = snapshot {
-                        let (message, entities) = map_message(t, &snapshot);
-                        out.send(MAP, t, &message);
-                        map_entities = entities;
-                    }
+                    map_dirty = match snapshot {
+                        Some(snapshot) => !offer(Job::Map { t, snapshot }),
+                        None => false,
+                    };
                 }
-                let goal = taps.goals.as_mut().map(|g| g.borrow_and_update().clone());
-                let goal = goal.flatten();
-                if goal_seen.as_ref() != Some(&goal) {
-                    out.send(GOAL, t, &goal_message(t, goal.as_ref()));
+                let goal = taps.goals.as_mut().and_then(|g| g.borrow_and_update().clone());
+                if goal_seen.as_ref() != Some(&goal) && offer(Job::Goal { t, goal: goal.clone() }) {
                     goal_seen = Some(goal.clone());
                 }
                 if let Some(frame) = last.as_ref().filter(|_| frames_seen) {
-                    frames_seen = false;
-                    out.send(POSE, t, &pose_message(t, frame.odometry));
-                    let points: Vec<(f64, f64)> = trajectory.iter().copied().collect();
-                    out.send(TRAJECTORY, t, &json!({
-                        "t": t.as_secs_f64(),
-                        "points": points.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>(),
-                    }));
                     let path = match &goal {
                         Some(MotionGoal::Waypoints(w)) => w.clone(),
                         _ => Vec::new(),
                     };
-                    let mut entities = map_entities.clone();
-                    entities.push(entity(t, "trajectory", json!({ "lines": [line_strip(&points, rgba(0.9, 0.1, 0.1, 1.0))] })));
-                    let mut route = vec![(frame.odometry.x, frame.odometry.y)];
-                    route.extend(path.iter().copied());
-                    let target = path.last().map(|&(x, y)| json!({
-                        "pose": { "position": point(x, y), "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 } },
-                        "size": { "x": 0.02, "y": 0.02, "z": 0.02 },
-                        "color": rgba(1.0, 0.6, 0.0, 1.0),
-                    }));
-                    entities.push(entity(t, "path", json!({
-                        "lines": if path.is_empty() { vec![] } else { vec![line_strip(&route, rgba(1.0, 0.6, 0.0, 1.0))] },
-                        "spheres": target.into_iter().collect::<Vec<_>>(),
-                    })));
-                    out.send(SCENE, t, &json!({ "deletions": [], "entities": entities }));
+                    frames_seen = !offer(Job::Tick {
+                        t,
+                        pose: frame.odometry,
+                        trajectory: trajectory.iter().copied().collect(),
+                        path,
+                    });
                 }
                 if grid_dirty && mode == Mode::ModellingObstacle {
-                    grid_dirty = false;
                     if let Some(interpreter) = taps.interpreter.as_ref() {
                         let grid = interpreter.grid();
-                        let pose = grid.pose().unwrap_or(Pose { x: 0.0, y: 0.0, theta: 0.0 });
-                        out.send(GRID, t, &json!({
-                            "t": t.as_secs_f64(), "cells": grid.n(), "cell_size": grid.cell_size(),
-                            "pose": [pose.x, pose.y, pose.theta], "p": grid.robot_frame(),
-                        }));
+                        grid_dirty = !offer(Job::Grid {
+                            t,
+                            cells: grid.n(),
+                            cell_size: grid.cell_size(),
+                            pose: grid.pose().unwrap_or(Pose { x: 0.0, y: 0.0, theta: 0.0 }),
+                            p: grid.robot_frame(),
+                        });
                     }
                 }
             }
