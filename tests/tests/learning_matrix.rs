@@ -6,9 +6,8 @@
 //! criteria (coverage ≥ 0.9, e ≤ 0.15).
 //!
 //! The bounds are regression guards a margin below what this matrix
-//! measures today (14 of 18 pass in release and in the test build, though
-//! one khepera-test-b seed takes another course in the two; README, "The
-//! learned maps", has the whole suite), not the issue's goals: a change that makes the loop fail
+//! measured when they were set (14 of 18; README, "The learned maps", has
+//! the whole suite), not the issue's goals: a change that makes the loop fail
 //! on more seeds, or learn worse maps where it succeeds, fails here. Not
 //! one known-good seed: every group has three, and the bounds are on pass
 //! counts and medians.
