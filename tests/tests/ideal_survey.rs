@@ -1,25 +1,21 @@
-//! Survey (ignored by default): worst P/p_min of the ideal map over the
-//! built-in and 20 generated worlds and random insertion orders.
+//! The ideal map in any insertion order (issue: "partitions in any
+//! insertion order"): over every built-in world and ten generated worlds of
+//! each robot, obstacles inserted in random orders give P ≤ 1.1 × p_min
+//! with the default (`local`) partitioning. The README's figure (worst
+//! ratio over 20 orders each) comes from `cogmap ideal --order random
+//! --seed N`; this test checks the same 20 orders per world (under a second).
 
 use cogmap_actors::map::PartitionParams;
 use cogmap_config::schema::MapSection;
-use cogmap_config::sections::map::PartitionStrategy;
 use cogmap_runtime::evaluation::evaluate;
 use cogmap_runtime::evaluation::ideal::{ideal_map, InsertionOrder};
 use cogmap_sim::World;
 
+/// Random insertion orders per world (the README's survey uses as many).
+const ORDERS: u64 = 20;
+
 #[test]
-#[ignore]
-fn survey() {
-    let strategy = match std::env::var("STRATEGY").as_deref() {
-        Ok("paper") => PartitionStrategy::Paper,
-        Ok("minimal") => PartitionStrategy::Minimal,
-        _ => PartitionStrategy::Local,
-    };
-    let seeds: u64 = std::env::var("SEEDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(20);
+fn every_world_in_random_orders_stays_within_a_tenth_of_p_min() {
     let mut names: Vec<String> = cogmap_sim::builtin::world_names()
         .iter()
         .map(|s| s.to_string())
@@ -28,29 +24,25 @@ fn survey() {
         names.push(format!("generated:khepera:{k}"));
         names.push(format!("generated:nomad200:{k}"));
     }
-    let params = PartitionParams::from_config(&MapSection {
-        strategy,
-        ..MapSection::default()
-    });
-    let mut worst = (0.0, String::new());
+    let params = PartitionParams::from_config(&MapSection::default());
+    let mut worst = (0.0_f64, String::new());
     for name in &names {
-        let world = World::resolve(name).unwrap();
-        let mut wr: f64 = 0.0;
-        let t = std::time::Instant::now();
-        for seed in 1..=seeds {
-            let (map, _) = ideal_map(&world, params, InsertionOrder::Random, seed).unwrap();
+        let world = World::resolve(name).expect("a known world");
+        for seed in 1..=ORDERS {
+            let (map, _) =
+                ideal_map(&world, params, InsertionOrder::Random, seed).expect("ideal map");
             let e = evaluate(&map, &world);
-            if e.p_over_p_min > wr {
-                wr = e.p_over_p_min;
-            }
+            assert!(e.p_min > 0, "{name}: p_min {}", e.p_min);
             if e.p_over_p_min > worst.0 {
                 worst = (
                     e.p_over_p_min,
-                    format!("{name} seed {seed}: {} / {}", e.partitions, e.p_min),
+                    format!(
+                        "{name} order {seed}: {} for p_min {}",
+                        e.partitions, e.p_min
+                    ),
                 );
             }
         }
-        println!("{name}: worst {wr:.3} ({:?})", t.elapsed());
     }
-    println!("WORST {:.3} {}", worst.0, worst.1);
+    assert!(worst.0 <= 1.1, "worst P/p_min {:.3}: {}", worst.0, worst.1);
 }
