@@ -9,7 +9,9 @@ use cogmap_runtime::cli::{Cli, Command};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let command = cli.command.unwrap_or(Command::Run(Default::default()));
+    let command = cli
+        .command
+        .unwrap_or_else(|| Command::Run(cogmap_runtime::commands::run::RunArgs::defaults()));
     if !command.configures_logging() {
         // `run` and `sim` set up logging from their config's `[log]`.
         let _ = cogmap_runtime::logging::init(&Default::default());

@@ -749,3 +749,26 @@ fn a_panic_stops_the_robot_before_its_backtrace_is_resolved() {
     );
     assert_stopped_and_persisted(&state);
 }
+
+/// The README's first command: a bare `cogmap` (what `cargo run --release`
+/// runs) drives the embedded default, keeps its state in `./cogmap-state`,
+/// and on SIGINT stops the robot, persists and exits 0. (A bare invocation
+/// once took a derived `Default` of the flags and refused
+/// `--record-max-mb 0`.)
+#[test]
+fn a_bare_cogmap_runs_the_embedded_default_and_stops_on_sigint() {
+    let dir = scratch_dir("bare");
+    let mut child = Command::new(cogmap())
+        .current_dir(&dir)
+        .env_remove("RUST_LOG")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("cogmap starts");
+    let state = dir.join("cogmap-state");
+    wait_running(&state, &mut child);
+    signal(&child, Signal::SIGINT);
+    let status = wait_exit(&mut child);
+    assert_eq!(status.code(), Some(0), "{status}");
+    assert_stopped_and_persisted(&state);
+}

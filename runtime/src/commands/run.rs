@@ -44,6 +44,21 @@ pub struct RunArgs {
     pub record: crate::record::RecordArgs,
 }
 
+impl RunArgs {
+    /// The arguments of a bare `cogmap` (no subcommand): exactly what
+    /// `cogmap run` with no flags parses to, clap's defaults included (a
+    /// derived `Default` would give `--record-max-mb 0`, which is refused).
+    pub fn defaults() -> RunArgs {
+        use clap::{Args, FromArgMatches};
+        let matches = RunArgs::augment_args(clap::Command::new("run"))
+            .try_get_matches_from(["run"])
+            .ok();
+        matches
+            .and_then(|m| RunArgs::from_arg_matches(&m).ok())
+            .unwrap_or_default()
+    }
+}
+
 /// The configuration of a command: the file given, or the embedded default.
 pub fn load_config(path: Option<&Path>) -> Result<Config, CommandError> {
     match path {
@@ -153,4 +168,18 @@ pub fn execute(args: &RunArgs) -> Result<(), CommandError> {
         tracing::info!("{}", crate::record::stats_line(path, &stats));
     }
     result
+}
+
+#[cfg(test)]
+mod defaults_tests {
+    use super::*;
+
+    #[test]
+    fn a_bare_cogmap_gets_the_flags_defaults() {
+        let args = RunArgs::defaults();
+        assert!(args.config.is_none() && !args.fresh && args.record.record.is_none());
+        assert_eq!(args.record.record_max_mb, 512.0);
+        assert_eq!(args.record.record_max_files, 8);
+        assert!(args.record.options().is_ok());
+    }
 }
