@@ -18,6 +18,10 @@
 //!   `min_selection_interval` apart (each one decays every counter), and a
 //!   target the robot never got into (a sliver, a failed crossing) is not
 //!   selected again for `unreached_tabu`.
+//! - Two recoveries keep the robot exploring for days: a waypoint inside
+//!   the target it gets no nearer to within `progress_timeout` is skipped
+//!   (the rest of the coverage goes on), and a robot whose partition has no
+//!   arc to any other heads straight for another partition.
 //!
 //! [`Explorer`] is the pure core (time is given, never read); [`run`] is
 //! the thin async shell.
@@ -175,6 +179,9 @@ pub struct Explorer {
     last_selection: Option<Duration>,
     /// Targets not to select again before the given time.
     tabu: std::collections::BTreeMap<PartitionId, Duration>,
+    /// The cut-off partition the last selection escaped from (so the
+    /// warning is logged once per escape, not on every selection).
+    escaping_from: Option<PartitionId>,
 }
 
 /// The most points a utility curve keeps: a daemon selects targets for
@@ -237,6 +244,7 @@ impl Explorer {
             curve: Vec::new(),
             last_selection: None,
             tabu: std::collections::BTreeMap::new(),
+            escaping_from: None,
         }
     }
 
@@ -269,10 +277,11 @@ impl Explorer {
         let mut out = Vec::new();
         let mut failed = false;
         let mut unreached = None;
-        // A trip into its target that made no progress for the timeout:
-        // planned again from here rather than replaced by a new selection
-        // (each selection decays every counter: re-selecting the same
-        // target every few seconds drove U_m to K).
+        // A trip inside its target that made no progress for the timeout:
+        // the waypoint it was held off is skipped and the coverage goes on
+        // (neither a new selection — each one decays every counter, and
+        // re-selecting every few seconds drove U_m to K — nor the same
+        // route again, which held the robot against a wall for hours).
         let mut stuck_inside = None;
         if let Phase::Travelling {
             plan,
@@ -322,9 +331,17 @@ impl Explorer {
                                 }));
                             }
                             if *reached {
-                                stuck_inside = Some(*target);
+                                // Held off this waypoint inside the target
+                                // (an obstacle the map does not hold, a
+                                // corner too near a wall): skip it and cover
+                                // the rest; the trip ends when none is left.
+                                stuck_inside = Some((*target, w));
+                                route.pop_front();
+                                *best = f64::INFINITY;
+                                *last_progress = t;
+                            } else {
+                                failed = true;
                             }
-                            failed = true;
                         }
                     }
                 }
@@ -335,17 +352,25 @@ impl Explorer {
             if let Some(target) = unreached {
                 self.tabu.insert(target, t + self.params.unreached_tabu);
             }
-            self.phase = match stuck_inside {
-                Some(target) => {
-                    tracing::warn!(
-                        target = %target,
-                        at_mm = ?((here.0 * 1000.0).round(), (here.1 * 1000.0).round()),
-                        "no progress inside the target: covering it again from here"
-                    );
-                    Phase::Resume { target }
-                }
-                None => Phase::Idle,
+            self.phase = Phase::Idle;
+        }
+        if let Some((target, skipped)) = stuck_inside {
+            tracing::warn!(
+                target = %target,
+                at_mm = ?((here.0 * 1000.0).round(), (here.1 * 1000.0).round()),
+                skipped_mm = ?((skipped.0 * 1000.0).round(), (skipped.1 * 1000.0).round()),
+                "no progress inside the target: skipping that waypoint"
+            );
+            let rest: Vec<Point> = match &self.phase {
+                Phase::Travelling { route, .. } => route.iter().copied().collect(),
+                _ => Vec::new(),
             };
+            if rest.is_empty() {
+                self.phase = Phase::Idle;
+            } else {
+                out.push(ExploreOutput::Goal(MotionGoal::Waypoints(rest)));
+                return out;
+            }
         }
         if let Phase::Resume { target } = self.phase {
             self.phase = Phase::Idle;
@@ -415,7 +440,28 @@ impl Explorer {
         let component_of = |id: PartitionId| graph.index_of(id).map(|k| components[k]);
         let mine = from.and_then(component_of);
         let tabu = &self.tabu;
+        // The robot's own partition may be cut off from the graph (a sliver
+        // beside a wall, narrower passages than the robot): with no other
+        // target in its component, every selection would pick that one
+        // partition again, covered in an instant, and decay every counter
+        // each time. Then any other free partition is a target, driven to
+        // straight (the reactive module keeps the robot off the walls).
+        let cut_off = from.is_some_and(|from| {
+            !p.free_partitions()
+                .any(|q| q.id != from && component_of(q.id) == mine && !tabu.contains_key(&q.id))
+        }) && p.free_partitions().any(|q| Some(q.id) != from);
+        if cut_off && self.escaping_from != from {
+            tracing::warn!(
+                partition = ?from.map(|id| id.to_string()),
+                at_mm = ?((here.0 * 1000.0).round(), (here.1 * 1000.0).round()),
+                "the robot's partition has no path to any other: heading for one directly"
+            );
+        }
+        self.escaping_from = if cut_off { from } else { None };
         let eligible = |id: PartitionId| {
+            if cut_off {
+                return Some(id) != from && !tabu.contains_key(&id);
+            }
             (mine.is_none() || component_of(id) == mine) && !tabu.contains_key(&id)
         };
         let selection = match self.params.strategy {

@@ -18,6 +18,7 @@
 pub mod boundary_follow;
 pub mod explore;
 pub mod interpret;
+pub mod localize;
 pub mod map;
 pub mod map_update;
 pub mod motion;

@@ -678,6 +678,21 @@ pub struct MapUpdateParams {
     /// Whether incoherencies are reported to the supervisor. Off when no
     /// boundary-follow actor runs: modelling mode would only idle the robot.
     pub report_incoherency: bool,
+    /// Map-matching localization while exploring (see
+    /// [`crate::localize`]): the sensor poll period and the time constant
+    /// drift is followed with; `None` leaves odometry as it is.
+    pub localization: Option<LocalizationParams>,
+}
+
+/// How map-update keeps odometry registered to the map (`[map]
+/// localization`, `localization_time_constant_s`, `[rates] sensor_poll_hz`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalizationParams {
+    /// The time between two sensor frames.
+    pub poll_period: Duration,
+    /// How fast drift is followed: a frame's residual is applied with the
+    /// gain poll period / time constant.
+    pub time_constant: Duration,
 }
 
 /// The channel ends of the map-update actor (the same for every generation).
@@ -699,6 +714,9 @@ pub struct MapUpdateEndpoints {
     pub store: Arc<dyn MapStore>,
     /// Obstacles inserted in this run, across generations (for the report).
     pub obstacles_modelled: Arc<std::sync::atomic::AtomicU32>,
+    /// Odometry's correction, shifted by map-matching localization
+    /// (sensor-poll applies it; boundary-follow rotates it).
+    pub correction: Arc<watch::Sender<crate::msg::PoseCorrection>>,
 }
 
 /// The map-update actor: resumes the stored map, then applies outcomes,
@@ -719,7 +737,13 @@ pub async fn run(
         mut mode,
         store,
         obstacles_modelled,
+        correction,
     } = endpoints;
+    let mut localizer = params
+        .localization
+        .map(|l| crate::localize::MapLocalizer::new(&params.model, l.poll_period, l.time_constant));
+    // The shift applied since it was last logged (debug), metres.
+    let mut unlogged_shift = (0.0f64, 0.0f64);
     let detector = IncoherencyDetector::new(&params.model, params.incoherency.clone());
     let mut core = match store.load()? {
         Some(state) => {
@@ -804,6 +828,28 @@ pub async fn run(
             frame = frames.recv() => match frame {
                 Ok(frame) => {
                     let actions = policy.on_frame(&mut core, &frame, mode.current());
+                    if let (Some(localizer), Mode::Exploring) = (localizer.as_mut(), mode.current()) {
+                        localizer.set_map(core.map(), core.revision());
+                        if let Some(r) = localizer.on_frame(&frame) {
+                            let at = (frame.odometry.x, frame.odometry.y);
+                            correction.send_modify(|c| {
+                                *c = c.rotated_about(at, r.dtheta);
+                                c.tx += r.dx;
+                                c.ty += r.dy;
+                            });
+                            unlogged_shift.0 += r.dx;
+                            unlogged_shift.1 += r.dy;
+                            if unlogged_shift.0.hypot(unlogged_shift.1) >= params.model.body_radius / 4.0 {
+                                let c = *correction.borrow();
+                                tracing::debug!(
+                                    shift_mm = ?((unlogged_shift.0 * 1000.0).round(), (unlogged_shift.1 * 1000.0).round()),
+                                    total_mm = ?((c.tx * 1000.0).round(), (c.ty * 1000.0).round()),
+                                    "odometry registered to the map"
+                                );
+                                unlogged_shift = (0.0, 0.0);
+                            }
+                        }
+                    }
                     if actions.visited.is_some() {
                         store.save(&core.state())?;
                         publish(&core, revision_base);
@@ -862,6 +908,7 @@ mod policy_tests {
             model,
             modelling_budget: Duration::from_secs(60),
             report_incoherency,
+            localization: None,
         }
     }
 

@@ -65,6 +65,22 @@ pub struct WallEstimate {
     pub points: usize,
 }
 
+/// One trusted range reading, in the body frame (x forward, y left).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Beam {
+    /// The sensor's position on the body, metres.
+    pub x: f64,
+    /// The sensor's position on the body, metres.
+    pub y: f64,
+    /// The sensor's facing, radians (0 = forward, positive = left).
+    pub facing: f64,
+    /// Half the sensor's cone, radians (0 for IR): a sonar's echo comes
+    /// from the direction in its cone nearest to the surface's normal.
+    pub half_cone: f64,
+    /// The range the reading means, metres from the sensor.
+    pub range: f64,
+}
+
 /// The tracker for one robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WallTracker {
@@ -135,6 +151,23 @@ impl WallTracker {
         } else {
             None
         }
+    }
+
+    /// Every proximity reading of `frame` the tracker trusts, as a range
+    /// (the same inversion of the response as the wall fit uses).
+    pub fn beams(&self, frame: &SensorFrame) -> Vec<Beam> {
+        self.sensors
+            .iter()
+            .filter_map(|s| {
+                Some(Beam {
+                    x: s.x,
+                    y: s.y,
+                    facing: s.facing,
+                    half_cone: s.half_cone,
+                    range: self.range(s, *frame.readings.get(s.index)?)?,
+                })
+            })
+            .collect()
     }
 
     /// The body-frame points where the sensors facing `side` see something,

@@ -36,7 +36,9 @@ use cogmap_actors::boundary_follow::{self, BoundaryFollowEndpoints, ModellerPara
 use cogmap_actors::explore::{self, ExploreEndpoints, ExploreParams, Strategy};
 use cogmap_actors::interpret::Interpreter;
 use cogmap_actors::map::{ExplorationUtility, MapState, PartitionParams};
-use cogmap_actors::map_update::{self, IncoherencyParams, MapUpdateEndpoints, MapUpdateParams};
+use cogmap_actors::map_update::{
+    self, IncoherencyParams, LocalizationParams, MapUpdateEndpoints, MapUpdateParams,
+};
 use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
 use cogmap_actors::msg::{
     EpisodeOutcome, MapFeedback, MapSnapshot, Mode, ModeCause, ModellingOutcome, MotionGoal,
@@ -123,6 +125,10 @@ pub struct Observers {
     /// Publish the map snapshots on this `watch` instead of a private one,
     /// so that the caller can sample the learned map as it grows.
     pub snapshots: Option<watch::Sender<Option<MapSnapshot>>>,
+    /// Publish odometry's correction on this `watch` instead of a private
+    /// one, so that an evaluation can compare the learner's belief with the
+    /// truth.
+    pub correction: Option<watch::Sender<PoseCorrection>>,
     /// Record the run (`--record`): the driver's frames and commands, the
     /// modes, causes, outcomes and map changes (see [`crate::record`]).
     pub record: Option<cogmap_replay::RecordHandle>,
@@ -566,7 +572,13 @@ async fn supervise_in(
     let poll = poll_period(config.rates.sensor_poll_hz);
     // Odometry's heading-drift correction: boundary-follow measures it,
     // sensor-poll applies it. The watch outlives every generation of both.
-    let (correction_tx, correction_rx) = watch::channel(PoseCorrection::default());
+    let (correction_tx, correction_rx) = match observers.correction {
+        Some(tx) => {
+            let rx = tx.subscribe();
+            (tx, rx)
+        }
+        None => watch::channel(PoseCorrection::default()),
+    };
     let correction_tx = std::sync::Arc::new(correction_tx);
     let sensor_poll_factory: ActorFactory = {
         let driver = handle.clone();
@@ -619,7 +631,13 @@ async fn supervise_in(
             model: model.clone(),
             modelling_budget: modeller_params.max_duration + MODELLING_GRACE,
             report_incoherency: true,
+            localization: config.map.localization.then(|| LocalizationParams {
+                poll_period: poll,
+                time_constant: Duration::from_secs_f64(config.map.localization_time_constant_s),
+            }),
         };
+        // Map-update shifts the same correction (map-matching localization).
+        let map_correction = correction_tx.clone();
         let boundary_follow_factory: ActorFactory = {
             let frames = frames_tx.clone();
             let mode = supervisor.mode();
@@ -652,6 +670,7 @@ async fn supervise_in(
             let causes = causes_tx.clone();
             let store = store.clone();
             let obstacles_modelled = obstacles_modelled.clone();
+            let correction = map_correction;
             Box::new(move |ctx: ActorContext| {
                 let endpoints = MapUpdateEndpoints {
                     frames: frames.subscribe(),
@@ -662,6 +681,7 @@ async fn supervise_in(
                     mode: mode.clone(),
                     store: store.clone(),
                     obstacles_modelled: obstacles_modelled.clone(),
+                    correction: correction.clone(),
                 };
                 let params = map_update_params.clone();
                 Box::pin(async move {

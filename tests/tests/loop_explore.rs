@@ -369,3 +369,93 @@ fn active_exploration_lies_below_a_random_choice_of_targets() {
     let (again, _) = closed_loop(Strategy::Random, 2 * free, 1);
     assert_eq!(again, random);
 }
+
+/// A robot held inside its target (an obstacle the map does not hold, a
+/// corner too near a wall) skips the waypoint it cannot reach and covers
+/// the rest, one timeout per waypoint, then selects again — it is never
+/// sent the same route for ever (a 24 h run stood still for hours so).
+#[test]
+fn a_robot_held_inside_its_target_skips_that_waypoint_then_selects_again() {
+    let map = lab();
+    let snap = snapshot(&map);
+    let mut core = Explorer::new(params(Strategy::Active, 1));
+    // With every counter at 0 the first target is the lowest id: start in
+    // it, off its coverage corners.
+    let here = map.free_partitions().map(|q| q.id).min().expect("free");
+    let c = map.get(here).expect("exists").rect.center();
+    let start = Pose::new(c.0, c.1, 0.0);
+    let t = 0.0;
+    let out = core.step(at(t), start, &snap);
+    assert!(
+        out.iter()
+            .any(|o| matches!(o, ExploreOutput::Selected(s) if s.target == here)),
+        "{out:?}"
+    );
+    let [MotionGoal::Waypoints(route)] = goals(&out)[..] else {
+        panic!("a route: {out:?}")
+    };
+    let route = route.clone();
+    assert!(route.len() >= 2, "a coverage route: {route:?}");
+    // The robot never moves. Each timeout drops the waypoint ahead: the
+    // routes sent get shorter, and a new selection follows the last one.
+    let mut sent = vec![route.len()];
+    let mut reselected_at = None;
+    for k in 1..(400 * route.len()) {
+        let now = t + 0.1 * k as f64;
+        let out = core.step(at(now), start, &snap);
+        if out.iter().any(|o| matches!(o, ExploreOutput::Selected(_))) {
+            reselected_at = Some(now - t);
+            break;
+        }
+        if let [MotionGoal::Waypoints(w)] = goals(&out)[..] {
+            sent.push(w.len());
+        }
+    }
+    assert!(
+        sent.windows(2).all(|w| w[1] < w[0]),
+        "each route sent is shorter than the last: {sent:?}"
+    );
+    let after = reselected_at.expect("a new selection once every waypoint was skipped");
+    assert!(
+        after > 20.0 * (route.len() - 1) as f64,
+        "one progress timeout per skipped waypoint: {after} s for {} waypoints",
+        route.len()
+    );
+}
+
+/// A robot whose own partition has no arc to any other (a sliver beside a
+/// wall, or passages narrower than the graph allows) heads for another
+/// partition instead of selecting its own again every few seconds, each
+/// selection decaying every counter (U_m went to K so).
+#[test]
+fn a_robot_cut_off_on_the_graph_heads_for_another_partition() {
+    let map = lab();
+    let connected = snapshot(&map);
+    // No passage is wide enough: every partition is its own component.
+    let cut_off = MapSnapshot {
+        graph: Arc::new(TopologicalGraph::build(&map, 100.0)),
+        ..snapshot(&map)
+    };
+    let first_target = |snap: &MapSnapshot, at_point: Point| {
+        let mut core = Explorer::new(params(Strategy::Active, 1));
+        let out = core.step(at(0.0), Pose::new(at_point.0, at_point.1, 0.0), snap);
+        out.iter().find_map(|o| match o {
+            ExploreOutput::Selected(s) => Some(s.target),
+            _ => None,
+        })
+    };
+    // The first selection with every counter at 0 is the lowest id: from
+    // inside that partition, the connected map selects it (the control).
+    let lowest = map.free_partitions().map(|q| q.id).min().expect("free");
+    let inside = map.get(lowest).expect("exists").rect.center();
+    assert_eq!(first_target(&connected, inside), Some(lowest));
+    // Cut off, the robot heads elsewhere, from every free partition.
+    for q in map.free_partitions() {
+        let c = q.rect.center();
+        let target = first_target(&cut_off, c).expect("a target although cut off");
+        assert_ne!(
+            target, q.id,
+            "selected its own cut-off partition from {c:?}"
+        );
+    }
+}

@@ -356,6 +356,7 @@ fn params(model: &RobotModel) -> MapUpdateParams {
         model: model.clone(),
         modelling_budget: Duration::from_secs(60),
         report_incoherency: true,
+        localization: None,
     }
 }
 
@@ -377,6 +378,7 @@ fn start(store: Arc<dyn MapStore>, snapshots_tx: watch::Sender<Option<MapSnapsho
         mode: mode_rx,
         store,
         obstacles_modelled: Arc::new(AtomicU32::new(0)),
+        correction: Arc::new(watch::channel(cogmap_actors::msg::PoseCorrection::default()).0),
     };
     let task = tokio::spawn(map_update::run(params(&model), endpoints, cancel.clone()));
     Harness {

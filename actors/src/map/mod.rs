@@ -69,6 +69,15 @@ pub enum MapError {
     /// A persisted map that cannot be used.
     #[error("bad map state: {0}")]
     State(String),
+    /// An enclosure, once the walls are modelled, that leaves much of the
+    /// known free space outside: a region the robot traced from inside.
+    #[error(
+        "an enclosure with only {inside_percent}% of the known free space inside: a region traced from within the walls, not the walls"
+    )]
+    EnclosureInsideWalls {
+        /// How much of the known free area it holds, percent.
+        inside_percent: f64,
+    },
     /// A region (in evaluation, a true world) whose free space cannot be
     /// outlined ([`regions::SolidGrid::free_region`]).
     #[error("world: {0}")]

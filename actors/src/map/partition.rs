@@ -132,6 +132,11 @@ impl BoundaryKind {
     }
 }
 
+/// The least fraction of the known free area a new enclosure must have
+/// inside it once the map is enclosed: walls traced again after some drift
+/// keep nearly all of it; a region traced from inside keeps a part.
+pub const ENCLOSED_FREE_FRACTION: f64 = 0.9;
+
 /// Parameters of the partitioning.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PartitionParams {
@@ -604,6 +609,37 @@ impl Partitioning {
         self.universe = Some(bounds);
     }
 
+    /// Once the walls are modelled, another enclosure is only the walls
+    /// traced again (after drift, or better): it must have nearly all the
+    /// free space already known inside it ([`ENCLOSED_FREE_FRACTION`]).
+    /// An outline the robot traced around itself inside the walls (a room
+    /// whose doorway it passed by, a loop of obstacles) would otherwise
+    /// clip the universe to it and turn the rest of the map solid.
+    fn check_encloses_known_free_space(
+        &self,
+        outline: &RectilinearPolygon,
+    ) -> Result<(), MapError> {
+        let (mut total, mut inside) = (0.0, 0.0);
+        for q in self.parts.values().filter(|q| q.label == Label::Free) {
+            let area = q.rect.area();
+            total += area;
+            inside += match split_by_outline(&q.rect, outline, BoundaryKind::Obstacle) {
+                None => 0.0,
+                Some(pieces) => pieces
+                    .iter()
+                    .filter(|(_, solid)| *solid)
+                    .map(|(r, _)| r.area())
+                    .sum(),
+            };
+        }
+        if total > 0.0 && inside < ENCLOSED_FREE_FRACTION * total {
+            return Err(MapError::EnclosureInsideWalls {
+                inside_percent: (100.0 * inside / total).round(),
+            });
+        }
+        Ok(())
+    }
+
     /// Inserts a modelled outline: the learner's and `cogmap ideal`'s one
     /// code path (paper §III-C: split, label, update D, merge). Errors with
     /// [`MapError::BadPolygon`] if the outline encloses no area; P is then
@@ -618,6 +654,9 @@ impl Partitioning {
             return Err(MapError::BadPolygon("the outline encloses no area".into()));
         }
         let bbox = outline.bounds();
+        if kind == BoundaryKind::Enclosure && self.enclosed {
+            self.check_encloses_known_free_space(outline)?;
+        }
         if self.params.strategy != PartitionStrategy::Paper {
             self.journal = Some(Journal {
                 start_next: self.next_id,
@@ -1288,4 +1327,31 @@ pub(crate) fn split_by_outline(
             })
             .collect(),
     )
+}
+
+#[cfg(test)]
+mod enclosure_tests {
+    use super::*;
+    use crate::map::fixtures;
+
+    /// Once the room's walls are in P, an enclosure the robot traced around
+    /// a part of the room from inside is refused (it would clip the map to
+    /// that part and turn the rest solid), and P is unchanged; the walls
+    /// traced again a little off (drift) are taken.
+    #[test]
+    fn an_enclosure_inside_the_walls_is_refused_the_walls_again_are_taken() {
+        let mut p = fixtures::room();
+        let before: Vec<Partition> = p.partitions().copied().collect();
+        let corner_region = RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 1.5, 3.0]));
+        let refused = p.insert_obstacle(&corner_region, BoundaryKind::Enclosure);
+        assert!(
+            matches!(refused, Err(MapError::EnclosureInsideWalls { inside_percent }) if inside_percent < 90.0),
+            "{refused:?}"
+        );
+        assert_eq!(p.partitions().copied().collect::<Vec<_>>(), before);
+        let retraced = RectilinearPolygon::from_rect(&Rect::from([-0.02, 0.01, 3.01, 2.98]));
+        p.insert_obstacle(&retraced, BoundaryKind::Enclosure)
+            .expect("the walls traced again");
+        assert!(p.is_enclosed());
+    }
 }

@@ -60,6 +60,14 @@ pub struct MapSection {
     pub universe_margin: f64,
     /// `paper`, `minimal` or `local`.
     pub strategy: PartitionStrategy,
+    /// Map-matching localization while exploring: range readings that fall
+    /// near a wall face of the map shift odometry onto it, so encoder drift
+    /// does not displace what is modelled hours later (docs/architecture.md,
+    /// "Localization").
+    pub localization: bool,
+    /// How fast localization follows drift, seconds: each frame applies
+    /// poll period / this of its mean residual (longer: smoother, slower).
+    pub localization_time_constant_s: f64,
 }
 
 impl Default for MapSection {
@@ -75,6 +83,8 @@ impl Default for MapSection {
             door_margin: 0.01,
             universe_margin: 0.1,
             strategy: PartitionStrategy::Local,
+            localization: true,
+            localization_time_constant_s: 20.0,
         }
     }
 }
@@ -131,6 +141,15 @@ impl MapSection {
             (0.0..1.0).contains(&self.min_goodness),
             "min_goodness",
             format!("must be in [0, 1), got {}", self.min_goodness),
+        )?;
+        ensure(
+            self.localization_time_constant_s.is_finite()
+                && self.localization_time_constant_s > 0.0,
+            "localization_time_constant_s",
+            format!(
+                "must be a finite time > 0 s, got {}",
+                self.localization_time_constant_s
+            ),
         )?;
         ensure(
             self.max_slope.is_finite() && self.max_slope > 0.0 && self.max_slope <= 1.0,

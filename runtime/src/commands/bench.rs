@@ -1161,6 +1161,7 @@ mod tests {
             escalated: false,
             coverage_curve: Vec::new(),
             error_curve: Vec::new(),
+            pose_error_curve: Vec::new(),
             time_to_coverage: CoverageMarks {
                 at_90: t90,
                 ..CoverageMarks::default()

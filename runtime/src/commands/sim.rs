@@ -173,6 +173,11 @@ pub struct SimReport {
     pub coverage_curve: Vec<[f64; 2]>,
     /// e every [`CURVE_PERIOD`] of simulated time: `[t_s, e]`.
     pub error_curve: Vec<[f64; 2]>,
+    /// How far the learner's belief (encoder odometry with its corrections)
+    /// is from the true position, every [`CURVE_PERIOD`]: `[t_s, metres]`
+    /// (evaluation only: the learner never sees it).
+    #[serde(default)]
+    pub pose_error_curve: Vec<[f64; 2]>,
     /// First sampled time at which coverage reached 50, 90 and 95 %.
     pub time_to_coverage: CoverageMarks,
     /// True metres travelled by each of those times.
@@ -246,6 +251,8 @@ struct Sample {
     t: Duration,
     map: Option<Arc<Partitioning>>,
     distance: f64,
+    /// Belief minus truth, metres.
+    pose_error: f64,
 }
 
 /// A finished batch run.
@@ -302,6 +309,8 @@ pub async fn run_batch_until(
     let start = tokio::time::Instant::now();
     let interrupted = std::sync::Mutex::new(None);
     let (snapshots_tx, snapshots) = tokio::sync::watch::channel::<Option<MapSnapshot>>(None);
+    let (correction_tx, correction_rx) =
+        tokio::sync::watch::channel(cogmap_actors::msg::PoseCorrection::default());
     let mut samples: Vec<Sample> = Vec::new();
     let sample_probe = probe.clone();
     let duration_end = async {
@@ -310,10 +319,15 @@ pub async fn run_batch_until(
         // The map is sampled on the same ticks (no timer of its own).
         let mut ticks = tokio::time::interval(Duration::from_secs(1));
         let mut next_sample = Duration::ZERO;
-        let sample = |t: Duration| Sample {
-            t,
-            map: snapshots.borrow().as_ref().map(|s| s.partitioning.clone()),
-            distance: sample_probe.distance(),
+        let sample = |t: Duration| {
+            let truth = sample_probe.snapshot();
+            let belief = correction_rx.borrow().apply(truth.odometry);
+            Sample {
+                t,
+                map: snapshots.borrow().as_ref().map(|s| s.partitioning.clone()),
+                distance: truth.distance,
+                pose_error: (belief.x - truth.pose.x).hypot(belief.y - truth.pose.y),
+            }
         };
         loop {
             let remaining = duration.saturating_sub(start.elapsed());
@@ -360,6 +374,7 @@ pub async fn run_batch_until(
         },
         Observers {
             snapshots: Some(snapshots_tx),
+            correction: Some(correction_tx),
             record: options.record.clone(),
         },
         end,
@@ -393,6 +408,10 @@ pub async fn run_batch_until(
         distance_to_coverage: curves.marks(|s| s.distance),
         coverage_curve: curves.coverage,
         error_curve: curves.error,
+        pose_error_curve: samples
+            .iter()
+            .map(|s| [s.t.as_secs_f64(), s.pose_error])
+            .collect(),
         modelling: ModellingCounts::from_tally(
             summary.learning.incoherencies,
             &summary.learning.modelling,
