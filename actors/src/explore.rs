@@ -84,6 +84,11 @@ pub struct ExploreParams {
     /// in it is not selected again for this long (a sliver the robot's
     /// centre cannot reach, a passage the map got wrong).
     pub unreached_tabu: Duration,
+    /// No movement beyond `min_progress` for this long with a goal pending:
+    /// the robot is stuck; the reactive wander frees it (`recovery`).
+    pub stuck_timeout: Duration,
+    /// How long that wander lasts.
+    pub recovery: Duration,
     /// Seeds the random directions and the random strategy.
     pub seed: u64,
 }
@@ -107,6 +112,8 @@ impl ExploreParams {
             straight_distance: 1000.0 * body_radius,
             min_selection_interval: Duration::from_secs(2),
             unreached_tabu: Duration::from_secs(120),
+            stuck_timeout: Duration::from_secs(60),
+            recovery: Duration::from_secs(10),
             seed,
         }
     }
@@ -140,6 +147,13 @@ enum Phase {
     /// P has no free partition yet and the straight run was blocked: the
     /// reactive module's wander (straight on, turning away from obstacles).
     Wandering,
+    /// The robot stood still with a goal pending (held in a local minimum
+    /// of the reactive module, or wedged): the reactive wander frees it
+    /// until `until`, then a new selection.
+    Recovering {
+        /// When the wander ends.
+        until: Duration,
+    },
     /// A trip to `target` was interrupted: replan it at the next step.
     Resume {
         /// The target of the interrupted trip.
@@ -182,6 +196,8 @@ pub struct Explorer {
     /// The cut-off partition the last selection escaped from (so the
     /// warning is logged once per escape, not on every selection).
     escaping_from: Option<PartitionId>,
+    /// Where the robot last moved to (beyond `min_progress`) and when.
+    last_moved: Option<(Point, Duration)>,
 }
 
 /// The most points a utility curve keeps: a daemon selects targets for
@@ -245,6 +261,7 @@ impl Explorer {
             last_selection: None,
             tabu: std::collections::BTreeMap::new(),
             escaping_from: None,
+            last_moved: None,
         }
     }
 
@@ -262,6 +279,25 @@ impl Explorer {
             Phase::Travelling { target, .. } | Phase::Resume { target } => Phase::Resume { target },
             _ => Phase::Idle,
         };
+        // Standing still while modelling was modelling's business.
+        self.last_moved = None;
+    }
+
+    /// Whether the robot has stood still (within `min_progress`) for
+    /// `stuck_timeout` while a trip was under way; notes its movement.
+    fn stuck(&mut self, t: Duration, here: Point) -> bool {
+        let travelling = matches!(self.phase, Phase::Travelling { .. });
+        match self.last_moved {
+            Some((at, _)) if dist(at, here) > self.params.min_progress => {
+                self.last_moved = Some((here, t));
+                false
+            }
+            Some((_, since)) => travelling && t.saturating_sub(since) > self.params.stuck_timeout,
+            None => {
+                self.last_moved = Some((here, t));
+                false
+            }
+        }
     }
 
     /// One step at time `t` with the robot at `pose` (odometry) and the latest map.
@@ -273,6 +309,24 @@ impl Explorer {
         }
         if let Some(q) = p.partition_at(here.0, here.1) {
             self.entered.insert(q.id);
+        }
+        if let Phase::Recovering { until } = self.phase {
+            if t < until {
+                return Vec::new();
+            }
+            self.phase = Phase::Idle;
+        }
+        if self.stuck(t, here) {
+            tracing::warn!(
+                at_mm = ?((here.0 * 1000.0).round(), (here.1 * 1000.0).round()),
+                still_s = self.params.stuck_timeout.as_secs_f64(),
+                "the robot has not moved with a goal pending: wandering to get free"
+            );
+            self.phase = Phase::Recovering {
+                until: t + self.params.recovery,
+            };
+            self.last_moved = Some((here, t + self.params.recovery));
+            return vec![ExploreOutput::Goal(MotionGoal::Wander)];
         }
         let mut out = Vec::new();
         let mut failed = false;

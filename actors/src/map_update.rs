@@ -441,11 +441,38 @@ impl MapUpdater {
             (b.x0 - 1.0, b.y0 - 1.0)
         });
         let kind = BoundaryKind::classify(&modelled.polygon, robot);
+        if kind == BoundaryKind::Enclosure {
+            self.check_enclosure_keeps_the_walls(&modelled.polygon)?;
+        }
         let report = self.map.insert_obstacle(&modelled.polygon, kind)?;
         self.lines.extend(modelled.lines.iter().copied());
         self.obstacles_modelled += 1;
         self.changed();
         Ok(report)
+    }
+
+    /// Once the walls are modelled, an enclosure traced again may only
+    /// confirm them or move them outwards (a larger room than first
+    /// thought): a side more than half the narrowest passage inside the
+    /// universe means odometry drifted during the trace (the whole outline
+    /// shifted) or a region was traced from inside, and inserting it would
+    /// cut that strip of the map off and turn it solid.
+    fn check_enclosure_keeps_the_walls(
+        &self,
+        outline: &crate::map::RectilinearPolygon,
+    ) -> Result<(), MapError> {
+        let (true, Some(u)) = (self.map.is_enclosed(), self.map.universe()) else {
+            return Ok(());
+        };
+        let b = outline.bounds();
+        let inside = (b.x0 - u.x0)
+            .max(b.y0 - u.y0)
+            .max(u.x1 - b.x1)
+            .max(u.y1 - b.y1);
+        if inside > self.min_passage / 2.0 {
+            return Err(MapError::EnclosureOffWalls { inside_m: inside });
+        }
+        Ok(())
     }
 
     /// Feeds one frame: counts a visit when the robot enters a free
@@ -844,6 +871,7 @@ pub async fn run(
                                 tracing::debug!(
                                     shift_mm = ?((unlogged_shift.0 * 1000.0).round(), (unlogged_shift.1 * 1000.0).round()),
                                     total_mm = ?((c.tx * 1000.0).round(), (c.ty * 1000.0).round()),
+                                    heading_mrad = (c.dtheta * 1000.0).round(),
                                     "odometry registered to the map"
                                 );
                                 unlogged_shift = (0.0, 0.0);

@@ -396,13 +396,15 @@ fn a_robot_held_inside_its_target_skips_that_waypoint_then_selects_again() {
     };
     let route = route.clone();
     assert!(route.len() >= 2, "a coverage route: {route:?}");
-    // The robot never moves. Each timeout drops the waypoint ahead: the
-    // routes sent get shorter, and a new selection follows the last one.
+    // The robot jiggles on the spot (it moves, but gets no nearer to any
+    // waypoint). Each timeout drops the waypoint ahead: the routes sent get
+    // shorter, and a new selection follows the last one.
     let mut sent = vec![route.len()];
     let mut reselected_at = None;
     for k in 1..(400 * route.len()) {
         let now = t + 0.1 * k as f64;
-        let out = core.step(at(now), start, &snap);
+        let jiggle = if (k / 10) % 2 == 0 { 0.004 } else { -0.004 };
+        let out = core.step(at(now), Pose::new(c.0 + jiggle, c.1, 0.0), &snap);
         if out.iter().any(|o| matches!(o, ExploreOutput::Selected(_))) {
             reselected_at = Some(now - t);
             break;
@@ -416,10 +418,11 @@ fn a_robot_held_inside_its_target_skips_that_waypoint_then_selects_again() {
         "each route sent is shorter than the last: {sent:?}"
     );
     let after = reselected_at.expect("a new selection once every waypoint was skipped");
+    let skips = sent.len();
+    assert!(skips >= 2, "at least one waypoint skipped: {sent:?}");
     assert!(
-        after > 20.0 * (route.len() - 1) as f64,
-        "one progress timeout per skipped waypoint: {after} s for {} waypoints",
-        route.len()
+        after > 20.0 * skips as f64,
+        "one progress timeout per skipped waypoint: {after} s for {skips} skips"
     );
 }
 
@@ -457,5 +460,57 @@ fn a_robot_cut_off_on_the_graph_heads_for_another_partition() {
             target, q.id,
             "selected its own cut-off partition from {c:?}"
         );
+    }
+}
+
+/// A robot that stands still with a goal pending (the reactive module's
+/// avoidance cancelling the turn towards the waypoint, in a corner) is
+/// sent the reactive wander for a while, then a target is selected again;
+/// while it moves, nothing of the kind happens.
+#[test]
+fn a_robot_standing_still_with_a_goal_wanders_free_then_selects_again() {
+    let map = lab();
+    let snap = snapshot(&map);
+    let p = params(Strategy::Active, 1);
+    let (stuck, recovery) = (p.stuck_timeout, p.recovery);
+    let mut core = Explorer::new(p);
+    let start = Pose::new(0.1, 0.1, 0.0);
+    assert!(core
+        .step(at(0.0), start, &snap)
+        .iter()
+        .any(|o| matches!(o, ExploreOutput::Selected(_))));
+    let mut wander_at = None;
+    let mut k = 1;
+    while k < 2000 && wander_at.is_none() {
+        let now = 0.1 * f64::from(k);
+        let out = core.step(at(now), start, &snap);
+        if goals(&out).contains(&&MotionGoal::Wander) {
+            wander_at = Some(now);
+        }
+        k += 1;
+    }
+    let wander_at = wander_at.expect("the wander after standing still");
+    assert!(
+        wander_at > stuck.as_secs_f64(),
+        "not before the stuck timeout: {wander_at}"
+    );
+    // During the recovery nothing is selected; after it, a target is.
+    let mut selected_at = None;
+    for j in 1..400 {
+        let now = wander_at + 0.1 * f64::from(j);
+        let out = core.step(at(now), start, &snap);
+        if out.iter().any(|o| matches!(o, ExploreOutput::Selected(_))) {
+            selected_at = Some(now);
+            break;
+        }
+    }
+    let selected_at = selected_at.expect("a selection after the recovery");
+    assert!(selected_at - wander_at >= recovery.as_secs_f64() - 1e-9);
+    // A robot that keeps moving is never sent the wander.
+    let mut core = Explorer::new(params(Strategy::Active, 1));
+    for k in 0..1500 {
+        let x = 0.1 + 0.0005 * f64::from(k % 200);
+        let out = core.step(at(0.1 * f64::from(k)), Pose::new(x, 0.1, 0.0), &snap);
+        assert!(!goals(&out).contains(&&MotionGoal::Wander), "at step {k}");
     }
 }

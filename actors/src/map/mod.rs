@@ -78,6 +78,15 @@ pub enum MapError {
         /// How much of the known free area it holds, percent.
         inside_percent: f64,
     },
+    /// An enclosure, once the walls are modelled, with a side well inside
+    /// them: drifted during its trace, or a region traced from inside.
+    #[error(
+        "an enclosure with a side {inside_m:.3} m inside the modelled walls: odometry drifted during the trace, or a region was traced from inside"
+    )]
+    EnclosureOffWalls {
+        /// How far its farthest-in side lies inside the universe, metres.
+        inside_m: f64,
+    },
     /// A region (in evaluation, a true world) whose free space cannot be
     /// outlined ([`regions::SolidGrid::free_region`]).
     #[error("world: {0}")]
