@@ -98,6 +98,11 @@ impl GroundTruthProbe {
         self.lock().pose
     }
 
+    /// The pose odometry believes (raw encoders), at the same time as [`GroundTruthProbe::pose`].
+    pub fn odometry(&self) -> Pose {
+        self.lock().odometry
+    }
+
     /// Metres truly travelled.
     pub fn distance(&self) -> f64 {
         self.lock().distance

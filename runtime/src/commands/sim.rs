@@ -319,14 +319,26 @@ pub async fn run_batch_until(
         // The map is sampled on the same ticks (no timer of its own).
         let mut ticks = tokio::time::interval(Duration::from_secs(1));
         let mut next_sample = Duration::ZERO;
-        let sample = |t: Duration| {
-            let truth = sample_probe.snapshot();
-            let belief = correction_rx.borrow().apply(truth.odometry);
+        // The map every sample holds, shared while its partitions' shapes
+        // and labels stay the same: a snapshot changes with every visit
+        // counted, and keeping each one made a day's run hold gigabytes.
+        let mut held: Option<Arc<Partitioning>> = None;
+        let mut sample = |t: Duration| {
+            let (pose, odometry) = (sample_probe.pose(), sample_probe.odometry());
+            let belief = correction_rx.borrow().apply(odometry);
+            let map = snapshots.borrow().as_ref().map(|s| s.partitioning.clone());
+            let map = match (map, &held) {
+                (Some(m), Some(h)) if same_shapes(&m, h) => Some(h.clone()),
+                (m, _) => {
+                    held.clone_from(&m);
+                    m
+                }
+            };
             Sample {
                 t,
-                map: snapshots.borrow().as_ref().map(|s| s.partitioning.clone()),
-                distance: truth.distance,
-                pose_error: (belief.x - truth.pose.x).hypot(belief.y - truth.pose.y),
+                map,
+                distance: sample_probe.distance(),
+                pose_error: (belief.x - pose.x).hypot(belief.y - pose.y),
             }
         };
         loop {
@@ -430,6 +442,15 @@ pub async fn run_batch_until(
         map,
         interrupted,
     })
+}
+
+/// Whether two maps have the same partitions, shapes and labels (counters
+/// and D aside): the figures of the curves would be the same.
+fn same_shapes(a: &Partitioning, b: &Partitioning) -> bool {
+    a.len() == b.len()
+        && a.partitions()
+            .zip(b.partitions())
+            .all(|(p, q)| p.rect == q.rect && p.label == q.label)
 }
 
 /// The curves of a run, from its samples.
