@@ -235,6 +235,8 @@ const SQUARE_SIDE_SINE: f64 = 0.9;
 pub struct ReactiveController {
     /// The `[motion]` section: gains, thresholds, durations.
     params: MotionSection,
+    /// `[motion] wall_tracking` resolved for this robot.
+    wall_tracking: bool,
     /// One per reading of a frame, in the frame's order (bumps are apart).
     sensors: Vec<ProximitySensor>,
     /// Forward speed when nothing is in the way, m/s.
@@ -305,6 +307,7 @@ impl ReactiveController {
         let max_speed = model.drive.max_speed;
         let max_turn_rate = model.drive.max_turn_rate;
         ReactiveController {
+            wall_tracking: params.wall_tracking_for(model),
             params: params.clone(),
             sensors,
             cruise_speed: max_speed * params.cruise_speed_fraction,
@@ -542,16 +545,14 @@ impl ReactiveController {
                     WallSide::Left => 0,
                     WallSide::Right => 1,
                 }];
-                let tracked = stand_off
-                    .filter(|_| self.params.wall_tracking)
-                    .and_then(|d| {
-                        let frame = self.frame.as_ref()?;
-                        let wall = self
-                            .tracker
-                            .estimate(frame, side)
-                            .filter(|w| w.points >= 2 && w.angle.abs() <= TRACKED_WALL_ANGLE)?;
-                        Some(self.tracker.steer(&wall, side, d, speed_limit))
-                    });
+                let tracked = stand_off.filter(|_| self.wall_tracking).and_then(|d| {
+                    let frame = self.frame.as_ref()?;
+                    let wall = self
+                        .tracker
+                        .estimate(frame, side)
+                        .filter(|w| w.points >= 2 && w.angle.abs() <= TRACKED_WALL_ANGLE)?;
+                    Some(self.tracker.steer(&wall, side, d, speed_limit))
+                });
                 let keep = match tracked {
                     Some(_) => 0.0,
                     None => {
@@ -1043,7 +1044,7 @@ mod tests {
         // away from it; and a wall slightly too far is approached.
         let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
         let section = MotionSection {
-            wall_tracking: true,
+            wall_tracking: Some(true),
             ..MotionSection::default()
         };
         let keep = stand_off(&nomad, &section, WallSide::Right).expect("a stand-off");

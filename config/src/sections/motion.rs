@@ -45,9 +45,10 @@ pub struct MotionSection {
     pub wall_follow_activation: f64,
     /// Along straight walls, steer on the wall's distance and angle fitted
     /// from the side sensors' ranges (a pursuit law) instead of the side
-    /// activation. Off by default: over the `khepera` suite it passed fewer
-    /// runs (203 vs 224 of 380 at the commit that measured it).
-    pub wall_tracking: bool,
+    /// activation. Unset: on for a robot that has sonars (their ranges are
+    /// direct; the activation law was designed on IR counts), off for an
+    /// IR-only one — measured over both suites (README, Known limits).
+    pub wall_tracking: Option<bool>,
     /// Deadman: no sensor frame (or, for a held velocity goal, no fresh goal)
     /// within this many control periods stops the robot.
     pub deadman_periods: f64,
@@ -69,7 +70,7 @@ impl Default for MotionSection {
             heading_gain: 2.0,
             waypoint_tolerance_radii: 0.5,
             wall_follow_activation: 0.4,
-            wall_tracking: false,
+            wall_tracking: None,
             deadman_periods: 3.0,
         }
     }
@@ -92,6 +93,17 @@ fn positive(value: f64, key: &str) -> Result<(), FieldError> {
 }
 
 impl MotionSection {
+    /// Whether wall tracking is on for `model`: the configured value, or
+    /// on exactly when the robot has sonar sensors.
+    pub fn wall_tracking_for(&self, model: &crate::RobotModel) -> bool {
+        self.wall_tracking.unwrap_or_else(|| {
+            model
+                .sensors
+                .iter()
+                .any(|s| s.kind == crate::SensorKind::Sonar)
+        })
+    }
+
     /// Checks every value; the loader reports the error at the key's position.
     pub fn validate(&self) -> Result<(), FieldError> {
         fraction(self.cruise_speed_fraction, "cruise_speed_fraction")?;
@@ -186,5 +198,18 @@ mod tests {
         assert_eq!(s.deadman_periods, 5.0);
         assert_eq!(s.cruise_speed_fraction, 0.5);
         assert!(toml::from_str::<MotionSection>("speed = 1.0").is_err());
+    }
+
+    #[test]
+    fn wall_tracking_is_on_for_sonar_robots_unless_configured() {
+        let khepera = crate::RobotModel::resolve("khepera").expect("preset");
+        let nomad = crate::RobotModel::resolve("nomad200").expect("preset");
+        let unset = MotionSection::default();
+        assert!(!unset.wall_tracking_for(&khepera));
+        assert!(unset.wall_tracking_for(&nomad));
+        let off: MotionSection = toml::from_str("wall_tracking = false").expect("parses");
+        assert!(!off.wall_tracking_for(&nomad));
+        let on: MotionSection = toml::from_str("wall_tracking = true").expect("parses");
+        assert!(on.wall_tracking_for(&khepera));
     }
 }
