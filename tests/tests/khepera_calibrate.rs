@@ -4,7 +4,8 @@
 //! stands 1 mm from a flat wall and its IR sensors have a true calibration
 //! of their own (the emulator's `set_ir_calibration`), unknown to the host,
 //! which knows only the nominal `khepera` robot file. Calibration must
-//! recover each front sensor's gain and offset within 10 %, write a robot
+//! recover each front sensor's gain within 10 % and offset within 10 % or
+//! two noise σ (counts), write a robot
 //! file the loader reads, and leave the robot stopped — also when it is
 //! interrupted by SIGINT half-way. Real time, about ten seconds per test.
 
@@ -135,8 +136,13 @@ async fn calibration_recovers_the_front_sensors_gain_and_offset_within_10_percen
     for i in [2, 3] {
         let (gain, offset) = (robot.model.sensors[i].gain, robot.model.sensors[i].offset);
         let (true_gain, true_offset) = TRUTH[i];
+        // An offset is an additive constant in counts: within 10 % of it,
+        // or within twice the sensor's absolute noise (one reading's σ),
+        // whichever is larger — the fit's offset scatters by about that
+        // from run to run (the real-time emulator's noise).
+        let offset_tolerance = (0.10 * true_offset.abs()).max(2.0 * robot.physics.ir.noise_abs);
         assert!(
-            within(gain, true_gain, 0.10) && within(offset, true_offset, 0.10),
+            within(gain, true_gain, 0.10) && (offset - true_offset).abs() <= offset_tolerance,
             "sensor {i}: gain {gain} offset {offset}, truth {true_gain} {true_offset}\n{stdout}"
         );
     }
