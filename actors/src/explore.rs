@@ -18,10 +18,12 @@
 //!   `min_selection_interval` apart (each one decays every counter), and a
 //!   target the robot never got into (a sliver, a failed crossing) is not
 //!   selected again for `unreached_tabu`.
-//! - Two recoveries keep the robot exploring for days: a waypoint inside
+//! - Three recoveries keep the robot exploring for days: a waypoint inside
 //!   the target it gets no nearer to within `progress_timeout` is skipped
-//!   (the rest of the coverage goes on), and a robot whose partition has no
-//!   arc to any other heads straight for another partition.
+//!   (the rest of the coverage goes on); a robot whose partition has no arc
+//!   to any other heads straight for another partition; and one that has
+//!   not moved for `stuck_timeout` with a trip under way gets the reactive
+//!   wander for `recovery`, then a new selection.
 //!
 //! [`Explorer`] is the pure core (time is given, never read); [`run`] is
 //! the thin async shell.
