@@ -17,6 +17,7 @@ pub const ROBOT_PRESETS: &[(&str, &str)] = &[
 /// The shipped benchmark suites of `cogmap bench`: `(name, TOML text)`.
 pub const SUITES: &[(&str, &str)] = &[
     ("khepera", include_str!("../suites/khepera.toml")),
+    ("khepera-base", include_str!("../suites/khepera-base.toml")),
     ("khepera-long", include_str!("../suites/khepera-long.toml")),
     ("nomad200", include_str!("../suites/nomad200.toml")),
     ("smoke", include_str!("../suites/smoke.toml")),
