@@ -12,7 +12,8 @@
 //!   U_m is recorded after every selection (the report's `utility_curve`).
 //! - P and its counters belong to map-update: the selection runs on a copy
 //!   of the latest snapshot and the decay is sent back as
-//!   [`MapFeedback::TargetSelected`]; a crossing that makes no progress
+//!   [`MapFeedback::TargetSelected`], a covered target as
+//!   [`MapFeedback::TargetCovered`] (one visit); a crossing that makes no progress
 //!   within a timeout is sent as [`MapFeedback::FailedCrossing`] (into D).
 //! - Two guards keep the counters meaningful: selections are at least
 //!   `min_selection_interval` apart (each one decays every counter), and a
@@ -368,7 +369,14 @@ impl Explorer {
                     *last_progress = t;
                 }
                 match route.front() {
-                    None => failed = true,
+                    None => {
+                        if *reached {
+                            out.push(ExploreOutput::Feedback(MapFeedback::TargetCovered {
+                                target: *target,
+                            }));
+                        }
+                        failed = true;
+                    }
                     Some(&w) => {
                         let d = dist(w, here);
                         if d < *best - self.params.min_progress {

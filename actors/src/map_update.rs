@@ -514,6 +514,10 @@ impl MapUpdater {
                 self.map.decay_visits(lambda);
                 self.revision += 1;
             }
+            MapFeedback::TargetCovered { target } => {
+                self.map.record_visit(target)?;
+                self.revision += 1;
+            }
             MapFeedback::FailedCrossing { from, to } => {
                 self.map.record_failed_crossing(from, to)?;
                 self.changed();

@@ -581,6 +581,13 @@ pub enum MapFeedback {
         /// The decay factor λ the selection used.
         lambda: f64,
     },
+    /// The robot covered its target (the coverage route done inside it):
+    /// one visit more (paper Fig. 5, step 4, "explores it exhaustively") —
+    /// also when the trip began inside the target, which no entry counts.
+    TargetCovered {
+        /// The target partition.
+        target: crate::map::PartitionId,
+    },
     /// The robot could not cross from `from` into `to`: (from, to, false) goes into D.
     FailedCrossing {
         /// The partition the robot was in.

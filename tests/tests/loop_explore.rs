@@ -514,3 +514,50 @@ fn a_robot_standing_still_with_a_goal_wanders_free_then_selects_again() {
         assert!(!goals(&out).contains(&&MotionGoal::Wander), "at step {k}");
     }
 }
+
+/// A trip that covers its target (the route done inside it) reports the
+/// target covered — one visit more for map-update, also when the robot
+/// began inside it, which no entry counts (paper Fig. 5, step 4); a trip
+/// given up before the target is never reported so.
+#[test]
+fn covering_the_target_is_reported_as_a_visit() {
+    let map = lab();
+    let snap = snapshot(&map);
+    let mut core = Explorer::new(params(Strategy::Active, 1));
+    let here = map.free_partitions().map(|q| q.id).min().expect("free");
+    let c = map.get(here).expect("exists").rect.center();
+    let out = core.step(at(0.0), Pose::new(c.0, c.1, 0.0), &snap);
+    assert!(out
+        .iter()
+        .any(|o| matches!(o, ExploreOutput::Selected(s) if s.target == here)));
+    let [MotionGoal::Waypoints(route)] = goals(&out)[..] else {
+        panic!("a route: {out:?}")
+    };
+    let route = route.clone();
+    // Drive the route exactly; the step after the last waypoint reports it.
+    let mut covered = Vec::new();
+    let mut t = 0.1;
+    for &(x, y) in route.iter().chain(route.last()) {
+        for o in core.step(at(t), Pose::new(x, y, 0.0), &snap) {
+            if let ExploreOutput::Feedback(MapFeedback::TargetCovered { target }) = o {
+                covered.push(target);
+            }
+        }
+        t += 0.1;
+    }
+    assert_eq!(covered, vec![here]);
+    // Map-update counts it: the counter of a partition the robot never
+    // entered (by frames) rises by one.
+    let model = RobotModel::resolve("khepera").expect("preset");
+    let detector = IncoherencyDetector::new(&model, IncoherencyParams::for_model(&model));
+    let mut updater =
+        MapUpdater::resume(&MapState::capture(&map, &[]), MIN_PASSAGE, detector).expect("resumes");
+    let before = updater.map().get(here).expect("exists").visits;
+    updater
+        .on_feedback(MapFeedback::TargetCovered { target: here })
+        .expect("a known partition");
+    assert_eq!(
+        updater.map().get(here).expect("exists").visits,
+        before + 1.0
+    );
+}
