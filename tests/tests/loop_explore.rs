@@ -73,6 +73,28 @@ fn axis_parallel(from: Point, route: &[Point]) -> bool {
     })
 }
 
+/// With every counter at 0 the first target is the lowest id: a core
+/// stepped once from that partition's centre selects it. Its id, the
+/// centre and the route sent.
+fn first_trip_in_the_lowest_id(
+    core: &mut Explorer,
+    map: &Partitioning,
+    snap: &MapSnapshot,
+) -> (cogmap_actors::map::PartitionId, Point, Vec<Point>) {
+    let here = map.free_partitions().map(|q| q.id).min().expect("free");
+    let c = map.get(here).expect("exists").rect.center();
+    let out = core.step(at(0.0), Pose::new(c.0, c.1, 0.0), snap);
+    assert!(
+        out.iter()
+            .any(|o| matches!(o, ExploreOutput::Selected(s) if s.target == here)),
+        "{out:?}"
+    );
+    let [MotionGoal::Waypoints(route)] = goals(&out)[..] else {
+        panic!("a route: {out:?}")
+    };
+    (here, c, route.clone())
+}
+
 #[test]
 fn with_p_empty_it_drives_straight_then_wanders_when_blocked() {
     let empty = snapshot(&Partitioning::new(PartitionParams::default()));
@@ -379,22 +401,8 @@ fn a_robot_held_inside_its_target_skips_that_waypoint_then_selects_again() {
     let map = lab();
     let snap = snapshot(&map);
     let mut core = Explorer::new(params(Strategy::Active, 1));
-    // With every counter at 0 the first target is the lowest id: start in
-    // it, off its coverage corners.
-    let here = map.free_partitions().map(|q| q.id).min().expect("free");
-    let c = map.get(here).expect("exists").rect.center();
-    let start = Pose::new(c.0, c.1, 0.0);
+    let (_, c, route) = first_trip_in_the_lowest_id(&mut core, &map, &snap);
     let t = 0.0;
-    let out = core.step(at(t), start, &snap);
-    assert!(
-        out.iter()
-            .any(|o| matches!(o, ExploreOutput::Selected(s) if s.target == here)),
-        "{out:?}"
-    );
-    let [MotionGoal::Waypoints(route)] = goals(&out)[..] else {
-        panic!("a route: {out:?}")
-    };
-    let route = route.clone();
     assert!(route.len() >= 2, "a coverage route: {route:?}");
     // The robot jiggles on the spot (it moves, but gets no nearer to any
     // waypoint). Each timeout drops the waypoint ahead: the routes sent get
@@ -517,23 +525,13 @@ fn a_robot_standing_still_with_a_goal_wanders_free_then_selects_again() {
 
 /// A trip that covers its target (the route done inside it) reports the
 /// target covered — one visit more for map-update, also when the robot
-/// began inside it, which no entry counts (paper Fig. 5, step 4); a trip
-/// given up before the target is never reported so.
+/// began inside it, which no entry counts (paper Fig. 5, step 4).
 #[test]
 fn covering_the_target_is_reported_as_a_visit() {
     let map = lab();
     let snap = snapshot(&map);
     let mut core = Explorer::new(params(Strategy::Active, 1));
-    let here = map.free_partitions().map(|q| q.id).min().expect("free");
-    let c = map.get(here).expect("exists").rect.center();
-    let out = core.step(at(0.0), Pose::new(c.0, c.1, 0.0), &snap);
-    assert!(out
-        .iter()
-        .any(|o| matches!(o, ExploreOutput::Selected(s) if s.target == here)));
-    let [MotionGoal::Waypoints(route)] = goals(&out)[..] else {
-        panic!("a route: {out:?}")
-    };
-    let route = route.clone();
+    let (here, _, route) = first_trip_in_the_lowest_id(&mut core, &map, &snap);
     // Drive the route exactly; the step after the last waypoint reports it.
     let mut covered = Vec::new();
     let mut t = 0.1;
