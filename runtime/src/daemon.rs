@@ -224,6 +224,28 @@ fn driver_error(e: DriverError) -> CommandError {
     }
 }
 
+/// The robot driver `config.driver.kind` names: the simulator in the
+/// configured world, or a Khepera on its serial port (an error names the
+/// port and the speed).
+pub(crate) async fn open_driver(
+    config: &Config,
+    model: &RobotModel,
+) -> Result<Box<dyn RobotDriver>, CommandError> {
+    Ok(match config.driver.kind {
+        DriverKind::Sim => Box::new(open_simulator(config, model)?.0),
+        DriverKind::KheperaSerial => Box::new(
+            KheperaDriver::open(&config.driver, model.clone())
+                .await
+                .map_err(|e| {
+                    CommandError::Runtime(format!(
+                        "khepera-serial on {} at {} baud: {e}",
+                        config.driver.port, config.driver.baud
+                    ))
+                })?,
+        ),
+    })
+}
+
 /// Opens the simulator for `config` (robot model and world resolved from it).
 pub fn open_simulator(
     config: &Config,
@@ -343,19 +365,7 @@ pub async fn run_recorded(
     // The state directory before the robot: a start that cannot keep its
     // map must not start driving.
     let state = open_state(&config, &model, options.resume)?;
-    let driver: Box<dyn RobotDriver> = match config.driver.kind {
-        DriverKind::Sim => Box::new(open_simulator(&config, &model)?.0),
-        DriverKind::KheperaSerial => Box::new(
-            KheperaDriver::open(&config.driver, model.clone())
-                .await
-                .map_err(|e| {
-                    CommandError::Runtime(format!(
-                        "khepera-serial on {} at {} baud: {e}",
-                        config.driver.port, config.driver.baud
-                    ))
-                })?,
-        ),
-    };
+    let driver = open_driver(&config, &model).await?;
     supervise_in(
         state,
         &config,

@@ -52,10 +52,8 @@ use std::time::Duration;
 
 use cogmap_actors::msg::{DriverHandle, HandleError, StopReason};
 use cogmap_config::robot::{DriveKind, SensorKind};
-use cogmap_config::schema::DriverKind;
 use cogmap_config::{Pose, RobotFile, RobotModel};
-use cogmap_khepera::KheperaDriver;
-use cogmap_robot::{RobotDriver, VelocityCmd};
+use cogmap_robot::VelocityCmd;
 use tokio::time::Instant;
 
 use crate::error::CommandError;
@@ -906,19 +904,7 @@ async fn drive(
         crate::logging::start_sim_clock();
     }
     let termination = super::run::Termination::install()?;
-    let driver: Box<dyn RobotDriver> = match config.driver.kind {
-        DriverKind::Sim => Box::new(crate::daemon::open_simulator(config, model)?.0),
-        DriverKind::KheperaSerial => Box::new(
-            KheperaDriver::open(&config.driver, model.clone())
-                .await
-                .map_err(|e| {
-                    CommandError::Runtime(format!(
-                        "khepera-serial on {} at {} baud: {e}",
-                        config.driver.port, config.driver.baud
-                    ))
-                })?,
-        ),
-    };
+    let driver = crate::daemon::open_driver(config, model).await?;
     let (handle, actor) = crate::driver_actor::spawn(driver, Journal::new());
     tracing::info!(
         robot = %model.name,
