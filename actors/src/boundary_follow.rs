@@ -715,30 +715,60 @@ impl ObstacleModeller {
 
     /// An accepted line: follow it to its end, and add it to the outline —
     /// after a bridging edge if it is parallel to the previous one.
+    ///
+    /// The previous edge is the last line, or the line that passed the
+    /// first closing test: a parallel line after that one shows the test
+    /// passed by coincidence (a collinear face further round), so the
+    /// same rules apply and, once bridged, that line joins the outline.
     fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
         self.phase = Phase::Following { axis };
         self.follow_path_start = self.path.len();
         self.windows.clear();
         let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
         let (aligned, with) = align(line, &known, self.params.d_epsilon);
-        if let (Some(last), None) = (self.lines.last().copied(), self.closing) {
-            let step = (aligned.offset - last.offset).abs();
+        let previous = match self.closing {
+            Some(first_again) => Some((first_again, Some(0))),
+            None => self.lines.last().map(|l| (*l, Some(self.lines.len() - 1))),
+        };
+        if let Some((last, last_index)) = previous {
             if last.orientation == aligned.orientation {
-                if with == Some(self.lines.len() - 1) || step <= self.params.max_jog {
+                // Round the end of a thin wall the robot ends up on the
+                // other face: that is an edge (the wall's end), however
+                // close the two faces are — and the far face is not
+                // snapped onto the near one (they may lie within d_ε).
+                let reversed = self.went_round(&last, &line);
+                let next = if reversed { line } else { aligned };
+                let step = (next.offset - last.offset).abs();
+                let bridge = self.bridge(&last, &next);
+                tracing::debug!(
+                    last_mm = (last.offset * 1000.0).round(),
+                    next_mm = (next.offset * 1000.0).round(),
+                    step_mm = (step * 1000.0).round(),
+                    reversed,
+                    bridged = bridge.is_some(),
+                    closing = self.closing.is_some(),
+                    before = ?self.edge_end.map(|(x, y)| ((x * 1000.0).round(), (y * 1000.0).round())),
+                    now = ?self.path.last().map(|&(x, y)| ((x * 1000.0).round(), (y * 1000.0).round())),
+                    "parallel line"
+                );
+                if !reversed && (with == last_index || step <= self.params.max_jog) {
                     // The same edge again (the heading wobbled back), or one
                     // with a step too small to model: keep following it.
                     return Step::NOTHING;
                 }
-                let Some(bridge) = self.bridge(&last, &aligned) else {
+                let Some(bridge) = bridge else {
                     // The robot never crossed between them: the same wall,
                     // fitted again a few cells off (the grid's blur, the
                     // heading's wobble) — unless the step is beyond what
                     // the window can see, which is another boundary.
-                    if step <= self.params.reach {
+                    if !reversed && step <= self.params.reach {
                         return Step::NOTHING;
                     }
                     return self.add_line(line);
                 };
+                if let Some(first_again) = self.closing.take() {
+                    self.lines.push(first_again);
+                }
                 // A short edge (a step, the end of a thin obstacle, a short
                 // wall between two corners) was passed without a steady
                 // heading: bridge it where the robot ran along it.
@@ -748,9 +778,31 @@ impl ObstacleModeller {
                 // The next corner is at the far end of the bridge, where the
                 // robot met the new line.
                 self.edge_end = self.path.last().copied();
+                if reversed {
+                    return self.push_line(line, None);
+                }
             }
         }
         self.add_line(line)
+    }
+
+    /// Whether the robot, between the end of the edge on `last` and now on
+    /// `next` (parallel to it), changed sides: it went round the end of a
+    /// thin obstacle rather than along a step.
+    fn went_round(&self, last: &AxisLine, next: &AxisLine) -> bool {
+        let normal = |&(x, y): &Point| match last.orientation {
+            Orientation::Horizontal => y,
+            Orientation::Vertical => x,
+        };
+        let (Some(before), Some(now)) = (self.edge_end.as_ref(), self.path.last()) else {
+            return false;
+        };
+        let (lo, hi) = (last.offset.min(next.offset), last.offset.max(next.offset));
+        let outside = |v: f64| v < lo || v > hi;
+        let (before, now) = (normal(before), normal(now));
+        // Between two facing walls (a dead end) the robot changes sides
+        // too, but stays between them.
+        outside(before) && outside(now) && (before - last.offset) * (now - next.offset) < 0.0
     }
 
     /// The robot's typical distance from the boundary it follows: the median
@@ -772,14 +824,28 @@ impl ObstacleModeller {
     /// the wall side. `None` if the path never ran between them (the robot
     /// jumped to another boundary rather than round a short edge).
     fn bridge(&self, last: &AxisLine, next: &AxisLine) -> Option<AxisLine> {
-        let (lo, hi) = (last.offset.min(next.offset), last.offset.max(next.offset));
-        let span = hi - lo;
         // Across the parallel lines is the path's coordinate `normal`; along
         // them, `along` locates the bridge.
         let split = |&(x, y): &Point| match last.orientation {
             Orientation::Horizontal => (y, x),
             Orientation::Vertical => (x, y),
         };
+        // The robot crosses from its track beside `last` (where that edge
+        // ended) to its track beside `next` (where it is now): a step's
+        // tracks lie a stand-off off the lines, on the same side, so the
+        // lines themselves would bound the wrong band. Between two facing
+        // walls (a dead end) both tracks lie between the lines, and the
+        // robot turns wherever between them: the lines bound it.
+        let (lo, hi) = (last.offset.min(next.offset), last.offset.max(next.offset));
+        let between = |v: f64| v > lo && v < hi;
+        let (from, to) = match (self.edge_end.as_ref(), self.path.last()) {
+            (Some(end), Some(now)) if !(between(split(end).0) && between(split(now).0)) => {
+                (split(end).0, split(now).0)
+            }
+            _ => (last.offset, next.offset),
+        };
+        let (lo, hi) = (from.min(to), from.max(to));
+        let span = hi - lo;
         let transit = self.path.get(self.edge_end_path.saturating_sub(1)..)?;
         let mut along: Vec<f64> = transit
             .iter()
@@ -794,7 +860,7 @@ impl ObstacleModeller {
         let at = along[along.len() / 2];
         // Travel across the lines is `towards` (±1 along the normal axis);
         // the wall is to its right or left.
-        let towards = (next.offset - last.offset).signum();
+        let towards = (to - from).signum();
         let side = self.side.unwrap_or(self.params.default_side);
         let wall = match (last.orientation, side) {
             // Travel (0, s): right is (s, 0), left is (−s, 0).
@@ -811,8 +877,8 @@ impl ObstacleModeller {
         Some(AxisLine {
             orientation,
             offset: at + wall * self.stand_off(),
-            from: lo,
-            to: hi,
+            from: last.offset.min(next.offset),
+            to: last.offset.max(next.offset),
         })
     }
 
@@ -833,6 +899,12 @@ impl ObstacleModeller {
     fn add_line(&mut self, line: AxisLine) -> Step {
         let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
         let (line, with) = align(line, &known, self.params.d_epsilon);
+        self.push_line(line, with)
+    }
+
+    /// [`Self::add_line`] for a line already aligned: `with` is the index
+    /// (this trace's lines, then the map's) of the line it was aligned with.
+    fn push_line(&mut self, line: AxisLine, with: Option<usize>) -> Step {
         // The previous edge: the line that passed the first closing test, if any.
         let previous = self
             .closing
@@ -1495,6 +1567,122 @@ mod tests {
             m.on_line(horizontal(0.50), std::f64::consts::PI),
             Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(_)))
         ));
+    }
+
+    fn vertical(x: f64) -> AxisLine {
+        AxisLine {
+            orientation: Orientation::Vertical,
+            offset: x,
+            from: 0.4,
+            to: 0.6,
+        }
+    }
+
+    #[test]
+    fn a_step_is_bridged_between_the_robots_tracks_not_the_lines() {
+        // A wall at y 0.94 followed on the left 6.5 cm below it heading +x;
+        // a block hangs from it down to y 0.85. The robot turns down the
+        // block's side at x ≈ 0.64 and follows its bottom at y 0.785: it
+        // never runs between the two lines (0.85–0.94), only between its
+        // own tracks beside them (0.785–0.875) — a step of 9 cm, beyond the
+        // reach, that used to be refused as two parallel edges.
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Left);
+        m.lines.push(horizontal(0.94));
+        m.stand_off = vec![0.065; 8];
+        m.path = vec![(0.55, 0.875), (0.63, 0.875)];
+        m.edge_end = Some((0.63, 0.875));
+        m.edge_end_path = m.path.len();
+        m.path
+            .extend((1..=9).map(|k| (0.64, 0.875 - 0.01 * k as f64)));
+        m.path.push((0.66, 0.785));
+        assert!(params().reach < 0.09);
+        assert_eq!(m.on_line(horizontal(0.85), 0.0), Step::NOTHING);
+        let lines = m.lines();
+        assert_eq!(lines.len(), 3, "{lines:?}");
+        // The block's side, a stand-off to the robot's left (+x) of where
+        // it went down.
+        assert_eq!(lines[1].orientation, Orientation::Vertical);
+        assert!((lines[1].offset - (0.64 + 0.065)).abs() < 1e-9, "{lines:?}");
+        assert_eq!((lines[1].from, lines[1].to), (0.85, 0.94));
+        assert_eq!(lines[2], horizontal(0.85));
+    }
+
+    #[test]
+    fn the_end_of_a_thin_wall_is_an_edge_however_thin_the_wall() {
+        // A wall 1.2 cm thick (x 0.500–0.512: thinner than a body radius
+        // and than d_ε) followed up its left face on the right at x 0.47;
+        // the robot goes round its end (y 0.60) and down the right face.
+        let p = params();
+        assert!(p.max_jog > 0.012 && p.d_epsilon > 0.012);
+        let mut m = ObstacleModeller::new(p, vec![]);
+        m.side = Some(WallSide::Right);
+        m.lines.push(vertical(0.50));
+        m.stand_off = vec![0.03; 8];
+        m.path = vec![(0.47, 0.50), (0.47, 0.60)];
+        m.edge_end = Some((0.47, 0.60));
+        m.edge_end_path = m.path.len();
+        m.path
+            .extend([(0.48, 0.625), (0.506, 0.63), (0.53, 0.625), (0.542, 0.60)]);
+        let far_face = vertical(0.512);
+        assert_eq!(
+            m.on_line(far_face, -std::f64::consts::FRAC_PI_2),
+            Step::NOTHING
+        );
+        let lines = m.lines();
+        assert_eq!(lines.len(), 3, "{lines:?}");
+        // The end, a stand-off below where the robot passed over it.
+        assert_eq!(lines[1].orientation, Orientation::Horizontal);
+        assert!((lines[1].offset - 0.60).abs() < 1e-9, "{lines:?}");
+        // The far face stays where it was seen.
+        assert_eq!(lines[2], far_face);
+
+        // Between two facing walls (a dead end 10 cm wide) the robot
+        // changes sides too, but that is no wall's end: bridged between
+        // the lines as before, beyond the turn.
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Left);
+        m.lines.push(vertical(0.40));
+        m.stand_off = vec![0.03; 8];
+        m.path = vec![(0.43, 0.50), (0.43, 0.60)];
+        m.edge_end = Some((0.43, 0.60));
+        m.edge_end_path = m.path.len();
+        m.path
+            .extend([(0.44, 0.62), (0.45, 0.63), (0.46, 0.62), (0.47, 0.60)]);
+        assert!(!m.went_round(&vertical(0.40), &vertical(0.50)));
+        m.on_line(vertical(0.50), -std::f64::consts::FRAC_PI_2);
+        let lines = m.lines();
+        assert_eq!(lines.len(), 3, "{lines:?}");
+        assert!((lines[1].offset - 0.65).abs() < 1e-9, "{lines:?}");
+    }
+
+    #[test]
+    fn a_parallel_line_after_a_coincidental_first_closing_test_is_bridged() {
+        // Four edges traced round a block, then a line collinear with the
+        // first (the first closing test passes), then a step: the first
+        // test passed by coincidence, so that line joins the outline and
+        // the step is bridged, instead of aborting on two parallel edges.
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Left);
+        m.stand_off = vec![0.03; 8];
+        m.lines = vec![
+            horizontal(0.40),
+            vertical(0.70),
+            horizontal(0.60),
+            vertical(0.30),
+        ];
+        m.closing = Some(horizontal(0.405));
+        m.path = vec![(0.80, 0.37), (0.90, 0.37)];
+        m.edge_end = Some((0.90, 0.37));
+        m.edge_end_path = m.path.len();
+        m.path
+            .extend((1..=8).map(|k| (0.93, 0.37 + 0.01 * k as f64)));
+        assert_eq!(m.on_line(horizontal(0.48), 0.0), Step::NOTHING);
+        let lines = m.lines();
+        assert_eq!(lines.len(), 7, "{lines:?}");
+        assert_eq!(lines[4], horizontal(0.405));
+        assert_eq!(lines[5].orientation, Orientation::Vertical);
+        assert_eq!(lines[6], horizontal(0.48));
     }
 
     #[test]
