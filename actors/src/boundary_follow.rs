@@ -143,7 +143,12 @@ pub struct ModellerParams {
     /// detail the map does not model (the paper's "small protuberances"),
     /// or the same edge re-fitted after the heading wobbled. One body radius.
     pub max_jog: f64,
-    /// Modelling gives up after this much frame time.
+    /// Modelling gives up after this much travel (metres of odometry):
+    /// the budget that scales with the boundary, whatever the speed the
+    /// follower manages along it.
+    pub max_travel: f64,
+    /// Modelling gives up after this much frame time: the backstop for a
+    /// robot that does not get round (held in a corner, slowed to a crawl).
     pub max_duration: Duration,
     /// Modelling gives up after this many lines without closing.
     pub max_lines: usize,
@@ -159,10 +164,12 @@ pub struct ModellerParams {
 impl ModellerParams {
     /// The parameters for `model` with the `[map]` and `[motion]` sections.
     /// Budgets (no config key exists for them): 64 lines (a room's walls
-    /// with the obstacles against them have a few dozen edges), the time to
-    /// run that many edges of three grid widths each at the approach speed
-    /// (9 minutes for the Khepera, 47 for the Nomad 200), and 20 grid widths
-    /// of travel in search of one line.
+    /// with the obstacles against them have a few dozen edges), the travel
+    /// along that many edges of three grid widths each (27 m for the
+    /// Khepera, 344 m for the Nomad 200), three times the time to run it at
+    /// the approach speed (the follower averages about a third of it:
+    /// corners, the turns of the reactive module), and 20 grid widths of
+    /// travel in search of one line.
     pub fn new(model: &RobotModel, map: &MapSection, motion: &MotionSection) -> ModellerParams {
         let cell_size = model.local_grid.cell_size;
         let extent = model.local_grid.cells as f64 * cell_size;
@@ -179,10 +186,12 @@ impl ModellerParams {
                 + 4.0 * model.body_radius,
             max_jog: model.body_radius,
             default_side: WallSide::Right,
+            max_travel: MAX_LINES as f64 * 3.0 * extent,
             max_duration: {
                 let travel = MAX_LINES as f64 * 3.0 * extent;
                 let speed = model.drive.max_speed * motion.cruise_speed_fraction;
-                Duration::try_from_secs_f64(travel / speed).unwrap_or(Duration::from_secs(600))
+                Duration::try_from_secs_f64(3.0 * travel / speed)
+                    .unwrap_or(Duration::from_secs(1800))
             },
             max_lines: MAX_LINES,
             max_seek_travel: 20.0 * extent,
@@ -257,6 +266,8 @@ pub struct ObstacleModeller {
     windows: Vec<(f64, Vec<Point>)>,
     /// Whether any boundary point was seen since seeking started.
     seen_boundary: bool,
+    /// Travel since the episode started, metres (the travel budget).
+    travel: f64,
     /// Travel since seeking started, metres.
     seek_travel: f64,
     /// Travel since a boundary point was last in the window while seeking, metres.
@@ -313,6 +324,7 @@ impl ObstacleModeller {
             closing: None,
             windows: Vec::new(),
             seen_boundary: false,
+            travel: 0.0,
             seek_travel: 0.0,
             unseen_travel: 0.0,
             path: Vec::new(),
@@ -446,6 +458,10 @@ impl ObstacleModeller {
             .last_pose
             .map_or(0.0, |p| (pose.x - p.x).hypot(pose.y - p.y));
         self.last_pose = Some(pose);
+        self.travel += moved;
+        if self.travel > self.params.max_travel {
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
+        }
 
         if matches!(self.phase, Phase::Seeking | Phase::Following { .. })
             && self
@@ -894,6 +910,30 @@ impl ObstacleModeller {
         })
     }
 
+    /// Whether `line` may be line `k` of this trace met again after a lap
+    /// round the boundary: parallel and within the reach. Over a lap the
+    /// odometry drifts by more than d_ε (centimetres over the ten metres
+    /// of a Khepera room's walls), so alone this is a candidate, not a
+    /// closing: the second line must also be back where the robot turned
+    /// onto it ([`Self::back_at_first_corner`]).
+    fn meets_after_a_lap(&self, line: &AxisLine, k: usize) -> bool {
+        self.lines.get(k).is_some_and(|l| {
+            l.orientation == line.orientation && (l.offset - line.offset).abs() <= self.params.reach
+        })
+    }
+
+    /// Whether the robot is within the corner distance of the trace's first
+    /// corner (where its first two lines meet): where a lap ends.
+    fn back_at_first_corner(&self) -> bool {
+        let (Some(first), Some(second)) = (self.lines.first(), self.lines.get(1)) else {
+            return false;
+        };
+        let (Ok(at), Some(&(x, y))) = (corner(first, second), self.path.last()) else {
+            return false;
+        };
+        (at.0 - x).hypot(at.1 - y) <= self.params.max_corner_distance
+    }
+
     /// Aligns a line (d_ε), checks it against the previous one, applies the
     /// closing test and appends it.
     fn add_line(&mut self, line: AxisLine) -> Step {
@@ -933,7 +973,10 @@ impl ObstacleModeller {
             }
         }
         if let Some(first_again) = self.closing.take() {
-            if with == Some(1) || self.meets_trace_line(&line, 1) {
+            if with == Some(1)
+                || self.meets_trace_line(&line, 1)
+                || (self.meets_after_a_lap(&line, 1) && self.back_at_first_corner())
+            {
                 return match polygon_from_lines(&self.lines) {
                     Ok(polygon) => match self
                         .path_fits(&polygon)
@@ -961,7 +1004,9 @@ impl ObstacleModeller {
                 .is_some_and(|&(px, py)| (px - x).hypot(py - y) <= self.params.max_corner_distance)
         });
         if self.lines.len() >= 4
-            && (with == Some(0) || (back_at_start && self.meets_trace_line(&line, 0)))
+            && (with == Some(0)
+                || (back_at_start && self.meets_trace_line(&line, 0))
+                || self.meets_after_a_lap(&line, 0))
         {
             self.closing = Some(line);
             return Step::NOTHING;
@@ -1380,6 +1425,16 @@ mod tests {
         scene: &mut Scene,
         legs: &[Leg],
     ) -> Option<ModellingOutcome> {
+        trace_in(modeller, scene, legs, in_block)
+    }
+
+    /// [`trace`] round another solid.
+    fn trace_in(
+        modeller: &mut ObstacleModeller,
+        scene: &mut Scene,
+        legs: &[Leg],
+        solid: fn(f64, f64) -> bool,
+    ) -> Option<ModellingOutcome> {
         let mut heading: Option<f64> = None;
         for &(theta, (x0, y0), (x1, y1)) in legs {
             if let Some(h) = heading {
@@ -1387,7 +1442,7 @@ mod tests {
                 let turn = normalize_angle((theta - h).to_radians()).to_degrees();
                 for k in 1..=9 {
                     let a = h + turn * k as f64 / 9.0;
-                    if let Step::Done(o) = scene.step(modeller, pose(x0, y0, a), in_block) {
+                    if let Step::Done(o) = scene.step(modeller, pose(x0, y0, a), solid) {
                         return Some(o);
                     }
                 }
@@ -1397,7 +1452,7 @@ mod tests {
             for k in 0..=steps {
                 let f = k as f64 / steps as f64;
                 let at = pose(x0 + f * (x1 - x0), y0 + f * (y1 - y0), theta);
-                if let Step::Done(o) = scene.step(modeller, at, in_block) {
+                if let Step::Done(o) = scene.step(modeller, at, solid) {
                     return Some(o);
                 }
             }
@@ -1448,6 +1503,69 @@ mod tests {
                 "corner {corner:?} vs {want:?}"
             );
         }
+    }
+
+    /// The block as the odometry sees it after a lap that drifted 4 cm
+    /// in x and in y.
+    fn in_block_drifted(x: f64, y: f64) -> bool {
+        in_block(x - 0.04, y - 0.04)
+    }
+
+    #[test]
+    fn closes_after_a_lap_that_drifted_beyond_d_epsilon() {
+        let p = params();
+        assert!(0.04 > 2.0 * p.d_epsilon && 0.04 <= p.reach);
+        let mut modeller = ObstacleModeller::new(p, vec![]);
+        let mut scene = Scene::new();
+        assert_eq!(trace(&mut modeller, &mut scene, &AROUND), None);
+        assert_eq!(modeller.lines().len(), 4);
+        let drifted: Vec<Leg> = AROUND
+            .iter()
+            .map(|&(theta, (x0, y0), (x1, y1))| {
+                (theta, (x0 + 0.04, y0 + 0.04), (x1 + 0.04, y1 + 0.04))
+            })
+            .collect();
+        // The first edge again, 4 cm off: a candidate only.
+        assert_eq!(
+            trace_in(&mut modeller, &mut scene, &drifted[..1], in_block_drifted),
+            None
+        );
+        // The second, 4 cm off but where the robot turned onto it: closed,
+        // the first lap's lines the outline.
+        let Some(ModellingOutcome::Modelled(modelled)) =
+            trace_in(&mut modeller, &mut scene, &drifted[1..2], in_block_drifted)
+        else {
+            panic!("not closed after a drifted lap");
+        };
+        assert_eq!(modelled.lines.len(), 4);
+        assert!(
+            (modelled.lines[0].offset - 0.40).abs() <= 0.003,
+            "{:?}",
+            modelled.lines
+        );
+    }
+
+    #[test]
+    fn a_line_near_the_first_far_from_the_first_corner_does_not_close() {
+        // The same lap, then the first two edges 4 cm off but met 30 cm
+        // along from where the trace began (another face collinear with
+        // them): the trace goes on.
+        let mut modeller = ObstacleModeller::new(params(), vec![]);
+        let mut scene = Scene::new();
+        assert_eq!(trace(&mut modeller, &mut scene, &AROUND), None);
+        modeller.path.push((1.5, 1.5));
+        // (No edge end: the corner-distance check is not what is tested.)
+        modeller.edge_end = None;
+        let first = modeller.lines()[0];
+        let second = AxisLine {
+            offset: modeller.lines()[1].offset + 0.04,
+            ..modeller.lines()[1]
+        };
+        assert!(modeller.meets_after_a_lap(&second, 1));
+        assert!(!modeller.back_at_first_corner());
+        modeller.closing = Some(first);
+        assert_eq!(modeller.push_line(second, None), Step::NOTHING);
+        assert_eq!(modeller.lines().len(), 6);
     }
 
     #[test]
