@@ -98,7 +98,11 @@ pub const SETTLE_FRAMES: usize = 5;
 pub const REACH_BODY_RADII: f64 = 4.0;
 
 /// Lines an outline may have before modelling gives up.
-const MAX_LINES: usize = 64;
+const MAX_LINES: usize = 128;
+
+/// Edges of three grid widths each the travel budget allows: a room's
+/// walls with the obstacles against them have a few dozen.
+const BUDGET_EDGES: f64 = 64.0;
 
 /// Stand-off samples kept (frames of `Following`): enough for a stable
 /// median over a few edges.
@@ -163,9 +167,10 @@ pub struct ModellerParams {
 
 impl ModellerParams {
     /// The parameters for `model` with the `[map]` and `[motion]` sections.
-    /// Budgets (no config key exists for them): 64 lines (a room's walls
-    /// with the obstacles against them have a few dozen edges), the travel
-    /// along that many edges of three grid widths each (27 m for the
+    /// Budgets (no config key exists for them): 128 lines (a room's walls
+    /// with the obstacles against them have a few dozen edges; rooms off
+    /// a corridor, with doorways, sixty), the travel along 64 edges of
+    /// three grid widths each (27 m for the
     /// Khepera, 344 m for the Nomad 200), three times the time to run it at
     /// the approach speed (the follower averages about a third of it:
     /// corners, the turns of the reactive module), and 20 grid widths of
@@ -186,9 +191,9 @@ impl ModellerParams {
                 + 4.0 * model.body_radius,
             max_jog: model.body_radius,
             default_side: WallSide::Right,
-            max_travel: MAX_LINES as f64 * 3.0 * extent,
+            max_travel: BUDGET_EDGES * 3.0 * extent,
             max_duration: {
-                let travel = MAX_LINES as f64 * 3.0 * extent;
+                let travel = BUDGET_EDGES * 3.0 * extent;
                 let speed = model.drive.max_speed * motion.cruise_speed_fraction;
                 Duration::try_from_secs_f64(3.0 * travel / speed)
                     .unwrap_or(Duration::from_secs(1800))
