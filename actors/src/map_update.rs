@@ -452,11 +452,14 @@ impl MapUpdater {
     }
 
     /// Once the walls are modelled, an enclosure traced again may only
-    /// confirm them or move them outwards (a larger room than first
-    /// thought): a side more than half the narrowest passage inside the
+    /// confirm them: a side more than half the narrowest passage inside the
     /// universe means odometry drifted during the trace (the whole outline
     /// shifted) or a region was traced from inside, and inserting it would
-    /// cut that strip of the map off and turn it solid.
+    /// cut that strip of the map off and turn it solid; a side as far
+    /// beyond it is the same drift the other way, and would make free a
+    /// strip that is wall (the robot then meets the wall there, raises an
+    /// incoherency, traces the walls again — and that true outline is
+    /// refused as inside them: the khepera-long suite had such runs).
     fn check_enclosure_keeps_the_walls(
         &self,
         outline: &crate::map::RectilinearPolygon,
@@ -465,12 +468,17 @@ impl MapUpdater {
             return Ok(());
         };
         let b = outline.bounds();
-        let inside = (b.x0 - u.x0)
-            .max(b.y0 - u.y0)
-            .max(u.x1 - b.x1)
-            .max(u.y1 - b.y1);
-        if inside > self.min_passage / 2.0 {
-            return Err(MapError::EnclosureOffWalls { inside_m: inside });
+        // How far each side moved inwards (negative: outwards).
+        let moved = [b.x0 - u.x0, b.y0 - u.y0, u.x1 - b.x1, u.y1 - b.y1];
+        let farthest = moved
+            .into_iter()
+            .max_by(|a, b| a.abs().total_cmp(&b.abs()))
+            .unwrap_or(0.0);
+        if farthest.abs() > self.min_passage / 2.0 {
+            return Err(MapError::EnclosureOffWalls {
+                off_m: farthest.abs(),
+                inward: farthest > 0.0,
+            });
         }
         Ok(())
     }

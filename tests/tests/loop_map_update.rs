@@ -506,3 +506,34 @@ async fn the_actor_reports_an_incoherency_only_while_exploring_and_aborts_a_sile
     h.cancel.cancel();
     h.task.await.expect("joins").expect("clean exit");
 }
+
+/// Once the room is enclosed, the walls traced again within half the
+/// narrowest passage are taken; a trace with a side further inside (drift,
+/// or a region traced from within) or further beyond (drift the other way:
+/// it would make a strip of wall free) is refused and the map kept.
+#[test]
+fn a_retraced_enclosure_must_keep_to_the_walls_either_way() {
+    use cogmap_actors::map::MapError;
+    let mut u = updater();
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    let half = MIN_PASSAGE / 2.0;
+    u.on_modelled(&modelled([-0.01, 0.01, 1.02, 0.59]))
+        .expect("the walls again, a centimetre or two off");
+    let universe = u.map().universe();
+    let inside = u.on_modelled(&modelled([0.0, 0.0, 1.0 - 2.0 * half, 0.6]));
+    assert!(
+        matches!(inside, Err(MapError::EnclosureOffWalls { off_m, inward: true }) if off_m > half),
+        "{inside:?}"
+    );
+    let beyond = u.on_modelled(&modelled([-2.0 * half, 0.0, 1.0, 0.6]));
+    assert!(
+        matches!(beyond, Err(MapError::EnclosureOffWalls { off_m, inward: false }) if off_m > half),
+        "{beyond:?}"
+    );
+    assert_eq!(
+        u.map().universe(),
+        universe,
+        "the refused traces left the map as it was"
+    );
+}

@@ -78,14 +78,18 @@ pub enum MapError {
         /// How much of the known free area it holds, percent.
         inside_percent: f64,
     },
-    /// An enclosure, once the walls are modelled, with a side well inside
+    /// An enclosure, once the walls are modelled, with a side well off
     /// them: drifted during its trace, or a region traced from inside.
     #[error(
-        "an enclosure with a side {inside_m:.3} m inside the modelled walls: odometry drifted during the trace, or a region was traced from inside"
+        "an enclosure with a side {off_m:.3} m {}: odometry drifted during the trace{}",
+        if *.inward { "inside the modelled walls" } else { "beyond the modelled walls" },
+        if *.inward { ", or a region was traced from inside" } else { "" }
     )]
     EnclosureOffWalls {
-        /// How far its farthest-in side lies inside the universe, metres.
-        inside_m: f64,
+        /// How far its side farthest off lies from the universe's, metres.
+        off_m: f64,
+        /// Whether that side lies inside the universe (else beyond it).
+        inward: bool,
     },
     /// A region (in evaluation, a true world) whose free space cannot be
     /// outlined ([`regions::SolidGrid::free_region`]).
