@@ -340,7 +340,21 @@ pub struct MapUpdater {
     incoherency: Option<Point>,
     /// The latest frame applied.
     applied: Option<FrameApplied>,
+    /// The lines of walls traced again whose enclosure was refused as off
+    /// them (drift), newest last. A refused re-trace shows the robot meets
+    /// those walls where that trace put them, so readings there are the
+    /// known walls seen with odometry error, not a new obstacle to model —
+    /// without this the same drift starts the same re-trace again and
+    /// again (sixteen an hour in the four-hour runs).
+    retraced: Vec<AxisLine>,
+    /// `lines` and `retraced`: what the incoherency detector takes as
+    /// explained (derived after every change of either).
+    explained: Vec<AxisLine>,
 }
+
+/// Lines of refused re-traces kept as explained: a few laps of a room's
+/// walls; the oldest go first.
+const EXPLAINED_RETRACED_LINES: usize = 256;
 
 impl MapUpdater {
     /// An empty map (P = ∅). `min_passage` is the robot's diameter plus the door margin.
@@ -367,7 +381,6 @@ impl MapUpdater {
         let graph = Arc::new(TopologicalGraph::build(&map, min_passage));
         MapUpdater {
             map,
-            lines,
             graph,
             min_passage,
             revision: 0,
@@ -377,6 +390,9 @@ impl MapUpdater {
             obstacles_modelled: 0,
             incoherency: None,
             applied: None,
+            retraced: Vec::new(),
+            explained: lines.clone(),
+            lines,
         }
     }
 
@@ -442,13 +458,26 @@ impl MapUpdater {
         });
         let kind = BoundaryKind::classify(&modelled.polygon, robot);
         if kind == BoundaryKind::Enclosure {
-            self.check_enclosure_keeps_the_walls(&modelled.polygon)?;
+            if let Err(e) = self.check_enclosure_keeps_the_walls(&modelled.polygon) {
+                self.explain_retraced_walls(&modelled.lines);
+                return Err(e);
+            }
         }
         let report = self.map.insert_obstacle(&modelled.polygon, kind)?;
         self.lines.extend(modelled.lines.iter().copied());
+        self.explained = [self.lines.as_slice(), &self.retraced].concat();
         self.obstacles_modelled += 1;
         self.changed();
         Ok(report)
+    }
+
+    /// Keeps the lines of a refused re-trace of the walls as explained (see
+    /// `retraced`), at most [`EXPLAINED_RETRACED_LINES`] of them.
+    fn explain_retraced_walls(&mut self, lines: &[AxisLine]) {
+        self.retraced.extend(lines.iter().copied());
+        let excess = self.retraced.len().saturating_sub(EXPLAINED_RETRACED_LINES);
+        self.retraced.drain(..excess);
+        self.explained = [self.lines.as_slice(), &self.retraced].concat();
     }
 
     /// Once the walls are modelled, an enclosure traced again may only
@@ -503,7 +532,7 @@ impl MapUpdater {
         }
         self.current = here;
         if detect {
-            effect.incoherency = self.detector.on_frame(&self.map, &self.lines, frame);
+            effect.incoherency = self.detector.on_frame(&self.map, &self.explained, frame);
             if let Some(inc) = effect.incoherency {
                 self.incoherency = Some(inc.at);
             }

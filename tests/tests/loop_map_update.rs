@@ -537,3 +537,42 @@ fn a_retraced_enclosure_must_keep_to_the_walls_either_way() {
         "the refused traces left the map as it was"
     );
 }
+
+/// A re-trace of the walls refused as off them (drift) still tells where
+/// the robot meets those walls: a reading there raises no incoherency (it
+/// would start the same refused re-trace again), while the same reading
+/// in the open before the refusal does.
+#[test]
+fn the_walls_of_a_refused_retrace_explain_readings_near_them() {
+    let mut u = updater();
+    let pose0 = Pose::new(0.1, 0.1, 0.0);
+    u.on_frame(&frame(0.0, pose0, [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    // Facing +x at (0.80, 0.10): something 1 cm ahead, 17 cm inside the
+    // room's right wall — free space in the map.
+    let pose = Pose::new(0.80, 0.10, 0.0);
+    let mut t = 1.0;
+    let mut feed = |u: &mut MapUpdater, counts: f64| {
+        t += 0.1;
+        u.on_frame(&frame(t, pose, front(counts)), true).incoherency
+    };
+    let raised = (0..5).find_map(|_| feed(&mut u, 1000.0));
+    assert!(raised.is_some(), "a reading in the open is an incoherency");
+    // The walls traced again with the right wall at x 0.83 (drift): the
+    // trace is refused, but its wall explains the reading now.
+    u.detector_mut().quiet_until(Duration::ZERO);
+    let retraced = modelled([0.0, 0.0, 0.83, 0.6]);
+    let refused = u.on_modelled(&ObstacleModelled {
+        lines: vec![AxisLine {
+            orientation: Orientation::Vertical,
+            offset: 0.83,
+            from: 0.0,
+            to: 0.6,
+        }],
+        ..retraced
+    });
+    assert!(refused.is_err(), "{refused:?}");
+    assert_eq!(u.map().universe(), Some(Rect::from(ROOM)));
+    assert_eq!(u.lines().len(), 2, "the map's lines are the room's");
+    assert_eq!((0..20).find_map(|_| feed(&mut u, 1000.0)), None);
+}
