@@ -738,9 +738,8 @@ impl ObstacleModeller {
     /// after a bridging edge if it is parallel to the previous one.
     ///
     /// The previous edge is the last line, or the line that passed the
-    /// first closing test: a parallel line after that one shows the test
-    /// passed by coincidence (a collinear face further round), so the
-    /// same rules apply and, once bridged, that line joins the outline.
+    /// first closing test: the same rules apply to a line parallel to that
+    /// one, and the bridge between them takes the second closing test.
     fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
         self.phase = Phase::Following { axis };
         self.follow_path_start = self.path.len();
@@ -787,12 +786,12 @@ impl ObstacleModeller {
                     }
                     return self.add_line(line);
                 };
-                if let Some(first_again) = self.closing.take() {
-                    self.lines.push(first_again);
-                }
                 // A short edge (a step, the end of a thin obstacle, a short
                 // wall between two corners) was passed without a steady
-                // heading: bridge it where the robot ran along it.
+                // heading: bridge it where the robot ran along it. After a
+                // first closing candidate the bridge is the second line met
+                // again — the end of a thin wall the trace began beside —
+                // or shows the candidate was a coincidence.
                 if let done @ Step::Done(_) = self.add_line(bridge) {
                     return done;
                 }
@@ -856,11 +855,16 @@ impl ObstacleModeller {
         // tracks lie a stand-off off the lines, on the same side, so the
         // lines themselves would bound the wrong band. Between two facing
         // walls (a dead end) both tracks lie between the lines, and the
-        // robot turns wherever between them: the lines bound it.
+        // robot turns wherever between them: the lines bound it. And a
+        // track that did not move across by half the step is no step: the
+        // same wall fitted again a few cells off.
         let (lo, hi) = (last.offset.min(next.offset), last.offset.max(next.offset));
         let between = |v: f64| v > lo && v < hi;
         let (from, to) = match (self.edge_end.as_ref(), self.path.last()) {
-            (Some(end), Some(now)) if !(between(split(end).0) && between(split(now).0)) => {
+            (Some(end), Some(now))
+                if !(between(split(end).0) && between(split(now).0))
+                    && (split(now).0 - split(end).0).abs() >= 0.5 * (hi - lo) =>
+            {
                 (split(end).0, split(now).0)
             }
             _ => (last.offset, next.offset),
@@ -1777,6 +1781,36 @@ mod tests {
         let lines = m.lines();
         assert_eq!(lines.len(), 3, "{lines:?}");
         assert!((lines[1].offset - 0.65).abs() < 1e-9, "{lines:?}");
+    }
+
+    #[test]
+    fn a_trace_begun_beside_a_thin_wall_closes_on_the_bridge_round_its_end() {
+        // A wall 1.2 cm thick (x 0.500–0.512, y 0.30–0.60) traced from its
+        // left face (line 0), round its bottom end (line 1, a bridge), up
+        // the right face and round the top: back down the left face the
+        // first closing test passes; the second line met again is the
+        // bridge round the bottom end, not a fitted line — it closes the
+        // outline (it used to dismiss the candidate and lap again and
+        // again, an outline of a hundred lines round one thin wall).
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Left);
+        m.stand_off = vec![0.03; 8];
+        let (left, right) = (vertical(0.50), vertical(0.512));
+        m.lines = vec![left, horizontal(0.30), right, horizontal(0.60)];
+        m.closing = Some(left);
+        m.path = vec![(0.47, 0.55), (0.47, 0.32)];
+        m.edge_end = Some((0.47, 0.32));
+        m.edge_end_path = m.path.len();
+        m.path
+            .extend([(0.48, 0.285), (0.506, 0.27), (0.53, 0.285), (0.542, 0.30)]);
+        let Step::Done(ModellingOutcome::Modelled(modelled)) =
+            m.on_line(right, std::f64::consts::FRAC_PI_2)
+        else {
+            panic!("not closed: {:?}", m.lines());
+        };
+        assert_eq!(modelled.lines.len(), 4);
+        let b = modelled.polygon.bounds();
+        assert_eq!((b.x0, b.x1, b.y0, b.y1), (0.50, 0.512, 0.30, 0.60));
     }
 
     #[test]
