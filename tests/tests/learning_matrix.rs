@@ -1,12 +1,13 @@
 //! The learning loop over a small matrix of the `khepera` bench suite,
 //! through the real binary (`cogmap bench`): the lab, a test world of the
-//! neural interpretation, a generated world, the lab at 1.5× and started
-//! at another heading, and a robot with other sensor gains (its own trained
-//! network) — three seeds each, 3,600 simulated s, judged by the suite's
-//! criteria (coverage ≥ 0.9, e ≤ 0.15).
+//! neural interpretation, two generated worlds (one of rooms behind thin
+//! walls with doorways), the lab at 1.5× and started at another heading,
+//! and robots with other sensor gains and with the low close-range
+//! response (each its own trained network) — three seeds each, 3,600
+//! simulated s, judged by the suite's criteria (coverage ≥ 0.9, e ≤ 0.15).
 //!
 //! The bounds are regression guards a margin below what this matrix
-//! measured when they were set (14 of 18; README, "The learned maps", has
+//! measured when they were set (21 of 24; README, "The learned maps", has
 //! the whole suite), not the issue's goals: a change that makes the loop fail
 //! on more seeds, or learn worse maps where it succeeds, fails here. Not
 //! one known-good seed: every group has three, and the bounds are on pass
@@ -23,7 +24,7 @@ description = "a small matrix of the khepera suite for the test command"
 robot = "khepera"
 duration = 3600.0
 seeds = 3
-worlds = ["lab", "khepera-test-b", "generated:khepera:11"]
+worlds = ["lab", "khepera-test-b", "generated:khepera:11", "generated:khepera:13"]
 
 [criteria]
 min_coverage = 0.9
@@ -46,6 +47,11 @@ heading = 0.3
 name = "khepera-spread"
 worlds = ["lab"]
 robot = "khepera-spread"
+
+[[variation]]
+name = "khepera-low"
+worlds = ["lab"]
+robot = "khepera-low"
 "#;
 
 #[test]
@@ -75,13 +81,13 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).expect("report"))
             .expect("JSON");
     let summary = &report["summary"];
-    assert_eq!(summary["runs"].as_u64(), Some(6 * 3), "{table}");
+    assert_eq!(summary["runs"].as_u64(), Some(8 * 3), "{table}");
 
     // Every group learns on at least one seed; the lab itself on at least
-    // two of three, with a median e within the criterion (today: 2 of 3,
-    // 0.105; the paper's real Khepera: 0.1275).
+    // two of three, with a median e within the issue's goal, 0.10 (today:
+    // 3 of 3, 0.024; the paper's real Khepera: 0.1275).
     let groups = summary["groups"].as_array().expect("groups");
-    assert_eq!(groups.len(), 6, "{table}");
+    assert_eq!(groups.len(), 8, "{table}");
     for g in groups {
         let name = format!("{} / {}", g["world"], g["variation"]);
         let passed = g["passed"].as_u64().expect("passed");
@@ -89,13 +95,13 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
         if g["world"] == "lab" && g["variation"] == "base" {
             let median = g["error"]["median"].as_f64().expect("median e");
             assert!(passed >= 2, "{name}: {passed} of 3 passed\n{table}");
-            assert!(median <= 0.15, "{name}: median e {median}\n{table}");
+            assert!(median <= 0.10, "{name}: median e {median}\n{table}");
         }
     }
-    // The whole matrix: at least 12 of the 18 runs pass (today 14), and the
-    // median e over all 18 is under 0.10 (today about 0.06).
+    // The whole matrix: at least 18 of the 24 runs pass (today 21), and the
+    // median e over all 24 is under 0.08 (today 0.034).
     let passed = summary["passed"].as_u64().expect("passed");
-    assert!(passed >= 12, "{passed} of 18 passed\n{table}");
+    assert!(passed >= 18, "{passed} of 24 passed\n{table}");
     let mut errors: Vec<f64> = report["runs"]
         .as_array()
         .expect("runs")
@@ -103,8 +109,8 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
         .map(|r| r["report"]["error"].as_f64().expect("e"))
         .collect();
     errors.sort_by(f64::total_cmp);
-    let median = (errors[8] + errors[9]) / 2.0;
-    assert!(median <= 0.10, "median e {median} over the matrix\n{table}");
+    let median = (errors[11] + errors[12]) / 2.0;
+    assert!(median <= 0.08, "median e {median} over the matrix\n{table}");
     for run in report["runs"].as_array().expect("runs") {
         let r = &run["report"];
         assert!(!r["escalated"].as_bool().unwrap_or(true), "{r}");
