@@ -486,7 +486,9 @@ impl ObstacleModeller {
             }
             Phase::Following { axis } => {
                 let off = normalize_angle(pose.theta - axis).abs();
-                if let Some(line) = self.lines.last() {
+                // The line followed: the closing candidate while one is
+                // pending (the trace's last line is then the edge before).
+                if let Some(line) = self.closing.as_ref().or(self.lines.last()) {
                     let across = match line.orientation {
                         Orientation::Horizontal => pose.y,
                         Orientation::Vertical => pose.x,
@@ -1840,6 +1842,33 @@ mod tests {
         assert_eq!(lines[4], horizontal(0.405));
         assert_eq!(lines[5].orientation, Orientation::Vertical);
         assert_eq!(lines[6], horizontal(0.48));
+    }
+
+    #[test]
+    fn the_stand_off_along_a_closing_candidate_is_measured_from_it() {
+        // Round a block and back on its first line: the line followed is
+        // the closing candidate, 3 cm below the robot — not the trace's
+        // last line (the vertical 0.4 m away), which made a bridge after
+        // the candidate land far off the wall and abort the lap.
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Left);
+        m.lines = vec![
+            horizontal(0.40),
+            vertical(0.70),
+            horizontal(0.60),
+            vertical(0.30),
+        ];
+        m.closing = Some(horizontal(0.40));
+        m.phase = Phase::Following { axis: 0.0 };
+        let mut scene = Scene::new();
+        for k in 0..STAND_OFF_SAMPLES {
+            let x = 0.35 + 0.01 * k as f64;
+            assert_eq!(
+                scene.step(&mut m, pose(x, 0.37, 0.0), in_block),
+                Step::NOTHING
+            );
+        }
+        assert!((m.stand_off() - 0.03).abs() < 1e-9, "{}", m.stand_off());
     }
 
     #[test]
