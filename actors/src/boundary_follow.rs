@@ -298,6 +298,10 @@ pub struct ObstacleModeller {
     /// A heading correction measured at the end of the last edge, for the
     /// shell to apply (see [`ObstacleModeller::take_heading_correction`]).
     heading_correction: Option<f64>,
+    /// A position correction (metres, x and y, to add to the belief)
+    /// measured when a fitted line snapped onto a known one, for the shell
+    /// to apply (see [`ObstacleModeller::take_position_correction`]).
+    position_correction: Option<(f64, f64)>,
     /// The robot's distance from the line it was following, measured on
     /// every frame of a `Following` phase (bounded, most recent last): the
     /// robot's own stand-off, which locates an edge it passed without
@@ -338,6 +342,7 @@ impl ObstacleModeller {
             follow_path_start: 0,
             trace_path_start: 0,
             heading_correction: None,
+            position_correction: None,
             stand_off: Vec::new(),
             started: None,
             last_pose: None,
@@ -357,6 +362,13 @@ impl ObstacleModeller {
     /// it about the robot (see [`crate::msg::PoseCorrection`]).
     pub fn take_heading_correction(&mut self) -> Option<f64> {
         self.heading_correction.take()
+    }
+
+    /// The position correction (x, y metres, to add to the belief) that
+    /// the last accepted line measured, once: the shell translates the
+    /// odometry frame by it (see [`crate::msg::PoseCorrection`]).
+    pub fn take_position_correction(&mut self) -> Option<(f64, f64)> {
+        self.position_correction.take()
     }
 
     /// Odometry's heading drift measured on the edge just followed along
@@ -752,6 +764,19 @@ impl ObstacleModeller {
             Some(first_again) => Some((first_again, Some(0))),
             None => self.lines.last().map(|l| (*l, Some(self.lines.len() - 1))),
         };
+        let last_index = previous.and_then(|(_, i)| i);
+        if with.is_some() && with != last_index {
+            // The wall fitted beside the robot is one met earlier (not the
+            // edge just followed, whose re-fit measures only the fit's
+            // noise): where the fit put it is odometry's drift across it
+            // since. Half of it is corrected, as for the heading: one fit
+            // is not exact.
+            let drift = 0.5 * (aligned.offset - line.offset);
+            self.position_correction = Some(match line.orientation {
+                Orientation::Horizontal => (0.0, drift),
+                Orientation::Vertical => (drift, 0.0),
+            });
+        }
         if let Some((last, last_index)) = previous {
             if last.orientation == aligned.orientation {
                 // Round the end of a thin wall the robot ends up on the
@@ -1159,6 +1184,17 @@ pub async fn run(
                             interpreter.on_frame(&frame)?
                         };
                         let step = modeller.on_frame(&frame, grid);
+                        if let Some((dx, dy)) = modeller.take_position_correction() {
+                            correction.send_modify(|c| {
+                                c.tx += dx;
+                                c.ty += dy;
+                            });
+                            tracing::debug!(
+                                dx_mm = (dx * 1000.0).round(),
+                                dy_mm = (dy * 1000.0).round(),
+                                "odometry position corrected on a known wall"
+                            );
+                        }
                         if let Some(delta) = modeller.take_heading_correction() {
                             let at = (frame.odometry.x, frame.odometry.y);
                             correction.send_modify(|c| *c = c.rotated_about(at, delta));
@@ -1842,6 +1878,40 @@ mod tests {
         assert_eq!(lines[4], horizontal(0.405));
         assert_eq!(lines[5].orientation, Orientation::Vertical);
         assert_eq!(lines[6], horizontal(0.48));
+    }
+
+    #[test]
+    fn a_known_wall_fitted_again_corrects_half_the_drift_across_it() {
+        // Three edges of a block traced; the fourth line is fitted 10 mm
+        // left of a map wall at x = 0.30 (within d_ε): odometry drifted
+        // 10 mm in x, and half of that is handed to the shell, once.
+        let mut m = ObstacleModeller::new(params(), vec![vertical(0.30)]);
+        m.side = Some(WallSide::Left);
+        m.lines = vec![horizontal(0.40), vertical(0.70), horizontal(0.60)];
+        m.path = vec![(0.32, 0.63)];
+        m.edge_end = Some((0.32, 0.63));
+        m.edge_end_path = m.path.len();
+        assert_eq!(
+            m.on_line(vertical(0.29), -std::f64::consts::FRAC_PI_2),
+            Step::NOTHING
+        );
+        assert_eq!(m.lines().last(), Some(&vertical(0.30)));
+        let (dx, dy) = m.take_position_correction().expect("a correction");
+        assert!((dx - 0.005).abs() < 1e-9 && dy == 0.0, "{dx} {dy}");
+        assert_eq!(m.take_position_correction(), None);
+        // A new wall, or the edge just followed fitted again, measures no
+        // drift.
+        m.edge_end = Some((0.32, 0.45));
+        assert_eq!(
+            m.on_line(horizontal(0.43), std::f64::consts::PI),
+            Step::NOTHING
+        );
+        assert_eq!(m.take_position_correction(), None);
+        assert_eq!(
+            m.on_line(horizontal(0.435), std::f64::consts::PI),
+            Step::NOTHING
+        );
+        assert_eq!(m.take_position_correction(), None);
     }
 
     #[test]
