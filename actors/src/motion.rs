@@ -266,6 +266,25 @@ pub struct ReactiveController {
     /// the left and on the right: where the side's most square sensor reads
     /// `wall_follow_activation` (the configured stand-off, as a distance).
     stand_off: [Option<f64>; 2],
+    /// Forward travel that must show in the odometry for the wheels to
+    /// count as turning: one body radius. A robot held by what no sensor
+    /// sees (a Khepera has no bump switches; a thin wall's end lies between
+    /// its beams) shows it only as wheels that stop turning.
+    stall_travel: f64,
+    /// The stall watch's window: where it began (odometry), the forward
+    /// travel commanded since, and the last command with its time.
+    stall: StallWatch,
+}
+
+/// The stall watch's window (see [`ReactiveController::decide`]).
+#[derive(Debug, Clone, Default)]
+struct StallWatch {
+    from: Option<(f64, f64)>,
+    commanded: f64,
+    last: Option<(Duration, f64)>,
+    /// The escape under way began at a stall: back off (what holds the
+    /// robot is ahead, where no sensor saw it).
+    escaping: bool,
 }
 
 impl ReactiveController {
@@ -324,6 +343,8 @@ impl ReactiveController {
             turn_memory: -1.0,
             tracker: WallTracker::new(model),
             stand_off: [WallSide::Left, WallSide::Right].map(|side| stand_off(model, params, side)),
+            stall_travel: model.body_radius,
+            stall: StallWatch::default(),
         }
     }
 
@@ -428,7 +449,52 @@ impl ReactiveController {
     }
 
     /// The command for the control period starting at `now`.
+    ///
+    /// Beside the reactive rules, a stall watch: once the commands since
+    /// the window began would have driven the robot one body radius
+    /// forward and its odometry moved less than a quarter of that, the
+    /// wheels are held — contact with something the sensors do not see —
+    /// and the robot escapes (backing off) as from a bump.
     pub fn decide(&mut self, now: Duration) -> Decision {
+        let stalled = self.watch_stall(now);
+        let decision = self.react(now, stalled);
+        let forward = match decision.activity {
+            Activity::Escaping => 0.0,
+            _ => decision.cmd.v.max(0.0),
+        };
+        self.stall.last = Some((now, forward));
+        decision
+    }
+
+    /// Advances the stall watch to `now`: whether the wheels are held.
+    fn watch_stall(&mut self, now: Duration) -> bool {
+        let Some(pose) = self.frame.as_ref().map(|f| (f.odometry.x, f.odometry.y)) else {
+            return false;
+        };
+        if let Some((at, v)) = self.stall.last {
+            self.stall.commanded += v * now.saturating_sub(at).as_secs_f64();
+        }
+        let from = *self.stall.from.get_or_insert(pose);
+        if self.stall.commanded < self.stall_travel {
+            return false;
+        }
+        let moved = (pose.0 - from.0).hypot(pose.1 - from.1);
+        let commanded = self.stall.commanded;
+        self.stall.from = Some(pose);
+        self.stall.commanded = 0.0;
+        let stalled = moved < 0.25 * commanded;
+        if stalled {
+            tracing::debug!(
+                commanded_mm = (commanded * 1000.0).round(),
+                moved_mm = (moved * 1000.0).round(),
+                "wheels held: escaping from an unseen contact"
+            );
+        }
+        stalled
+    }
+
+    /// The reactive rules for the control period starting at `now`.
+    fn react(&mut self, now: Duration, stalled: bool) -> Decision {
         let still = |activity| Decision {
             cmd: VelocityCmd::STOP,
             activity,
@@ -450,9 +516,10 @@ impl ReactiveController {
             return still(Activity::Stopped);
         }
 
-        // Escape: a bump, or about to touch something ahead or beside.
-        if s.bumped || s.near >= self.params.escape_activation {
+        // Escape: a bump, a stall, or about to touch something ahead or beside.
+        if stalled || s.bumped || s.near >= self.params.escape_activation {
             self.escape_until = Some(now + Duration::from_secs_f64(self.params.escape_duration_s));
+            self.stall.escaping = stalled;
             if s.lateral.abs() > 0.05 {
                 self.turn_memory = -s.lateral.signum();
             }
@@ -462,7 +529,9 @@ impl ReactiveController {
                 // Turning on the spot cannot make a round body touch
                 // anything; backing off (blind but for the rear sensors) is
                 // only worth it while something is right ahead.
-                let back = if s.front >= self.params.escape_activation && s.rear < 0.3 {
+                let back = if (self.stall.escaping || s.front >= self.params.escape_activation)
+                    && s.rear < 0.3
+                {
                     -0.3 * self.cruise_speed
                 } else {
                     0.0
@@ -857,6 +926,43 @@ mod tests {
     }
 
     #[test]
+    fn wheels_that_stop_turning_start_an_escape_that_backs_off() {
+        // A Khepera held by a thin wall's end its beams miss: every
+        // reading at the floor, cruise commanded, the odometry still.
+        let mut c = controller();
+        let mut t = 0;
+        let mut decisions = vec![];
+        while t <= 3000 {
+            c.on_frame(at(t), frame([FLOOR; 8]));
+            decisions.push(c.decide(at(t)));
+            t += 100;
+        }
+        let first = decisions
+            .iter()
+            .position(|d| d.activity == Activity::Escaping)
+            .expect("a stall is noticed");
+        // One body radius (27 mm) at cruise (0.05 m/s): about half a second.
+        assert!((5..=7).contains(&first), "noticed after {first} periods");
+        assert!(decisions[first].cmd.v < 0.0, "{:?}", decisions[first]);
+        assert!(decisions[..first]
+            .iter()
+            .all(|d| d.activity == Activity::Wandering));
+        // A robot that moves as commanded is never taken for held.
+        let mut c = controller();
+        for k in 0..=30u64 {
+            let x = 0.005 * k as f64;
+            let mut f = frame([FLOOR; 8]);
+            f.odometry.x = x;
+            c.on_frame(at(100 * k), f);
+            assert_eq!(
+                c.decide(at(100 * k)).activity,
+                Activity::Wandering,
+                "at {x}"
+            );
+        }
+    }
+
+    #[test]
     fn nearly_touching_ahead_backs_off_while_turning() {
         let mut c = controller();
         let mut touching = [FLOOR; 8];
@@ -1142,10 +1248,13 @@ mod tests {
             },
             cancel.clone(),
         ));
-        // Frames every 100 ms for 1 s, then none.
+        // Frames every 100 ms for 1 s, then none; the odometry moves as
+        // commanded (cruise, 0.05 m/s), so no stall is taken for contact.
         tokio::task::yield_now().await;
-        for _ in 0..10 {
-            frames_tx.send(frame([FLOOR; 8])).expect("a subscriber");
+        for k in 0..10 {
+            let mut f = frame([FLOOR; 8]);
+            f.odometry.x = 0.005 * k as f64;
+            frames_tx.send(f).expect("a subscriber");
             tokio::time::sleep(PERIOD).await;
         }
         tokio::time::sleep(Duration::from_secs(2)).await;
