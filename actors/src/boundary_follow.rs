@@ -205,6 +205,40 @@ impl ModellerParams {
     }
 }
 
+/// Walls of aborted episodes kept for alignment (the oldest dropped
+/// first): two traces' worth of the line budget.
+const MAX_LANDMARKS: usize = 2 * MAX_LINES;
+
+/// The walls fitted in episodes aborted since the last modelled one, for
+/// the next episode to align with. A trace round a building's walls that
+/// aborted after twenty metres saw its first walls with the least drift;
+/// the next trace aligns with them (and corrects the odometry on them)
+/// instead of starting afresh in a frame that drifted since. Cleared once
+/// an obstacle is modelled: the map's lines then hold what was learnt.
+#[derive(Debug, Clone, Default)]
+pub struct Landmarks {
+    lines: Vec<AxisLine>,
+}
+
+impl Landmarks {
+    /// The walls kept.
+    pub fn lines(&self) -> &[AxisLine] {
+        &self.lines
+    }
+
+    /// An episode ended with `outcome` after fitting `fitted`.
+    pub fn record(&mut self, outcome: &ModellingOutcome, fitted: &[AxisLine]) {
+        match outcome {
+            ModellingOutcome::Modelled(_) => self.lines.clear(),
+            ModellingOutcome::Aborted(_) => {
+                self.lines.extend_from_slice(fitted);
+                let excess = self.lines.len().saturating_sub(MAX_LANDMARKS);
+                self.lines.drain(..excess);
+            }
+        }
+    }
+}
+
 /// What the caller should do after a frame.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Step {
@@ -251,8 +285,13 @@ pub enum Phase {
 pub struct ObstacleModeller {
     /// Thresholds and budgets, fixed for the episode.
     params: ModellerParams,
-    /// The map's lines when the episode started, for alignment.
+    /// The map's lines when the episode started (and the walls fitted in
+    /// episodes aborted since the last modelled one), for alignment.
     existing: Vec<AxisLine>,
+    /// The lines fitted in this episode (after alignment; not the bridges,
+    /// which are placed from the robot's path): walls seen, whatever the
+    /// outcome, for the next episode to align with if this one aborts.
+    fitted: Vec<AxisLine>,
     /// Where the incoherency that started the episode was seen (odometry
     /// frame): the boundary to follow is the one nearest to it, and a
     /// closed outline must explain it (pass within `reach` of it).
@@ -326,6 +365,7 @@ impl ObstacleModeller {
         ObstacleModeller {
             params,
             existing,
+            fitted: Vec::new(),
             target: None,
             side: None,
             phase: Phase::Settling(0),
@@ -422,6 +462,11 @@ impl ObstacleModeller {
     /// The lines accepted so far, in tracing order.
     pub fn lines(&self) -> &[AxisLine] {
         &self.lines
+    }
+
+    /// The walls fitted in this episode (see the field).
+    pub fn fitted_lines(&self) -> &[AxisLine] {
+        &self.fitted
     }
 
     /// The wall side, once chosen.
@@ -760,6 +805,7 @@ impl ObstacleModeller {
         self.windows.clear();
         let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
         let (aligned, with) = align(line, &known, self.params.d_epsilon);
+        self.fitted.push(aligned);
         let previous = match self.closing {
             Some(first_again) => Some((first_again, Some(0))),
             None => self.lines.last().map(|l| (*l, Some(self.lines.len() - 1))),
@@ -1117,7 +1163,7 @@ pub struct BoundaryFollowEndpoints {
 
 /// The boundary-follow actor's shell. Idle while exploring; on each switch
 /// to [`Mode::ModellingObstacle`] it starts a fresh episode (grid reset, the
-/// map's lines for alignment), feeds every frame to `interpreter` and the
+/// map's lines and the [`Landmarks`] for alignment), feeds every frame to `interpreter` and the
 /// modeller, forwards goals, and sends exactly one outcome per finished
 /// episode. If the mode leaves modelling first, the episode is dropped
 /// without an outcome (the supervisor already moved on). Returns when
@@ -1138,6 +1184,7 @@ pub async fn run(
     } = endpoints;
     let mut frames = frames.resubscribe();
     tracing::info!("boundary-follow started");
+    let mut landmarks = Landmarks::default();
     loop {
         // Idle until the supervisor asks for modelling.
         tokio::select! {
@@ -1147,11 +1194,12 @@ pub async fn run(
                 waited.map_err(|_| BoundaryFollowError::ModeClosed)?;
             }
         }
-        let (existing, target) = map
+        let (mut existing, target) = map
             .borrow()
             .as_ref()
             .map(|s| (s.lines.as_ref().clone(), s.incoherency))
             .unwrap_or_default();
+        existing.extend_from_slice(landmarks.lines());
         tracing::info!(
             known_lines = existing.len(),
             target_mm = %target.map_or_else(|| "none".into(), |(x, y)| format!("({:.0}, {:.0})", x * 1000.0, y * 1000.0)),
@@ -1215,6 +1263,7 @@ pub async fn run(
                             }
                             Step::Done(outcome) => {
                                 tracing::info!(%outcome, lines = modeller.lines().len(), "modelling finished");
+                                landmarks.record(&outcome, modeller.fitted_lines());
                                 outcomes.send(outcome).await.map_err(|_| BoundaryFollowError::OutcomesClosed)?;
                                 finished = true;
                             }
@@ -1939,6 +1988,68 @@ mod tests {
             );
         }
         assert!((m.stand_off() - 0.03).abs() < 1e-9, "{}", m.stand_off());
+    }
+
+    #[test]
+    fn landmarks_gather_over_aborts_and_clear_when_an_obstacle_is_modelled() {
+        let mut landmarks = Landmarks::default();
+        let aborted = ModellingOutcome::Aborted(AbortReason::Budget);
+        landmarks.record(&aborted, &[horizontal(0.4), vertical(0.7)]);
+        landmarks.record(&aborted, &[horizontal(0.6)]);
+        assert_eq!(
+            landmarks.lines(),
+            &[horizontal(0.4), vertical(0.7), horizontal(0.6)]
+        );
+        // Bounded: the oldest go first.
+        let many: Vec<AxisLine> = (0..MAX_LANDMARKS).map(|k| vertical(k as f64)).collect();
+        landmarks.record(&aborted, &many);
+        assert_eq!(landmarks.lines(), &many[..]);
+        let square = RectilinearPolygon::new(vec![(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)])
+            .expect("a square");
+        landmarks.record(
+            &ModellingOutcome::Modelled(ObstacleModelled {
+                polygon: square,
+                lines: vec![],
+            }),
+            &[horizontal(0.5)],
+        );
+        assert!(landmarks.lines().is_empty());
+    }
+
+    #[test]
+    fn the_walls_fitted_are_kept_apart_from_the_bridges() {
+        // A step bridged between two fitted lines: the outline holds the
+        // bridge, the fitted walls (what a later episode may align with if
+        // this one aborts) do not; a wall within d_ε of a landmark snaps.
+        let landmark = horizontal(0.60);
+        let mut m = ObstacleModeller::new(params(), vec![landmark]);
+        m.side = Some(WallSide::Left);
+        m.stand_off = vec![0.03; 8];
+        m.lines = vec![horizontal(0.40)];
+        m.path = vec![(0.80, 0.37), (0.90, 0.37)];
+        m.edge_end = Some((0.90, 0.37));
+        m.edge_end_path = m.path.len();
+        m.path
+            .extend((1..=8).map(|k| (0.93, 0.37 + 0.01 * k as f64)));
+        assert_eq!(m.on_line(horizontal(0.48), 0.0), Step::NOTHING);
+        assert_eq!(m.lines().len(), 3, "{:?}", m.lines());
+        assert_eq!(m.lines()[1].orientation, Orientation::Vertical);
+        assert_eq!(m.fitted_lines(), &[horizontal(0.48)]);
+        m.edge_end = Some((0.97, 0.46));
+        m.edge_end_path = m.path.len();
+        assert_eq!(
+            m.on_line(vertical(1.00), std::f64::consts::FRAC_PI_2),
+            Step::NOTHING
+        );
+        m.edge_end = Some((0.97, 0.58));
+        assert_eq!(
+            m.on_line(horizontal(0.595), std::f64::consts::PI),
+            Step::NOTHING
+        );
+        assert_eq!(
+            m.fitted_lines(),
+            &[horizontal(0.48), vertical(1.00), landmark]
+        );
     }
 
     #[test]
