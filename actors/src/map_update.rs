@@ -457,11 +457,13 @@ impl MapUpdater {
             (b.x0 - 1.0, b.y0 - 1.0)
         });
         let kind = BoundaryKind::classify(&modelled.polygon, robot);
-        if kind == BoundaryKind::Enclosure {
-            if let Err(e) = self.check_enclosure_keeps_the_walls(&modelled.polygon) {
-                self.explain_retraced_walls(&modelled.lines);
-                return Err(e);
-            }
+        let checked = match kind {
+            BoundaryKind::Enclosure => self.check_enclosure_keeps_the_walls(&modelled.polygon),
+            BoundaryKind::Obstacle => self.check_obstacle_within_the_walls(&modelled.polygon),
+        };
+        if let Err(e) = checked {
+            self.explain_retraced_walls(&modelled.lines);
+            return Err(e);
         }
         let report = self.map.insert_obstacle(&modelled.polygon, kind)?;
         self.lines.extend(modelled.lines.iter().copied());
@@ -508,6 +510,28 @@ impl MapUpdater {
                 off_m: farthest.abs(),
                 inward: farthest > 0.0,
             });
+        }
+        Ok(())
+    }
+
+    /// Once the walls are modelled, an obstacle lies within them: one that
+    /// reaches more than half the narrowest passage beyond them is the
+    /// walls traced again from a belief that drifted outside the trace
+    /// (lab seed 9 at 5,600 s had the whole room turned solid so). An
+    /// obstacle against a wall meets the wall's line within d_ε.
+    fn check_obstacle_within_the_walls(
+        &self,
+        outline: &crate::map::RectilinearPolygon,
+    ) -> Result<(), MapError> {
+        let (true, Some(u)) = (self.map.is_enclosed(), self.map.universe()) else {
+            return Ok(());
+        };
+        let b = outline.bounds();
+        let beyond = [u.x0 - b.x0, u.y0 - b.y0, b.x1 - u.x1, b.y1 - u.y1]
+            .into_iter()
+            .fold(0.0, f64::max);
+        if beyond > self.min_passage / 2.0 {
+            return Err(MapError::ObstacleBeyondWalls { beyond_m: beyond });
         }
         Ok(())
     }

@@ -576,3 +576,31 @@ fn the_walls_of_a_refused_retrace_explain_readings_near_them() {
     assert_eq!(u.lines().len(), 2, "the map's lines are the room's");
     assert_eq!((0..20).find_map(|_| feed(&mut u, 1000.0)), None);
 }
+
+/// Once the room is enclosed, an outline the robot's belief lies outside of
+/// (so an obstacle) that reaches beyond the walls by more than half the
+/// narrowest passage is the walls traced again from a drifted belief: it
+/// is refused and the map kept; an obstacle against a wall is taken.
+#[test]
+fn an_obstacle_beyond_the_walls_is_a_drifted_retrace_and_refused() {
+    use cogmap_actors::map::MapError;
+    let mut u = updater();
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    let partitions = u.map().partitions().count();
+    // The belief drifted above the trace's top side.
+    u.on_frame(&frame(1.0, Pose::new(0.5, 0.55, 0.0), [FLOOR; 8]), false);
+    let drifted = u.on_modelled(&modelled([0.04, -0.10, 1.03, 0.476]));
+    assert!(
+        matches!(drifted, Err(MapError::ObstacleBeyondWalls { beyond_m }) if (beyond_m - 0.10).abs() < 1e-9),
+        "{drifted:?}"
+    );
+    assert_eq!(u.map().partitions().count(), partitions, "the map was kept");
+    assert!(u
+        .map()
+        .partition_at(0.5, 0.3)
+        .is_some_and(|p| p.label == Label::Free));
+    // A bench against the bottom wall, its line a centimetre beyond it.
+    u.on_modelled(&modelled([0.30, -0.01, 0.50, 0.12]))
+        .expect("an obstacle against a wall");
+}

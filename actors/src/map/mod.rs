@@ -91,6 +91,18 @@ pub enum MapError {
         /// Whether that side lies inside the universe (else beyond it).
         inward: bool,
     },
+    /// An outline classified as an obstacle (the robot's belief lies
+    /// outside it), once the walls are modelled, that reaches beyond them:
+    /// the walls traced again while odometry drifted so far that the robot
+    /// believes itself outside its own trace. Inserted, it would turn the
+    /// room solid.
+    #[error(
+        "an obstacle reaching {beyond_m:.3} m beyond the modelled walls: the walls traced again while odometry drifted"
+    )]
+    ObstacleBeyondWalls {
+        /// How far its side farthest out lies beyond the universe's, metres.
+        beyond_m: f64,
+    },
     /// A region (in evaluation, a true world) whose free space cannot be
     /// outlined ([`regions::SolidGrid::free_region`]).
     #[error("world: {0}")]
