@@ -28,6 +28,12 @@ pub struct MotionSection {
     /// A sonar range at or beyond this distance, metres, means "nothing near".
     pub sonar_react_distance: f64,
     /// A sonar range at or below this distance, metres, means "touching".
+    /// 0 (the default): a sonar alone never reads touching. A Polaroid ring
+    /// reads its minimum range (0.15 m) for anything nearer, so an echo
+    /// there is "near", not contact — taken for contact, the jambs of a
+    /// doorway 1.5 Nomad diameters wide started an escape every time the
+    /// robot tried to pass. Contact is what the IR ring, the bumpers and
+    /// the motion actor's stall watch report.
     pub sonar_contact_distance: f64,
     /// How hard obstacles on one side turn the robot away (Braitenberg cross weight).
     pub avoid_turn_gain: f64,
@@ -62,7 +68,7 @@ impl Default for MotionSection {
             ir_react_range: 0.6,
             ir_contact_range: 0.1,
             sonar_react_distance: 0.6,
-            sonar_contact_distance: 0.15,
+            sonar_contact_distance: 0.0,
             avoid_turn_gain: 3.0,
             avoid_slow_gain: 1.5,
             escape_activation: 0.85,
@@ -119,7 +125,14 @@ impl MotionSection {
                 self.ir_react_range, self.ir_contact_range
             ),
         )?;
-        positive(self.sonar_contact_distance, "sonar_contact_distance")?;
+        ensure(
+            self.sonar_contact_distance.is_finite() && self.sonar_contact_distance >= 0.0,
+            "sonar_contact_distance",
+            format!(
+                "must be a distance ≥ 0, got {}",
+                self.sonar_contact_distance
+            ),
+        )?;
         ensure(
             self.sonar_react_distance.is_finite()
                 && self.sonar_react_distance > self.sonar_contact_distance,
