@@ -83,25 +83,25 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
     let summary = &report["summary"];
     assert_eq!(summary["runs"].as_u64(), Some(8 * 3), "{table}");
 
-    // Every group learns on at least one seed; the lab itself on at least
-    // two of three, with a median e within the goal, 0.10 (today:
-    // 3 of 3, 0.024; the paper's real Khepera: 0.1275).
+    // Every group learns on at least two of three seeds (today: all 3 of 3
+    // but the low-sensitivity robot, 2); the lab with a median e within
+    // the goal, 0.10 (today 0.030; the paper's real Khepera:
+    // 0.1275).
     let groups = summary["groups"].as_array().expect("groups");
     assert_eq!(groups.len(), 8, "{table}");
     for g in groups {
         let name = format!("{} / {}", g["world"], g["variation"]);
         let passed = g["passed"].as_u64().expect("passed");
-        assert!(passed >= 1, "{name}: {passed} of 3 passed\n{table}");
+        assert!(passed >= 2, "{name}: {passed} of 3 passed\n{table}");
         if g["world"] == "lab" && g["variation"] == "base" {
             let median = g["error"]["median"].as_f64().expect("median e");
-            assert!(passed >= 2, "{name}: {passed} of 3 passed\n{table}");
             assert!(median <= 0.10, "{name}: median e {median}\n{table}");
         }
     }
-    // The whole matrix: at least 18 of the 24 runs pass (today 21), and the
-    // median e over all 24 is under 0.08 (today 0.034).
+    // The whole matrix: at least 21 of the 24 runs pass (today 23), and the
+    // median e over all 24 is under 0.06 (today 0.032).
     let passed = summary["passed"].as_u64().expect("passed");
-    assert!(passed >= 18, "{passed} of 24 passed\n{table}");
+    assert!(passed >= 21, "{passed} of 24 passed\n{table}");
     let mut errors: Vec<f64> = report["runs"]
         .as_array()
         .expect("runs")
@@ -110,7 +110,7 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
         .collect();
     errors.sort_by(f64::total_cmp);
     let median = (errors[11] + errors[12]) / 2.0;
-    assert!(median <= 0.08, "median e {median} over the matrix\n{table}");
+    assert!(median <= 0.06, "median e {median} over the matrix\n{table}");
     for run in report["runs"].as_array().expect("runs") {
         let r = &run["report"];
         assert!(!r["escalated"].as_bool().unwrap_or(true), "{r}");
