@@ -1,0 +1,135 @@
+//! The paper's Fig. 14 on the lab, over seeds: counter-based active
+//! exploration keeps the median map uncertainty U_m(t) below the random
+//! walk's after the first target.
+//!
+//! Ten seeds of each explorer (1,800 simulated s, the release binary's
+//! `cogmap bench --explorer active,random`); on a 10 s grid from the latest
+//! first selection of any run, U_m(t) is each run's value after its last
+//! selection at or before t (as `tests/scripts/fig14.py` reads it). Today
+//! active's median lies below random's at every grid time; the test asks
+//! for nine in ten and for the end of the run. Fewer seeds do not show it
+//! (3 seeds: 94 % of the times, 5: 84 %), which is why it takes ten.
+
+use std::process::Command;
+
+use cogmap_tests::{cogmap_binary, scratch_dir};
+use serde_json::Value;
+
+const SUITE: &str = r#"
+name = "fig14-lab"
+description = "the lab, 1,800 s, for the Fig. 14 comparison"
+robot = "khepera"
+duration = 1800.0
+seeds = 10
+worlds = ["lab"]
+
+[criteria]
+min_coverage = 0.95
+max_error = 0.10
+
+[[variation]]
+name = "base"
+"#;
+
+/// A run's U_m after its last selection at or before `t`, if any.
+fn utility_at(curve: &[(f64, f64)], t: f64) -> Option<f64> {
+    curve
+        .iter()
+        .take_while(|(at, _)| *at <= t)
+        .last()
+        .map(|&(_, u)| u)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+#[test]
+fn active_exploration_keeps_the_lab_less_uncertain_than_a_random_walk() {
+    let dir = scratch_dir("fig14-lab");
+    std::fs::write(dir.join("suite.toml"), SUITE).expect("suite file");
+    let out = Command::new(cogmap_binary())
+        .current_dir(&dir)
+        .args([
+            "bench",
+            "--suite",
+            "suite.toml",
+            "--jobs",
+            "2",
+            "--explorer",
+            "active,random",
+            "--report",
+            "r.json",
+        ])
+        .output()
+        .expect("run cogmap bench");
+    let table = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{}\n{table}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).expect("report"))
+            .expect("JSON");
+    let curves = |explorer: &str| -> Vec<Vec<(f64, f64)>> {
+        report["runs"]
+            .as_array()
+            .expect("runs")
+            .iter()
+            .filter(|r| r["explorer"] == explorer)
+            .map(|r| {
+                r["report"]["utility_curve"]
+                    .as_array()
+                    .expect("utility_curve")
+                    .iter()
+                    .map(|p| {
+                        let u = p.as_array().expect("[t, U_m]");
+                        (u[0].as_f64().expect("t"), u[1].as_f64().expect("U_m"))
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let (active, random) = (curves("active"), curves("random"));
+    assert_eq!((active.len(), random.len()), (10, 10), "{table}");
+    for c in active.iter().chain(&random) {
+        assert!(!c.is_empty(), "every run selects a target\n{table}");
+        assert!(c.iter().all(|(_, u)| u.is_finite()), "U_m finite: {c:?}");
+    }
+    let start = active
+        .iter()
+        .chain(&random)
+        .map(|c| c[0].0)
+        .fold(0.0, f64::max);
+    let grid: Vec<f64> = (0..)
+        .map(|k| start + 10.0 * k as f64)
+        .take_while(|t| *t <= 1800.0)
+        .collect();
+    assert!(grid.len() > 100, "the first targets come early: {start} s");
+    let median_at = |runs: &[Vec<(f64, f64)>], t: f64| {
+        median(runs.iter().filter_map(|c| utility_at(c, t)).collect())
+    };
+    let below: Vec<bool> = grid
+        .iter()
+        .map(|&t| median_at(&active, t) < median_at(&random, t))
+        .collect();
+    let share = below.iter().filter(|b| **b).count() as f64 / grid.len() as f64;
+    assert!(
+        share >= 0.9,
+        "active's median U_m below random's at {:.0} % of the grid times\n{table}",
+        share * 100.0
+    );
+    assert!(
+        below.last() == Some(&true),
+        "at the end: active {} vs random {}",
+        median_at(&active, 1800.0),
+        median_at(&random, 1800.0)
+    );
+}
