@@ -495,12 +495,9 @@ impl MapUpdater {
         &self,
         outline: &crate::map::RectilinearPolygon,
     ) -> Result<(), MapError> {
-        let (true, Some(u)) = (self.map.is_enclosed(), self.map.universe()) else {
+        let Some(moved) = self.sides_inside_the_walls(outline) else {
             return Ok(());
         };
-        let b = outline.bounds();
-        // How far each side moved inwards (negative: outwards).
-        let moved = [b.x0 - u.x0, b.y0 - u.y0, u.x1 - b.x1, u.y1 - b.y1];
         let farthest = moved
             .into_iter()
             .max_by(|a, b| a.abs().total_cmp(&b.abs()))
@@ -514,6 +511,17 @@ impl MapUpdater {
         Ok(())
     }
 
+    /// How far each side of `outline` (left, bottom, right, top) lies
+    /// inside the modelled walls (negative: beyond them); `None` until the
+    /// walls are modelled.
+    fn sides_inside_the_walls(&self, outline: &crate::map::RectilinearPolygon) -> Option<[f64; 4]> {
+        let (true, Some(u)) = (self.map.is_enclosed(), self.map.universe()) else {
+            return None;
+        };
+        let b = outline.bounds();
+        Some([b.x0 - u.x0, b.y0 - u.y0, u.x1 - b.x1, u.y1 - b.y1])
+    }
+
     /// Once the walls are modelled, an obstacle lies within them: one that
     /// reaches more than half the narrowest passage beyond them is the
     /// walls traced again from a belief that drifted outside the trace
@@ -523,13 +531,10 @@ impl MapUpdater {
         &self,
         outline: &crate::map::RectilinearPolygon,
     ) -> Result<(), MapError> {
-        let (true, Some(u)) = (self.map.is_enclosed(), self.map.universe()) else {
+        let Some(inside) = self.sides_inside_the_walls(outline) else {
             return Ok(());
         };
-        let b = outline.bounds();
-        let beyond = [u.x0 - b.x0, u.y0 - b.y0, b.x1 - u.x1, b.y1 - u.y1]
-            .into_iter()
-            .fold(0.0, f64::max);
+        let beyond = inside.into_iter().map(|d| -d).fold(0.0, f64::max);
         if beyond > self.min_passage / 2.0 {
             return Err(MapError::ObstacleBeyondWalls { beyond_m: beyond });
         }

@@ -67,3 +67,32 @@ pub fn repo_file(relative: &str) -> PathBuf {
         .join("..")
         .join(relative)
 }
+
+/// Runs `cogmap bench` in `dir` on the suite file text `suite`, two jobs at
+/// once, with `extra` arguments (`--explorer …`): the JSON report's text
+/// and the printed table. A failed bench fails the test, with its stderr.
+pub fn run_bench(dir: &Path, suite: &str, extra: &[&str]) -> (String, String) {
+    std::fs::write(dir.join("suite.toml"), suite).expect("suite file");
+    let out = Command::new(cogmap_binary())
+        .current_dir(dir)
+        .args([
+            "bench",
+            "--suite",
+            "suite.toml",
+            "--jobs",
+            "2",
+            "--report",
+            "r.json",
+        ])
+        .args(extra)
+        .output()
+        .expect("run cogmap bench");
+    let table = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{}\n{table}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = std::fs::read_to_string(dir.join("r.json")).expect("report");
+    (report, table)
+}

@@ -10,9 +10,7 @@
 //! for nine in ten and for the end of the run. Fewer seeds do not show it
 //! (3 seeds: 94 % of the times, 5: 84 %), which is why it takes ten.
 
-use std::process::Command;
-
-use cogmap_tests::{cogmap_binary, scratch_dir};
+use cogmap_tests::{run_bench, scratch_dir};
 use serde_json::Value;
 
 const SUITE: &str = r#"
@@ -53,31 +51,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 #[test]
 fn active_exploration_keeps_the_lab_less_uncertain_than_a_random_walk() {
     let dir = scratch_dir("fig14-lab");
-    std::fs::write(dir.join("suite.toml"), SUITE).expect("suite file");
-    let out = Command::new(cogmap_binary())
-        .current_dir(&dir)
-        .args([
-            "bench",
-            "--suite",
-            "suite.toml",
-            "--jobs",
-            "2",
-            "--explorer",
-            "active,random",
-            "--report",
-            "r.json",
-        ])
-        .output()
-        .expect("run cogmap bench");
-    let table = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{}\n{table}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).expect("report"))
-            .expect("JSON");
+    let (json, table) = run_bench(&dir, SUITE, &["--explorer", "active,random"]);
+    let report: Value = serde_json::from_str(&json).expect("JSON");
     let curves = |explorer: &str| -> Vec<Vec<(f64, f64)>> {
         report["runs"]
             .as_array()

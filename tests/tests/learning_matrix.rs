@@ -13,9 +13,7 @@
 //! one known-good seed: every group has three, and the bounds are on pass
 //! counts and medians.
 
-use std::process::Command;
-
-use cogmap_tests::{cogmap_binary, scratch_dir};
+use cogmap_tests::{run_bench, scratch_dir};
 use serde_json::Value;
 
 const SUITE: &str = r#"
@@ -57,29 +55,8 @@ robot = "khepera-low"
 #[test]
 fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
     let dir = scratch_dir("learning-matrix");
-    std::fs::write(dir.join("suite.toml"), SUITE).expect("suite file");
-    let out = Command::new(cogmap_binary())
-        .current_dir(&dir)
-        .args([
-            "bench",
-            "--suite",
-            "suite.toml",
-            "--jobs",
-            "2",
-            "--report",
-            "r.json",
-        ])
-        .output()
-        .expect("run cogmap bench");
-    let table = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{}\n{table}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).expect("report"))
-            .expect("JSON");
+    let (json, table) = run_bench(&dir, SUITE, &[]);
+    let report: Value = serde_json::from_str(&json).expect("JSON");
     let summary = &report["summary"];
     assert_eq!(summary["runs"].as_u64(), Some(8 * 3), "{table}");
 
