@@ -1717,6 +1717,19 @@ mod tests {
         assert_eq!(modeller.phase(), &Phase::Seeking);
     }
 
+    /// A modeller that followed `line` on the left at `stand_off` along
+    /// `track`, whose edge ended at the track's last point.
+    fn after_an_edge(line: AxisLine, stand_off: f64, track: Vec<Point>) -> ObstacleModeller {
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Left);
+        m.lines.push(line);
+        m.stand_off = vec![stand_off; 8];
+        m.edge_end = track.last().copied();
+        m.path = track;
+        m.edge_end_path = m.path.len();
+        m
+    }
+
     fn horizontal(y: f64) -> AxisLine {
         AxisLine {
             orientation: Orientation::Horizontal,
@@ -1800,13 +1813,7 @@ mod tests {
         // never runs between the two lines (0.85–0.94), only between its
         // own tracks beside them (0.785–0.875) — a step of 9 cm, beyond the
         // reach, that used to be refused as two parallel edges.
-        let mut m = ObstacleModeller::new(params(), vec![]);
-        m.side = Some(WallSide::Left);
-        m.lines.push(horizontal(0.94));
-        m.stand_off = vec![0.065; 8];
-        m.path = vec![(0.55, 0.875), (0.63, 0.875)];
-        m.edge_end = Some((0.63, 0.875));
-        m.edge_end_path = m.path.len();
+        let mut m = after_an_edge(horizontal(0.94), 0.065, vec![(0.55, 0.875), (0.63, 0.875)]);
         m.path
             .extend((1..=9).map(|k| (0.64, 0.875 - 0.01 * k as f64)));
         m.path.push((0.66, 0.785));
@@ -1854,13 +1861,7 @@ mod tests {
         // Between two facing walls (a dead end 10 cm wide) the robot
         // changes sides too, but that is no wall's end: bridged between
         // the lines as before, beyond the turn.
-        let mut m = ObstacleModeller::new(params(), vec![]);
-        m.side = Some(WallSide::Left);
-        m.lines.push(vertical(0.40));
-        m.stand_off = vec![0.03; 8];
-        m.path = vec![(0.43, 0.50), (0.43, 0.60)];
-        m.edge_end = Some((0.43, 0.60));
-        m.edge_end_path = m.path.len();
+        let mut m = after_an_edge(vertical(0.40), 0.03, vec![(0.43, 0.50), (0.43, 0.60)]);
         m.path
             .extend([(0.44, 0.62), (0.45, 0.63), (0.46, 0.62), (0.47, 0.60)]);
         assert!(!m.went_round(&vertical(0.40), &vertical(0.50)));
