@@ -171,7 +171,7 @@ impl ModellerParams {
     /// with the obstacles against them have a few dozen edges; rooms off
     /// a corridor, with doorways, sixty), the travel along 64 edges of
     /// three grid widths each (27 m for the
-    /// Khepera, 344 m for the Nomad 200), three times the time to run it at
+    /// Khepera, 699 m for the Nomad 200), three times the time to run it at
     /// the approach speed (the follower averages about a third of it:
     /// corners, the turns of the reactive module), and 20 grid widths of
     /// travel in search of one line.
