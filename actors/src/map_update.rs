@@ -29,8 +29,8 @@ use tokio_util::sync::CancellationToken;
 
 use crate::map::partition::InsertReport;
 use crate::map::{
-    AxisLine, BoundaryKind, Label, MapError, MapState, PartitionId, PartitionParams, Partitioning,
-    Point, TopologicalGraph,
+    AxisLine, BoundaryKind, Label, MapError, MapState, Orientation, PartitionId, PartitionParams,
+    Partitioning, Point, TopologicalGraph,
 };
 use crate::msg::{
     FrameApplied, Incoherency, MapFeedback, MapSnapshot, Mode, ModeCause, ModeReceiver,
@@ -350,6 +350,10 @@ pub struct MapUpdater {
     /// `lines` and `retraced`: what the incoherency detector takes as
     /// explained (derived after every change of either).
     explained: Vec<AxisLine>,
+    /// The belief's drift measured by a known obstacle traced again (x, y
+    /// metres, to add to the belief), for the shell to apply once (see
+    /// [`MapUpdater::take_pose_shift`]).
+    pose_shift: Option<(f64, f64)>,
 }
 
 /// Lines of refused re-traces kept as explained: a few laps of a room's
@@ -391,6 +395,7 @@ impl MapUpdater {
             incoherency: None,
             applied: None,
             retraced: Vec::new(),
+            pose_shift: None,
             explained: lines.clone(),
             lines,
         }
@@ -459,7 +464,9 @@ impl MapUpdater {
         let kind = BoundaryKind::classify(&modelled.polygon, robot);
         let checked = match kind {
             BoundaryKind::Enclosure => self.check_enclosure_keeps_the_walls(&modelled.polygon),
-            BoundaryKind::Obstacle => self.check_obstacle_within_the_walls(&modelled.polygon),
+            BoundaryKind::Obstacle => self
+                .check_obstacle_within_the_walls(&modelled.polygon)
+                .and_then(|()| self.check_obstacle_is_new(&modelled.polygon)),
         };
         if let Err(e) = checked {
             self.explain_retraced_walls(&modelled.lines);
@@ -539,6 +546,68 @@ impl MapUpdater {
             return Err(MapError::ObstacleBeyondWalls { beyond_m: beyond });
         }
         Ok(())
+    }
+
+    /// An obstacle modelled is one the map does not hold yet: if the map's
+    /// occupied partitions already cover half its bounding box or more, it
+    /// is a known obstacle traced again from a drifted belief (real
+    /// obstacles do not overlap). Inserting the offset copy would turn free
+    /// space beside the true one solid; instead the trace is a loop
+    /// closure: where both sides of an axis meet known lines, the offset
+    /// between them is the belief's drift (see [`Self::take_pose_shift`]).
+    fn check_obstacle_is_new(
+        &mut self,
+        outline: &crate::map::RectilinearPolygon,
+    ) -> Result<(), MapError> {
+        let b = outline.bounds();
+        let area = b.area();
+        if area <= 0.0 {
+            return Ok(());
+        }
+        let held: f64 = self
+            .map
+            .partitions()
+            .filter(|p| p.label == Label::Occupied)
+            .filter_map(|p| p.rect.intersection(&b))
+            .map(|r| r.area())
+            .sum();
+        if held < 0.5 * area {
+            return Ok(());
+        }
+        // The known line nearest to a side of the outline, within the
+        // width of the narrowest passage, and its offset from it.
+        let nearest = |orientation: Orientation, offset: f64, from: f64, to: f64| {
+            self.lines
+                .iter()
+                .filter(|l| l.orientation == orientation && l.from < to && l.to > from)
+                .map(|l| l.offset - offset)
+                .filter(|d| d.abs() <= self.min_passage)
+                .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+        };
+        let axis = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(a), Some(b)) if (a - b).abs() <= self.min_passage / 2.0 => 0.5 * (a + b),
+            _ => 0.0,
+        };
+        let dx = axis(
+            nearest(Orientation::Vertical, b.x0, b.y0, b.y1),
+            nearest(Orientation::Vertical, b.x1, b.y0, b.y1),
+        );
+        let dy = axis(
+            nearest(Orientation::Horizontal, b.y0, b.x0, b.x1),
+            nearest(Orientation::Horizontal, b.y1, b.x0, b.x1),
+        );
+        if dx != 0.0 || dy != 0.0 {
+            self.pose_shift = Some((dx, dy));
+        }
+        Err(MapError::ObstacleKnown {
+            held_percent: 100.0 * held / area,
+        })
+    }
+
+    /// The belief's drift that the last refused re-trace of a known
+    /// obstacle measured (x, y metres, to add to the belief), once.
+    pub fn take_pose_shift(&mut self) -> Option<(f64, f64)> {
+        self.pose_shift.take()
     }
 
     /// Feeds one frame: counts a visit when the robot enters a free
@@ -889,6 +958,18 @@ pub async fn run(
                 }
                 if let Some(e) = &actions.rejected {
                     tracing::warn!(error = %e, "modelled outline rejected by the map");
+                }
+                if let Some((dx, dy)) = core.take_pose_shift() {
+                    // A known obstacle traced again: a loop closure.
+                    correction.send_modify(|c| {
+                        c.tx += dx;
+                        c.ty += dy;
+                    });
+                    tracing::info!(
+                        dx_mm = (dx * 1000.0).round(),
+                        dy_mm = (dy * 1000.0).round(),
+                        "odometry registered to a known obstacle traced again"
+                    );
                 }
                 let _ = causes.send(actions.cause).await;
             }

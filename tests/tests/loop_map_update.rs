@@ -174,6 +174,8 @@ fn a_visit_is_counted_on_entering_a_partition_not_while_staying() {
 #[test]
 fn a_failed_crossing_goes_into_d_and_drops_the_arc() {
     let mut u = updater();
+    // The robot inside the room: its walls are the enclosure.
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
     u.on_modelled(&modelled(ROOM)).expect("inserts");
     u.on_modelled(&modelled(TABLE)).expect("inserts");
     let s = u.snapshot();
@@ -603,4 +605,55 @@ fn an_obstacle_beyond_the_walls_is_a_drifted_retrace_and_refused() {
     // A bench against the bottom wall, its line a centimetre beyond it.
     u.on_modelled(&modelled([0.30, -0.01, 0.50, 0.12]))
         .expect("an obstacle against a wall");
+}
+
+/// A known obstacle traced again from a drifted belief — its outline 4 cm
+/// right of and 2 cm above the table, so mostly inside what the map holds
+/// as occupied — is no new obstacle: refused, the map kept, and the offset
+/// between its sides and the table's known lines handed out once as the
+/// belief's drift (a loop closure). An obstacle that overlaps nothing
+/// known is inserted as before, with no shift.
+#[test]
+fn a_known_obstacle_traced_again_is_refused_and_registers_the_belief() {
+    use cogmap_actors::map::MapError;
+    let mut u = updater();
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("the walls");
+    // The table traced all round: a line on each of its four sides.
+    let all_sides = |rect: [f64; 4]| {
+        let r = Rect::from(rect);
+        let side = |orientation, offset, from, to| AxisLine {
+            orientation,
+            offset,
+            from,
+            to,
+        };
+        ObstacleModelled {
+            polygon: RectilinearPolygon::from_rect(&r),
+            lines: vec![
+                side(Orientation::Horizontal, r.y0, r.x0, r.x1),
+                side(Orientation::Vertical, r.x1, r.y0, r.y1),
+                side(Orientation::Horizontal, r.y1, r.x0, r.x1),
+                side(Orientation::Vertical, r.x0, r.y0, r.y1),
+            ],
+        }
+    };
+    u.on_modelled(&all_sides(TABLE)).expect("the table");
+    assert_eq!(u.take_pose_shift(), None);
+    let partitions = u.map().partitions().count();
+    let again = u.on_modelled(&all_sides([0.44, 0.28, 0.60, 0.38]));
+    assert!(
+        matches!(again, Err(MapError::ObstacleKnown { held_percent }) if held_percent > 50.0),
+        "{again:?}"
+    );
+    assert_eq!(u.map().partitions().count(), partitions, "the map was kept");
+    let (dx, dy) = u.take_pose_shift().expect("a loop closure");
+    assert!(
+        (dx + 0.04).abs() < 1e-9 && (dy + 0.02).abs() < 1e-9,
+        "{dx} {dy}"
+    );
+    assert_eq!(u.take_pose_shift(), None, "handed out once");
+    u.on_modelled(&modelled([0.70, 0.10, 0.76, 0.20]))
+        .expect("a new obstacle");
+    assert_eq!(u.take_pose_shift(), None);
 }

@@ -103,6 +103,17 @@ pub enum MapError {
         /// How far its side farthest out lies beyond the universe's, metres.
         beyond_m: f64,
     },
+    /// An obstacle outline at least half of whose area the map already
+    /// holds as occupied: a known obstacle traced again from a belief that
+    /// drifted, not a new one (inserted, its offset copy turns a strip of
+    /// free space solid beside the true obstacle).
+    #[error(
+        "an obstacle {held_percent:.0}% of which the map already holds as occupied: a known obstacle traced again while odometry drifted"
+    )]
+    ObstacleKnown {
+        /// How much of its bounding box the map's occupied partitions cover, percent.
+        held_percent: f64,
+    },
     /// A region (in evaluation, a true world) whose free space cannot be
     /// outlined ([`regions::SolidGrid::free_region`]).
     #[error("world: {0}")]
