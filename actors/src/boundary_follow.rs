@@ -1233,10 +1233,7 @@ pub async fn run(
                         };
                         let step = modeller.on_frame(&frame, grid);
                         if let Some((dx, dy)) = modeller.take_position_correction() {
-                            correction.send_modify(|c| {
-                                c.tx += dx;
-                                c.ty += dy;
-                            });
+                            correction.send_modify(|c| *c = c.shifted((dx, dy)));
                             tracing::debug!(
                                 dx_mm = (dx * 1000.0).round(),
                                 dy_mm = (dy * 1000.0).round(),

@@ -961,10 +961,7 @@ pub async fn run(
                 }
                 if let Some((dx, dy)) = core.take_pose_shift() {
                     // A known obstacle traced again: a loop closure.
-                    correction.send_modify(|c| {
-                        c.tx += dx;
-                        c.ty += dy;
-                    });
+                    correction.send_modify(|c| *c = c.shifted((dx, dy)));
                     tracing::info!(
                         dx_mm = (dx * 1000.0).round(),
                         dy_mm = (dy * 1000.0).round(),

@@ -628,6 +628,16 @@ impl PoseCorrection {
         }
     }
 
+    /// This correction followed by a shift of the belief by `(dx, dy)`
+    /// metres: a drift measured against something known in the map frame.
+    pub fn shifted(&self, (dx, dy): (f64, f64)) -> PoseCorrection {
+        PoseCorrection {
+            tx: self.tx + dx,
+            ty: self.ty + dy,
+            ..*self
+        }
+    }
+
     /// This correction followed by a rotation of `delta` about `at` (a map
     /// frame point, the robot's position): the robot stays where it is, its
     /// heading and everything it does next turn by `delta`.
