@@ -1714,6 +1714,20 @@ mod tests {
         assert_eq!(modeller.phase(), &Phase::Seeking);
     }
 
+    /// A modeller that traced four edges round a block on the left:
+    /// y 0.40, x 0.70, y 0.60, x 0.30.
+    fn round_a_block() -> ObstacleModeller {
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Left);
+        m.lines = vec![
+            horizontal(0.40),
+            vertical(0.70),
+            horizontal(0.60),
+            vertical(0.30),
+        ];
+        m
+    }
+
     /// A modeller that followed `line` on the left at `stand_off` along
     /// `track`, whose edge ended at the track's last point.
     fn after_an_edge(line: AxisLine, stand_off: f64, track: Vec<Point>) -> ObstacleModeller {
@@ -1904,15 +1918,8 @@ mod tests {
         // first (the first closing test passes), then a step: the first
         // test passed by coincidence, so that line joins the outline and
         // the step is bridged, instead of aborting on two parallel edges.
-        let mut m = ObstacleModeller::new(params(), vec![]);
-        m.side = Some(WallSide::Left);
+        let mut m = round_a_block();
         m.stand_off = vec![0.03; 8];
-        m.lines = vec![
-            horizontal(0.40),
-            vertical(0.70),
-            horizontal(0.60),
-            vertical(0.30),
-        ];
         m.closing = Some(horizontal(0.405));
         m.path = vec![(0.80, 0.37), (0.90, 0.37)];
         m.edge_end = Some((0.90, 0.37));
@@ -1967,14 +1974,7 @@ mod tests {
         // the closing candidate, 3 cm below the robot — not the trace's
         // last line (the vertical 0.4 m away), which made a bridge after
         // the candidate land far off the wall and abort the lap.
-        let mut m = ObstacleModeller::new(params(), vec![]);
-        m.side = Some(WallSide::Left);
-        m.lines = vec![
-            horizontal(0.40),
-            vertical(0.70),
-            horizontal(0.60),
-            vertical(0.30),
-        ];
+        let mut m = round_a_block();
         m.closing = Some(horizontal(0.40));
         m.phase = Phase::Following { axis: 0.0 };
         let mut scene = Scene::new();
