@@ -472,7 +472,12 @@ impl MapUpdater {
             self.explain_retraced_walls(&modelled.lines);
             return Err(e);
         }
-        let report = self.map.insert_obstacle(&modelled.polygon, kind)?;
+        let polygon = match kind {
+            BoundaryKind::Enclosure => self.register_retraced_enclosure(&modelled.polygon),
+            BoundaryKind::Obstacle => None,
+        };
+        let polygon = polygon.as_ref().unwrap_or(&modelled.polygon);
+        let report = self.map.insert_obstacle(polygon, kind)?;
         self.lines.extend(modelled.lines.iter().copied());
         self.explained = [self.lines.as_slice(), &self.retraced].concat();
         self.obstacles_modelled += 1;
@@ -516,6 +521,55 @@ impl MapUpdater {
             });
         }
         Ok(())
+    }
+
+    /// An enclosure traced again once the walls are modelled, within
+    /// [`Self::check_enclosure_keeps_the_walls`]'s tolerance, is the same
+    /// walls seen from a drifted belief: a loop closure. Where both sides
+    /// of an axis moved the same way (within half the narrowest passage of
+    /// each other) their mean offset is the belief's drift (handed out by
+    /// [`Self::take_pose_shift`]). The outline returned has its outermost
+    /// sides on the known walls: inserted as traced, a side a few
+    /// centimetres inside them would cut a strip of free space off and turn
+    /// it solid (lab seed 10: e 0.103 → 0.138 and coverage 0.98 → 0.94 at
+    /// the second lap) — while what it adds within the walls (an obstacle
+    /// against a wall the first lap bridged) is kept. `None`: insert the
+    /// outline as it is (no walls yet, or snapping would break it).
+    fn register_retraced_enclosure(
+        &mut self,
+        outline: &crate::map::RectilinearPolygon,
+    ) -> Option<crate::map::RectilinearPolygon> {
+        let [left, bottom, right, top] = self.sides_inside_the_walls(outline)?;
+        let u = self.map.universe()?;
+        // A side inside the walls by `d` says the belief is `-d` (left,
+        // bottom) or `+d` (right, top) off along that axis.
+        let axis = |low: f64, high: f64| {
+            let (a, b) = (-low, high);
+            if (a - b).abs() <= self.min_passage / 2.0 {
+                0.5 * (a + b)
+            } else {
+                0.0
+            }
+        };
+        let (dx, dy) = (axis(left, right), axis(bottom, top));
+        if dx != 0.0 || dy != 0.0 {
+            self.pose_shift = Some((dx, dy));
+        }
+        let b = outline.bounds();
+        let snap = |c: f64, outer: f64, known: f64| if c == outer { known } else { c };
+        let vertices = outline
+            .vertices()
+            .iter()
+            .map(|&(x, y)| {
+                (
+                    snap(snap(x, b.x0, u.x0), b.x1, u.x1),
+                    snap(snap(y, b.y0, u.y0), b.y1, u.y1),
+                )
+            })
+            .collect();
+        crate::map::RectilinearPolygon::new(vertices)
+            .ok()
+            .filter(|p| p.bounds() == u)
     }
 
     /// How far each side of `outline` (left, bottom, right, top) lies
@@ -960,12 +1014,12 @@ pub async fn run(
                     tracing::warn!(error = %e, "modelled outline rejected by the map");
                 }
                 if let Some((dx, dy)) = core.take_pose_shift() {
-                    // A known obstacle traced again: a loop closure.
+                    // A known obstacle or the walls traced again: a loop closure.
                     correction.send_modify(|c| *c = c.shifted((dx, dy)));
                     tracing::info!(
                         dx_mm = (dx * 1000.0).round(),
                         dy_mm = (dy * 1000.0).round(),
-                        "odometry registered to a known obstacle traced again"
+                        "odometry registered to a known obstacle or the walls traced again"
                     );
                 }
                 let _ = causes.send(actions.cause).await;

@@ -657,3 +657,44 @@ fn a_known_obstacle_traced_again_is_refused_and_registers_the_belief() {
         .expect("a new obstacle");
     assert_eq!(u.take_pose_shift(), None);
 }
+
+/// The walls traced again, the whole outline 2 cm right of and 1 cm below
+/// them (drift within the tolerance of a re-trace) and with a bench
+/// against the bottom wall the first lap bridged: a loop closure. The
+/// belief's drift is handed out once (−2 cm, +1 cm); the outline goes in
+/// with its outer sides on the known walls, so no strip beside a wall
+/// turns solid, while the bench does.
+#[test]
+fn the_walls_traced_again_register_the_belief_and_keep_to_the_known_walls() {
+    let mut u = updater();
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.3, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("the walls");
+    assert_eq!(u.take_pose_shift(), None, "the first lap measures nothing");
+    let notched = vec![
+        (0.02, -0.01),
+        (0.32, -0.01),
+        (0.32, 0.11),
+        (0.52, 0.11),
+        (0.52, -0.01),
+        (1.02, -0.01),
+        (1.02, 0.59),
+        (0.02, 0.59),
+    ];
+    let again = ObstacleModelled {
+        polygon: RectilinearPolygon::new(notched).expect("a valid outline"),
+        lines: modelled([0.02, -0.01, 1.02, 0.59]).lines,
+    };
+    u.on_modelled(&again).expect("the walls again, drifted");
+    let (dx, dy) = u.take_pose_shift().expect("a loop closure");
+    assert!(
+        (dx + 0.02).abs() < 1e-9 && (dy - 0.01).abs() < 1e-9,
+        "{dx} {dy}"
+    );
+    assert_eq!(u.take_pose_shift(), None, "handed out once");
+    assert_eq!(u.map().universe(), Some(Rect::from(ROOM)));
+    let label = |x, y| u.map().partition_at(x, y).map(|p| p.label);
+    for (x, y) in [(0.01, 0.3), (0.5, 0.595), (0.99, 0.3), (0.7, 0.005)] {
+        assert_eq!(label(x, y), Some(Label::Free), "no strip at ({x}, {y})");
+    }
+    assert_eq!(label(0.42, 0.05), Some(Label::Occupied), "the bench");
+}
