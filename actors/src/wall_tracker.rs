@@ -24,6 +24,13 @@ const SIDE_CONE: f64 = 50.0 * std::f64::consts::PI / 180.0;
 /// range are trusted as ranges: near the floor, noise is most of the reading.
 const IR_TRUSTED_RANGE: f64 = 0.8;
 
+/// The Lambertian correction of an IR reading is capped at this cosine of
+/// the incidence (60°): more oblique, the reading is mostly noise.
+const MIN_INCIDENCE_COS: f64 = 0.5;
+
+/// Refits of a wall for the normal of the previous fit, at most.
+const NORMAL_REFITS: usize = 4;
+
 /// Of the sonar range, only echoes within this fraction are trusted.
 const SONAR_TRUSTED_RANGE: f64 = 0.9;
 
@@ -135,8 +142,27 @@ impl WallTracker {
     }
 
     /// The range (metres, from the sensor along its facing) that `reading`
-    /// of sensor `k` means, if it is one the tracker trusts.
+    /// of sensor `k` means, if it is one the tracker trusts, for a surface
+    /// met square to the sensor's axis.
     fn range(&self, sensor: &RangeSensor, reading: f64) -> Option<f64> {
+        self.range_at_incidence(sensor, reading, 1.0)
+    }
+
+    /// [`WallTracker::range`] for a surface whose normal makes an angle of
+    /// cosine `incidence_cos` with an IR sensor's axis. The response table
+    /// is measured square to a surface; a matte surface at an angle sends
+    /// back `cos(incidence)` of the light above the ambient floor
+    /// (Lambert), so the reading is lifted by that factor before the table
+    /// is inverted. Taken square, the 45° sensor's reading of a wall
+    /// beside the robot came out 30 % weak — the range long, the fitted
+    /// wall turned away ahead by degrees, and every heading measured on
+    /// walls biased by as much. Sonars: unchanged.
+    fn range_at_incidence(
+        &self,
+        sensor: &RangeSensor,
+        reading: f64,
+        incidence_cos: f64,
+    ) -> Option<f64> {
         if !reading.is_finite() {
             return None;
         }
@@ -145,7 +171,10 @@ impl WallTracker {
             if counts < self.ir_trusted_counts {
                 return None;
             }
-            self.ir.distance_at(counts)
+            let floor = self.ir.noise_floor;
+            let square =
+                floor + (counts - floor).max(0.0) / incidence_cos.clamp(MIN_INCIDENCE_COS, 1.0);
+            self.ir.distance_at(square)
         } else if reading > 0.0 && reading <= self.sonar_trusted_range {
             Some(reading)
         } else {
@@ -183,8 +212,8 @@ impl WallTracker {
             .iter()
             .filter(|s| angle_between(s.facing, square) <= SIDE_CONE)
             .filter_map(|s| {
-                let r = self.range(s, *frame.readings.get(s.index)?)?;
                 let off = cogmap_config::geom::normalize_angle(normal - s.facing);
+                let r = self.range_at_incidence(s, *frame.readings.get(s.index)?, off.cos())?;
                 let towards = s.facing + off.clamp(-s.half_cone, s.half_cone);
                 Some((s.x + r * towards.cos(), s.y + r * towards.sin()))
             })
@@ -201,11 +230,24 @@ impl WallTracker {
             WallSide::Left => std::f64::consts::FRAC_PI_2,
             WallSide::Right => -std::f64::consts::FRAC_PI_2,
         };
-        let first = fit_wall(&self.side_points(frame, side, square))?;
-        if first.points < 2 || self.sensors.iter().all(|s| s.half_cone == 0.0) {
-            return Some(first);
+        let mut wall = fit_wall(&self.side_points(frame, side, square))?;
+        // The points depend on the wall's normal (a sonar's echo direction,
+        // an IR reading's incidence): refit for the normal of the last fit
+        // until it settles.
+        for _ in 0..NORMAL_REFITS {
+            if wall.points < 2 {
+                break;
+            }
+            let Some(next) = fit_wall(&self.side_points(frame, side, square + wall.angle)) else {
+                break;
+            };
+            let settled = (next.angle - wall.angle).abs() < 1e-3;
+            wall = next;
+            if settled {
+                break;
+            }
         }
-        fit_wall(&self.side_points(frame, side, square + first.angle))
+        Some(wall)
     }
 
     /// The turn rate (rad/s, positive = left) that brings the robot onto
@@ -324,8 +366,11 @@ pub(crate) fn readings_for_wall(model: &RobotModel, at: (f64, f64), angle: f64) 
                     }
                 }
                 _ => {
+                    // The table above the floor, times cos(incidence) (as the simulator).
+                    let floor = model.ir.noise_floor;
                     let nominal = if axial > 0.0 && axial.is_finite() {
-                        model.ir.response_at(axial)
+                        let incidence_cos = (fx * dy - fy * dx).abs();
+                        floor + (model.ir.response_at(axial) - floor).max(0.0) * incidence_cos
                     } else {
                         model.ir.response_at(model.ir.range_max * 2.0)
                     };
@@ -372,7 +417,7 @@ mod tests {
             let wall = tracker.estimate(&frame, WallSide::Right).expect("seen");
             assert!(wall.points >= 2, "{wall:?}");
             assert!((wall.distance - d).abs() < 0.004, "d {d}: {wall:?}");
-            assert!(wall.angle.abs() < 0.1, "d {d}: {wall:?}");
+            assert!(wall.angle.abs() < 0.01, "d {d}: {wall:?}");
             // Nothing on the other side.
             assert!(tracker.estimate(&frame, WallSide::Left).is_none());
         }
@@ -389,7 +434,7 @@ mod tests {
             let frame = frame_for_wall(&model, at, angle);
             let wall = tracker.estimate(&frame, WallSide::Left).expect("seen");
             assert!(wall.points >= 2, "{wall:?}");
-            assert!((wall.angle - angle).abs() < 0.08, "angle {angle}: {wall:?}");
+            assert!((wall.angle - angle).abs() < 0.02, "angle {angle}: {wall:?}");
             assert!((wall.distance - d).abs() < 0.006, "angle {angle}: {wall:?}");
         }
     }
@@ -414,7 +459,7 @@ mod tests {
             let at = (d * angle.sin(), -d * angle.cos());
             let frame = frame_for_wall(&model, at, angle);
             let wall = tracker.estimate(&frame, WallSide::Right).expect("seen");
-            assert!((wall.angle - angle).abs() < 0.08, "angle {angle}: {wall:?}");
+            assert!((wall.angle - angle).abs() < 0.02, "angle {angle}: {wall:?}");
             assert!((wall.distance - d).abs() < 0.05, "angle {angle}: {wall:?}");
         }
     }
