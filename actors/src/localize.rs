@@ -113,7 +113,11 @@ pub struct MapLocalizer {
     tracker: WallTracker,
     /// A reading's end farther than this from its face is not that face,
     /// metres: one body radius (drift between corrections is far smaller;
-    /// an unmodelled obstacle in front of a face is usually farther).
+    /// an unmodelled obstacle in front of a face is usually farther). Half
+    /// of it lost the map for good after the first jump of a few
+    /// centimetres (a bump, a modelling episode): no reading matched again
+    /// and the belief drifted on (lab at 7,200 s: seeds 6, 9 and 10 worse
+    /// than at 1,800 s; with one radius every seed keeps its map).
     gate: f64,
     /// Fraction of a frame's mean residual applied: poll period over the
     /// time constant.
@@ -135,7 +139,7 @@ impl MapLocalizer {
         };
         MapLocalizer {
             tracker: WallTracker::new(model),
-            gate: 0.5 * model.body_radius,
+            gate: model.body_radius,
             gain,
             faces: Vec::new(),
             revision: None,
@@ -377,6 +381,11 @@ mod tests {
         // 6 mm too high: shift down.
         let down = l.on_frame(&frame_beside_wall(0.066)).expect("seen");
         assert!((down.dy + 0.006).abs() < 2e-3, "{down:?}");
+        // 2 cm (more than half the Khepera's body radius: what one bump or
+        // one modelling episode can leave): still measured, so the belief
+        // is pulled back instead of losing the map for good.
+        let far = l.on_frame(&frame_beside_wall(0.04)).expect("seen 2 cm off");
+        assert!((far.dy - 0.02).abs() < 3e-3, "{far:?}");
         // A parallel wall beside a parallel robot: no heading drift.
         assert!(
             up.dtheta.abs() < 1e-3 && down.dtheta.abs() < 1e-3,
