@@ -26,7 +26,11 @@
 //!    the grid is no longer read; the reactive module keeps following the
 //!    wall, and the edge ends when the heading leaves the line's axis by more
 //!    than [`EDGE_END_TURN`] (the wall on that side disappeared, or one
-//!    appeared ahead, and the robot turned). The grid is reset and a new
+//!    appeared ahead, and the robot turned). On every frame along it the
+//!    wall the side sensors range ([`WallTracker`]) is that axis-parallel
+//!    line, so its direction in the odometry frame measures the heading's
+//!    drift, followed with the time constant of map-matching (without it a
+//!    lap of the lab's walls ended 4° off). The grid is reset and a new
 //!    line is sought. Each line is aligned (d_ε) with the map's lines and
 //!    this obstacle's; the corner is where consecutive lines meet, and a
 //!    corner far from where the robot ended the previous edge is refused
@@ -71,6 +75,7 @@ use crate::msg::{
     PoseCorrection, SensorFrame, VelocityCmd, WallSide,
 };
 use crate::neural::grid::OccupancyGrid;
+use crate::wall_tracker::WallTracker;
 
 /// Boundary points are only taken while the heading is within this angle of
 /// an axis (radians): the world is orthogonal, so a robot following an edge
@@ -81,6 +86,21 @@ pub const STEADY_HEADING: f64 = 15.0 * std::f64::consts::PI / 180.0;
 /// this (radians): the reactive module turned the robot around a corner.
 /// Large enough that wall-following oscillations along one edge do not count.
 pub const EDGE_END_TURN: f64 = 50.0 * std::f64::consts::PI / 180.0;
+
+/// A wall fitted beside the robot along an accepted line is taken for that
+/// line only within this of its axis (10°, as map-matching's heading).
+pub const MAX_WALL_HEADING_RESIDUAL: f64 = 10.0 * std::f64::consts::PI / 180.0;
+
+/// An edge's wall fits register the heading only after this many frames
+/// of them, and only if their residuals scatter by at most
+/// [`MAX_WALL_HEADING_SPREAD`] (standard deviation): sensors whose response
+/// is flat at the stand-off (a low-sensitivity Khepera ranges a wall to
+/// a centimetre) fit walls too poorly to tell drift from noise, and the
+/// edge's path measures it instead.
+pub const MIN_WALL_HEADING_SAMPLES: usize = 10;
+
+/// See [`MIN_WALL_HEADING_SAMPLES`]: half the gate (5°; residuals spread evenly over the gate, pure noise, scatter by 5.8°).
+pub const MAX_WALL_HEADING_SPREAD: f64 = MAX_WALL_HEADING_RESIDUAL / 2.0;
 
 /// How many recent frames' sampling windows are fitted together: one window
 /// alone holds `sampling_window` points; a few frames of motion spread them
@@ -163,6 +183,14 @@ pub struct ModellerParams {
     /// before giving up with `LostContact`: the reactive module left the
     /// boundary. Four grid widths, at most 20 body radii.
     pub max_unseen_travel: f64,
+    /// The wall beside the robot from its raw readings (the robot's own
+    /// response inverted): along an accepted line its direction measures
+    /// odometry's heading drift on every frame.
+    pub wall_tracker: WallTracker,
+    /// How fast that drift is followed, seconds (`[map]
+    /// localization_time_constant_s`, as map-matching while exploring);
+    /// `None` with `[map] localization = false`.
+    pub heading_time_constant: Option<f64>,
 }
 
 impl ModellerParams {
@@ -201,6 +229,8 @@ impl ModellerParams {
             max_lines: MAX_LINES,
             max_seek_travel: 20.0 * extent,
             max_unseen_travel: (4.0 * extent).min(20.0 * model.body_radius),
+            wall_tracker: WallTracker::new(model),
+            heading_time_constant: map.localization.then_some(map.localization_time_constant_s),
         }
     }
 }
@@ -334,9 +364,15 @@ pub struct ObstacleModeller {
     /// `path.len()` when the first line was accepted: the outline's check
     /// starts there (before it the robot was still approaching the wall).
     trace_path_start: usize,
-    /// A heading correction measured at the end of the last edge, for the
-    /// shell to apply (see [`ObstacleModeller::take_heading_correction`]).
+    /// A heading correction measured along the edge (or at its end), for
+    /// the shell to apply (see [`ObstacleModeller::take_heading_correction`]).
     heading_correction: Option<f64>,
+    /// Frames of the current edge whose wall beside the robot registered
+    /// the heading: the edge's path then measures nothing more.
+    edge_registrations: usize,
+    /// The heading residuals of the current edge's wall fits (count, mean,
+    /// sum of squared deviations): how precise the side sensors range.
+    edge_residuals: (usize, f64, f64),
     /// A position correction (metres, x and y, to add to the belief)
     /// measured when a fitted line snapped onto a known one, for the shell
     /// to apply (see [`ObstacleModeller::take_position_correction`]).
@@ -348,6 +384,8 @@ pub struct ObstacleModeller {
     stand_off: Vec<f64>,
     /// Time of the first frame.
     started: Option<Duration>,
+    /// Time of the previous frame (the heading registration's gain).
+    last_frame_t: Option<Duration>,
     /// Pose of the previous frame, for travel.
     last_pose: Option<Pose>,
 }
@@ -382,9 +420,12 @@ impl ObstacleModeller {
             follow_path_start: 0,
             trace_path_start: 0,
             heading_correction: None,
+            edge_registrations: 0,
+            edge_residuals: (0, 0.0, 0.0),
             position_correction: None,
             stand_off: Vec::new(),
             started: None,
+            last_frame_t: None,
             last_pose: None,
         }
     }
@@ -420,6 +461,51 @@ impl ObstacleModeller {
     /// tell drift from the follower's weave, or a direction off the axis by
     /// more than [`STEADY_HEADING`] (not a straight run along the wall).
     /// Half the measured angle is corrected: one edge's estimate is noisy.
+    /// Along an accepted line the wall beside the robot is that line,
+    /// parallel to `axis` (the world is orthogonal): the direction of the
+    /// wall the side sensors fit, in the odometry frame, is off the axis by
+    /// odometry's heading drift. A fraction `dt / τ` of it is added to the
+    /// heading correction (a first-order filter, as map-matching while
+    /// exploring: one frame's fit is noisy, the drift is slow). Not while a
+    /// bump switch is pressed, nor for a fit more than
+    /// [`MAX_WALL_HEADING_RESIDUAL`] off (a corner, another wall).
+    fn register_heading(&mut self, frame: &SensorFrame, axis: f64, dt: Duration) {
+        let (Some(side), Some(tau)) = (self.side, self.params.heading_time_constant) else {
+            return;
+        };
+        if frame.bumps.iter().any(|&b| b) || tau <= 0.0 || dt.is_zero() {
+            return;
+        }
+        let Some(wall) = self.params.wall_tracker.estimate(frame, side) else {
+            return;
+        };
+        if wall.points < 2 {
+            return;
+        }
+        let mut off = normalize_angle(frame.odometry.theta + wall.angle - axis);
+        if off > std::f64::consts::FRAC_PI_2 {
+            off -= std::f64::consts::PI;
+        } else if off < -std::f64::consts::FRAC_PI_2 {
+            off += std::f64::consts::PI;
+        }
+        if off.abs() > MAX_WALL_HEADING_RESIDUAL {
+            return;
+        }
+        // Welford's running variance of this edge's residuals.
+        let (n, mean, m2) = &mut self.edge_residuals;
+        *n += 1;
+        let delta = off - *mean;
+        *mean += delta / *n as f64;
+        *m2 += delta * (off - *mean);
+        if *n < MIN_WALL_HEADING_SAMPLES || (*m2 / (*n - 1) as f64).sqrt() > MAX_WALL_HEADING_SPREAD
+        {
+            return;
+        }
+        let gain = (dt.as_secs_f64() / tau).min(1.0);
+        self.edge_registrations += 1;
+        self.heading_correction = Some(self.heading_correction.unwrap_or(0.0) - gain * off);
+    }
+
     fn measure_heading_drift(&self, axis: f64) -> Option<f64> {
         let run = self.path.get(self.follow_path_start..)?;
         let (&first, &last) = (run.first()?, run.last()?);
@@ -512,6 +598,10 @@ impl ObstacleModeller {
     /// One frame and the grid integrated from it.
     pub fn on_frame(&mut self, frame: &SensorFrame, grid: &OccupancyGrid) -> Step {
         let pose = frame.odometry;
+        let dt = self
+            .last_frame_t
+            .map_or(Duration::ZERO, |t| frame.t.saturating_sub(t));
+        self.last_frame_t = Some(frame.t);
         let started = *self.started.get_or_insert(frame.t);
         if frame.t.saturating_sub(started) > self.params.max_duration {
             return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
@@ -555,8 +645,13 @@ impl ObstacleModeller {
                     }
                     self.stand_off.push((across - line.offset).abs());
                 }
+                if off <= STEADY_HEADING {
+                    self.register_heading(frame, axis, dt);
+                }
                 if off > EDGE_END_TURN {
-                    self.heading_correction = self.measure_heading_drift(axis);
+                    if self.edge_registrations == 0 {
+                        self.heading_correction = self.measure_heading_drift(axis);
+                    }
                     self.start_seeking();
                     self.edge_end = Some((pose.x, pose.y));
                     self.edge_end_path = self.path.len();
@@ -802,6 +897,8 @@ impl ObstacleModeller {
     fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
         self.phase = Phase::Following { axis };
         self.follow_path_start = self.path.len();
+        self.edge_registrations = 0;
+        self.edge_residuals = (0, 0.0, 0.0);
         self.windows.clear();
         let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
         let (aligned, with) = align(line, &known, self.params.d_epsilon);
@@ -1739,6 +1836,76 @@ mod tests {
         m.path = track;
         m.edge_end_path = m.path.len();
         m
+    }
+
+    /// Along an accepted line (heading +x, the wall 4 cm to the left) the
+    /// readings show the wall parallel to the robot while odometry believes
+    /// the heading 0.05 rad left of the axis. Once the edge has
+    /// [`MIN_WALL_HEADING_SAMPLES`] consistent fits, each frame adds
+    /// `dt / τ` of the drift, turned back; nothing while a bump switch is
+    /// pressed, for a wall 20° off the axis (a corner), for fits that
+    /// scatter by ±7° (sensors too flat to range the wall), or with
+    /// localization off.
+    #[test]
+    fn along_a_line_the_wall_beside_registers_the_heading() {
+        let model = khepera();
+        let grid = OccupancyGrid::new(
+            model.local_grid.cells as usize,
+            model.local_grid.cell_size,
+            4.6,
+        );
+        let frame = |k: u64, wall_angle: f64, bumped: bool| {
+            let at = (-0.04 * wall_angle.sin(), 0.04 * wall_angle.cos());
+            SensorFrame {
+                t: Duration::from_millis(100 * k),
+                odometry: Pose::new(0.5, 0.3, 0.05),
+                readings: crate::wall_tracker::readings_for_wall(&model, at, wall_angle),
+                bumps: vec![bumped; 1],
+            }
+        };
+        let following = |params: ModellerParams| {
+            let mut m = ObstacleModeller::new(params, vec![]);
+            m.side = Some(WallSide::Left);
+            m.lines.push(horizontal(0.34));
+            m.phase = Phase::Following { axis: 0.0 };
+            m
+        };
+        let mut m = following(params());
+        // The first frame has no time step; then one fit per frame.
+        for k in 0..MIN_WALL_HEADING_SAMPLES as u64 {
+            m.on_frame(&frame(k, 0.0, false), &grid);
+            assert_eq!(m.take_heading_correction(), None, "frame {k}: too few fits");
+        }
+        m.on_frame(&frame(MIN_WALL_HEADING_SAMPLES as u64, 0.0, false), &grid);
+        let tau = MapSection::default().localization_time_constant_s;
+        let delta = m.take_heading_correction().expect("registered");
+        let expected = -0.05 * 0.1 / tau;
+        assert!((delta - expected).abs() < 0.1 * expected.abs(), "{delta}");
+        m.on_frame(&frame(20, 0.0, true), &grid);
+        assert_eq!(m.take_heading_correction(), None, "bumped");
+        m.on_frame(&frame(21, -0.40, false), &grid);
+        assert_eq!(m.take_heading_correction(), None, "20° off: not the line");
+
+        let mut noisy = following(params());
+        for k in 0..40 {
+            // Residuals of +0.12 and −0.12 rad in turn (belief 0.05 left).
+            let wobble = if k % 2 == 0 { 0.07 } else { -0.17 };
+            noisy.on_frame(&frame(k, wobble, false), &grid);
+            assert_eq!(
+                noisy.take_heading_correction(),
+                None,
+                "frame {k}: scattered fits"
+            );
+        }
+
+        let mut off = following(ModellerParams {
+            heading_time_constant: None,
+            ..params()
+        });
+        for k in 0..20 {
+            off.on_frame(&frame(k, 0.0, false), &grid);
+        }
+        assert_eq!(off.take_heading_correction(), None, "localization off");
     }
 
     fn horizontal(y: f64) -> AxisLine {
