@@ -7,7 +7,7 @@
 //! simulated s, judged by the suite's criteria (coverage ≥ 0.9, e ≤ 0.15).
 //!
 //! The bounds are regression guards a margin below what this matrix
-//! measured when they were set (21 of 24; README, "The learned maps", has
+//! measured when they were set (24 of 24; README, "The learned maps", has
 //! the whole suite), not the goals: a change that makes the loop fail
 //! on more seeds, or learn worse maps where it succeeds, fails here. Not
 //! one known-good seed: every group has three, and the bounds are on pass
@@ -60,10 +60,9 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
     let summary = &report["summary"];
     assert_eq!(summary["runs"].as_u64(), Some(8 * 3), "{table}");
 
-    // Every group learns on at least two of three seeds (today: all 3 of 3
-    // but the low-sensitivity robot, 2); the lab with a median e within
-    // the goal, 0.10 (today 0.030; the paper's real Khepera:
-    // 0.1275).
+    // Every group learns on at least two of three seeds (today: all 3 of
+    // 3); the lab with a median e of at most 0.05, half the goal
+    // (today 0.022; the paper's real Khepera: 0.1275).
     let groups = summary["groups"].as_array().expect("groups");
     assert_eq!(groups.len(), 8, "{table}");
     for g in groups {
@@ -72,13 +71,13 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
         assert!(passed >= 2, "{name}: {passed} of 3 passed\n{table}");
         if g["world"] == "lab" && g["variation"] == "base" {
             let median = g["error"]["median"].as_f64().expect("median e");
-            assert!(median <= 0.10, "{name}: median e {median}\n{table}");
+            assert!(median <= 0.05, "{name}: median e {median}\n{table}");
         }
     }
-    // The whole matrix: at least 21 of the 24 runs pass (today 23), and the
-    // median e over all 24 is under 0.06 (today 0.032).
+    // The whole matrix: at least 22 of the 24 runs pass (today 24), and the
+    // median e over all 24 is under 0.04 (today 0.024).
     let passed = summary["passed"].as_u64().expect("passed");
-    assert!(passed >= 21, "{passed} of 24 passed\n{table}");
+    assert!(passed >= 22, "{passed} of 24 passed\n{table}");
     let mut errors: Vec<f64> = report["runs"]
         .as_array()
         .expect("runs")
@@ -87,7 +86,7 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
         .collect();
     errors.sort_by(f64::total_cmp);
     let median = (errors[11] + errors[12]) / 2.0;
-    assert!(median <= 0.06, "median e {median} over the matrix\n{table}");
+    assert!(median <= 0.04, "median e {median} over the matrix\n{table}");
     for run in report["runs"].as_array().expect("runs") {
         let r = &run["report"];
         assert!(!r["escalated"].as_bool().unwrap_or(true), "{r}");
