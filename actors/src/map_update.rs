@@ -27,7 +27,7 @@ use cogmap_config::{Pose, RobotModel, SensorKind};
 use tokio::sync::{broadcast, mpsc, watch, Mutex};
 use tokio_util::sync::CancellationToken;
 
-use crate::map::partition::InsertReport;
+use crate::map::partition::{InsertReport, ENCLOSED_FREE_FRACTION};
 use crate::map::{
     AxisLine, BoundaryKind, Label, MapError, MapState, Orientation, PartitionId, PartitionParams,
     Partitioning, Point, TopologicalGraph,
@@ -453,15 +453,30 @@ impl MapUpdater {
     }
 
     /// Inserts a modelled obstacle: classified as an obstacle or the room's
-    /// enclosure by whether it surrounds the robot's latest odometry pose,
-    /// split into P, its lines recorded, the graph rebuilt.
+    /// enclosure by whether it surrounds the robot's latest odometry pose
+    /// (or holds 90 % of the map's free area: the walls, whatever side of
+    /// their line the belief ended on), split into P, its lines recorded,
+    /// the graph rebuilt.
     pub fn on_modelled(&mut self, modelled: &ObstacleModelled) -> Result<InsertReport, MapError> {
         let robot = self.pose.map(|p| (p.x, p.y)).unwrap_or_else(|| {
             // No frame yet: a point just outside the outline, so it is an obstacle.
             let b = modelled.polygon.bounds();
             (b.x0 - 1.0, b.y0 - 1.0)
         });
-        let kind = BoundaryKind::classify(&modelled.polygon, robot);
+        let mut kind = BoundaryKind::classify(&modelled.polygon, robot);
+        // A trace of the walls can end with the belief a hair outside its
+        // own outline (the robot stops on the line it closed on): taken for
+        // an obstacle, the whole room turned solid (generated:khepera:14
+        // seed 5, e 0.89). No obstacle holds most of the free space the
+        // robot has been driving in; such an outline is the walls.
+        if kind == BoundaryKind::Obstacle
+            && self
+                .map
+                .free_fraction_inside(&modelled.polygon)
+                .is_some_and(|inside| inside >= ENCLOSED_FREE_FRACTION)
+        {
+            kind = BoundaryKind::Enclosure;
+        }
         let checked = match kind {
             BoundaryKind::Enclosure => self.check_enclosure_keeps_the_walls(&modelled.polygon),
             BoundaryKind::Obstacle => self

@@ -698,3 +698,24 @@ fn the_walls_traced_again_register_the_belief_and_keep_to_the_known_walls() {
     }
     assert_eq!(label(0.42, 0.05), Some(Label::Occupied), "the bench");
 }
+
+/// A trace of the walls that ends with the belief a hair outside its own
+/// outline (the robot stopped on the line it closed on) is still the
+/// walls: an outline holding all the free space the robot has driven in
+/// is no obstacle, and taken for one it would turn the whole room solid.
+#[test]
+fn the_walls_traced_again_from_just_outside_the_outline_are_the_walls() {
+    let mut u = updater();
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.3, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("the walls");
+    u.on_modelled(&modelled(TABLE)).expect("the table");
+    // The walls again, 3 mm inside the first lap's bottom wall; the belief
+    // ends 1 mm below that line, outside the outline.
+    u.on_frame(&frame(1.0, Pose::new(0.5, 0.002, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled([0.0, 0.003, 1.0, 0.6]))
+        .expect("the walls again");
+    let label = |x, y| u.map().partition_at(x, y).map(|p| p.label);
+    assert_eq!(label(0.2, 0.3), Some(Label::Free), "the room stays free");
+    assert_eq!(label(0.8, 0.5), Some(Label::Free));
+    assert_eq!(label(0.48, 0.31), Some(Label::Occupied), "the table");
+}

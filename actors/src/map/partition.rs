@@ -619,10 +619,22 @@ impl Partitioning {
         &self,
         outline: &RectilinearPolygon,
     ) -> Result<(), MapError> {
+        match self.free_fraction_inside(outline) {
+            Some(inside) if inside < ENCLOSED_FREE_FRACTION => {
+                Err(MapError::EnclosureInsideWalls {
+                    inside_percent: (100.0 * inside).round(),
+                })
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The fraction of the map's free area that lies inside `outline`;
+    /// `None` while the map has no free area.
+    pub fn free_fraction_inside(&self, outline: &RectilinearPolygon) -> Option<f64> {
         let (mut total, mut inside) = (0.0, 0.0);
         for q in self.parts.values().filter(|q| q.label == Label::Free) {
-            let area = q.rect.area();
-            total += area;
+            total += q.rect.area();
             inside += match split_by_outline(&q.rect, outline, BoundaryKind::Obstacle) {
                 None => 0.0,
                 Some(pieces) => pieces
@@ -632,12 +644,7 @@ impl Partitioning {
                     .sum(),
             };
         }
-        if total > 0.0 && inside < ENCLOSED_FREE_FRACTION * total {
-            return Err(MapError::EnclosureInsideWalls {
-                inside_percent: (100.0 * inside / total).round(),
-            });
-        }
-        Ok(())
+        (total > 0.0).then(|| inside / total)
     }
 
     /// Inserts a modelled outline: the learner's and `cogmap ideal`'s one
