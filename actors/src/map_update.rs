@@ -88,6 +88,10 @@ impl MapStore for MemoryStore {
     }
 }
 
+/// The reach, as a fraction of the IR range, at which an obstacle is
+/// seen once the map has stayed empty (the `[motion] ir_react_range` default).
+pub const EMPTY_MAP_IR_REACH: f64 = 0.6;
+
 /// What makes readings an incoherency.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IncoherencyParams {
@@ -95,6 +99,18 @@ pub struct IncoherencyParams {
     pub ir: IrModel,
     /// An IR reading above this many counts is an obstacle near the sensor.
     pub ir_near_counts: f64,
+    /// While P is still empty after [`Self::empty_map_patience_m`] of
+    /// travel without an incoherency, an IR reading above this many counts
+    /// (the response at [`EMPTY_MAP_IR_REACH`] of the IR range, where the
+    /// reactive module starts to turn away) is an obstacle too: a robot
+    /// whose first episode aborted could otherwise wander an hour without
+    /// another incoherency, its avoidance keeping it beyond `ir_near_counts`
+    /// (`generated:khepera:6` seed 2).
+    pub ir_seen_counts: f64,
+    /// Travel (metres of odometry) with P empty and no incoherency before
+    /// `ir_seen_counts` applies: twenty local-grid widths, the modeller's
+    /// travel in search of a line.
+    pub empty_map_patience_m: f64,
     /// A sonar reading below this many metres (and above its minimum range) is an obstacle.
     pub sonar_near_m: f64,
     /// Shortest valid sonar range, metres (below it a reading is noise).
@@ -118,6 +134,11 @@ impl IncoherencyParams {
         IncoherencyParams {
             ir: model.ir.clone(),
             ir_near_counts: model.ir.response_at(0.03),
+            ir_seen_counts: model
+                .ir
+                .response_at(EMPTY_MAP_IR_REACH * model.ir.range_max)
+                .min(model.ir.response_at(0.03)),
+            empty_map_patience_m: 20.0 * model.local_grid.cells as f64 * model.local_grid.cell_size,
             sonar_near_m: 1.0,
             sonar_min_m: model.sonar.range_min,
             margin: (2.0 * model.body_radius).max(0.04),
@@ -154,6 +175,10 @@ pub struct IncoherencyDetector {
     streak: u32,
     /// Frames before this time are ignored (cooldown).
     quiet_until: Duration,
+    /// Odometry travel since the last incoherency or cooldown, metres, and
+    /// the position it was last measured from.
+    travel_since_quiet: f64,
+    last_position: Option<Point>,
 }
 
 impl IncoherencyDetector {
@@ -187,6 +212,8 @@ impl IncoherencyDetector {
             sensors,
             streak: 0,
             quiet_until: Duration::ZERO,
+            travel_since_quiet: 0.0,
+            last_position: None,
         }
     }
 
@@ -194,10 +221,16 @@ impl IncoherencyDetector {
     pub fn quiet_until(&mut self, until: Duration) {
         self.quiet_until = self.quiet_until.max(until);
         self.streak = 0;
+        self.travel_since_quiet = 0.0;
     }
 
     /// The obstacle points this frame's readings show, odometry frame.
     pub fn obstacle_points(&self, frame: &SensorFrame) -> Vec<Point> {
+        self.obstacle_points_above(frame, self.params.ir_near_counts)
+    }
+
+    /// [`Self::obstacle_points`] with IR readings above `ir_counts`.
+    fn obstacle_points_above(&self, frame: &SensorFrame, ir_counts: f64) -> Vec<Point> {
         let pose = frame.odometry;
         let mut out = Vec::new();
         for s in &self.sensors {
@@ -209,9 +242,7 @@ impl IncoherencyDetector {
             }
             let calibrated = (r - s.offset) / s.gain;
             let range = match s.kind {
-                SensorKind::Ir if calibrated > self.params.ir_near_counts => {
-                    self.params.ir.distance_at(calibrated)
-                }
+                SensorKind::Ir if calibrated > ir_counts => self.params.ir.distance_at(calibrated),
                 SensorKind::Sonar
                     if r < self.params.sonar_near_m && r >= self.params.sonar_min_m =>
                 {
@@ -266,11 +297,21 @@ impl IncoherencyDetector {
         lines: &[AxisLine],
         frame: &SensorFrame,
     ) -> Option<Incoherency> {
+        let here = (frame.odometry.x, frame.odometry.y);
+        if let Some(last) = self.last_position.replace(here) {
+            self.travel_since_quiet += (here.0 - last.0).hypot(here.1 - last.1);
+        }
         if frame.t < self.quiet_until {
             return None;
         }
+        let ir_counts =
+            if map.is_empty() && self.travel_since_quiet >= self.params.empty_map_patience_m {
+                self.params.ir_seen_counts
+            } else {
+                self.params.ir_near_counts
+            };
         let hit = self
-            .obstacle_points(frame)
+            .obstacle_points_above(frame, ir_counts)
             .into_iter()
             .find_map(|pt| self.contradicts(map, lines, pt).map(|p| (pt, p)));
         match hit {

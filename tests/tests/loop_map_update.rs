@@ -719,3 +719,59 @@ fn the_walls_traced_again_from_just_outside_the_outline_are_the_walls() {
     assert_eq!(label(0.8, 0.5), Some(Label::Free));
     assert_eq!(label(0.48, 0.31), Some(Label::Occupied), "the table");
 }
+
+/// While P stays empty the detector, after twenty local-grid widths of
+/// travel without an incoherency, sees as far as the reactive module
+/// reacts: a wall 5 cm ahead (beyond the 3 cm of "near") is then an
+/// incoherency, so a robot whose first episode aborted finds the next
+/// obstacle. Before that travel, and once P holds partitions, it is not.
+#[test]
+fn a_robot_long_without_a_map_sees_obstacles_as_far_as_it_reacts() {
+    let model = khepera();
+    let params = IncoherencyParams::for_model(&model);
+    let counts = model.ir.response_at(0.05);
+    assert!(counts < params.ir_near_counts && counts > params.ir_seen_counts);
+    let (n, patience) = (params.frames, params.empty_map_patience_m);
+    let empty = Partitioning::new(PartitionParams::default());
+    // Standing: 5 cm is not near.
+    let mut d = IncoherencyDetector::new(&model, params.clone());
+    let pose = Pose::new(0.1, 0.1, 0.0);
+    for k in 0..2 * n {
+        assert_eq!(
+            d.on_frame(&empty, &[], &frame(k as f64 * 0.1, pose, front(counts))),
+            None,
+            "frame {k}: not yet travelled"
+        );
+    }
+    // Driving 1 cm a frame: once past the patience, 5 cm is an obstacle.
+    let frames_to_patience = (patience / 0.01).ceil() as u32;
+    let mut found = None;
+    for k in 0..frames_to_patience + n + 1 {
+        let pose = Pose::new(0.1 + 0.01 * k as f64, 0.1, 0.0);
+        let seen = d.on_frame(
+            &empty,
+            &[],
+            &frame(10.0 + k as f64 * 0.1, pose, front(counts)),
+        );
+        found = found.or(seen);
+        if k + 1 < frames_to_patience {
+            assert_eq!(found, None, "frame {k}: {:.2} m travelled", 0.01 * k as f64);
+        }
+    }
+    assert!(
+        found.is_some(),
+        "seen at 5 cm after {patience} m without a map"
+    );
+    // With partitions in P, the same travel and reading are not near.
+    let mut d = IncoherencyDetector::new(&model, params);
+    let map = lab_map();
+    for k in 0..frames_to_patience + 2 * n {
+        // Back and forth by 1 cm: the same travel, in the lab's free space.
+        let pose = Pose::new(0.25 + 0.01 * (k % 2) as f64, 0.25, 0.0);
+        assert_eq!(
+            d.on_frame(&map, &[], &frame(k as f64 * 0.1, pose, front(counts))),
+            None,
+            "frame {k}: 5 cm is not near once P holds partitions"
+        );
+    }
+}
