@@ -599,14 +599,7 @@ impl MapUpdater {
         let u = self.map.universe()?;
         // A side inside the walls by `d` says the belief is `-d` (left,
         // bottom) or `+d` (right, top) off along that axis.
-        let axis = |low: f64, high: f64| {
-            let (a, b) = (-low, high);
-            if (a - b).abs() <= self.min_passage / 2.0 {
-                0.5 * (a + b)
-            } else {
-                0.0
-            }
-        };
+        let axis = |low: f64, high: f64| self.shift_both_sides_agree_on(Some(-low), Some(high));
         let (dx, dy) = (axis(left, right), axis(bottom, top));
         if dx != 0.0 || dy != 0.0 {
             self.pose_shift = Some((dx, dy));
@@ -694,10 +687,7 @@ impl MapUpdater {
                 .filter(|d| d.abs() <= self.min_passage)
                 .min_by(|a, b| a.abs().total_cmp(&b.abs()))
         };
-        let axis = |a: Option<f64>, b: Option<f64>| match (a, b) {
-            (Some(a), Some(b)) if (a - b).abs() <= self.min_passage / 2.0 => 0.5 * (a + b),
-            _ => 0.0,
-        };
+        let axis = |a, b| self.shift_both_sides_agree_on(a, b);
         let dx = axis(
             nearest(Orientation::Vertical, b.x0, b.y0, b.y1),
             nearest(Orientation::Vertical, b.x1, b.y0, b.y1),
@@ -712,6 +702,19 @@ impl MapUpdater {
         Err(MapError::ObstacleKnown {
             held_percent: 100.0 * held / area,
         })
+    }
+
+    /// The belief's drift along one axis that a loop closure measured on
+    /// the two sides of an outline (`a` and `b`, metres, each `None` where
+    /// that side met nothing known): their mean where they agree within
+    /// half the narrowest passage — the whole outline shifted — else 0 (a
+    /// side alone, or sides that disagree, is an outline of another size,
+    /// not a drift).
+    fn shift_both_sides_agree_on(&self, a: Option<f64>, b: Option<f64>) -> f64 {
+        match (a, b) {
+            (Some(a), Some(b)) if (a - b).abs() <= self.min_passage / 2.0 => 0.5 * (a + b),
+            _ => 0.0,
+        }
     }
 
     /// The belief's drift that the last refused re-trace of a known
