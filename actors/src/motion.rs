@@ -211,6 +211,12 @@ struct Surroundings {
     square_right_sonar: f64,
     /// Whether any bump switch is pressed.
     bumped: bool,
+    /// Σ cos(heading) of the pressed bump switches: positive when the
+    /// contact is ahead, negative when behind (the escape backs off from
+    /// the one and drives off the other).
+    bump_ahead: f64,
+    /// Σ sin(heading) of the pressed switches: positive on the left.
+    bump_lateral: f64,
 }
 
 /// A forward-looking sensor whose bearing sine exceeds this (about 20°) sees
@@ -239,6 +245,9 @@ pub struct ReactiveController {
     wall_tracking: bool,
     /// One per reading of a frame, in the frame's order (bumps are apart).
     sensors: Vec<ProximitySensor>,
+    /// (cos, sin) of each bump switch's heading, in the order of a frame's
+    /// bumps: which way the contact lies, so the escape moves away from it.
+    bumpers: Vec<(f64, f64)>,
     /// Forward speed when nothing is in the way, m/s.
     cruise_speed: f64,
     /// Largest commanded speed and turn rate, from the model.
@@ -323,12 +332,22 @@ impl ReactiveController {
                 }
             })
             .collect();
+        let bumpers = model
+            .sensors
+            .iter()
+            .filter(|s| s.kind == SensorKind::Bump)
+            .map(|s| {
+                let (sin, cos) = s.heading_deg.to_radians().sin_cos();
+                (cos, sin)
+            })
+            .collect();
         let max_speed = model.drive.max_speed;
         let max_turn_rate = model.drive.max_turn_rate;
         ReactiveController {
             wall_tracking: params.wall_tracking_for(model),
             params: params.clone(),
             sensors,
+            bumpers,
             cruise_speed: max_speed * params.cruise_speed_fraction,
             max_speed,
             max_turn_rate,
@@ -375,6 +394,10 @@ impl ReactiveController {
             bumped: frame.bumps.iter().any(|b| *b),
             ..Surroundings::default()
         };
+        for (&(cos, sin), _) in self.bumpers.iter().zip(&frame.bumps).filter(|(_, b)| **b) {
+            s.bump_ahead += cos;
+            s.bump_lateral += sin;
+        }
         for (sensor, reading) in self.sensors.iter().zip(&frame.readings) {
             let a = sensor
                 .scale
@@ -520,7 +543,9 @@ impl ReactiveController {
         if stalled || s.bumped || s.near >= self.params.escape_activation {
             self.escape_until = Some(now + Duration::from_secs_f64(self.params.escape_duration_s));
             self.stall.escaping = stalled;
-            if s.lateral.abs() > 0.05 {
+            if s.bump_lateral.abs() > 0.05 {
+                self.turn_memory = -s.bump_lateral.signum();
+            } else if s.lateral.abs() > 0.05 {
                 self.turn_memory = -s.lateral.signum();
             }
         }
@@ -528,8 +553,20 @@ impl ReactiveController {
             if now < until {
                 // Turning on the spot cannot make a round body touch
                 // anything; backing off (blind but for the rear sensors) is
-                // only worth it while something is right ahead.
-                let back = if (self.stall.escaping || s.front >= self.params.escape_activation)
+                // only worth it while something is right ahead. A contact
+                // behind (the bump switches say where) is left by driving
+                // off it: a round body turning on the spot against a corner
+                // behind it stays pressed against it for ever.
+                let behind = s.bump_ahead < -0.05;
+                let back = if behind {
+                    if s.front < self.params.escape_activation {
+                        0.3 * self.cruise_speed
+                    } else {
+                        0.0
+                    }
+                } else if (self.stall.escaping
+                    || s.front >= self.params.escape_activation
+                    || s.bump_ahead > 0.05)
                     && s.rear < 0.3
                 {
                     -0.3 * self.cruise_speed
@@ -923,6 +960,55 @@ mod tests {
         assert_eq!(c.decide(at(500)).activity, Activity::Escaping);
         c.on_frame(at(900), frame([FLOOR; 8]));
         assert_eq!(c.decide(at(900)).activity, Activity::Wandering);
+    }
+
+    #[test]
+    fn a_nomad_escapes_away_from_the_bump_switches_pressed() {
+        // A round body turning on the spot against a corner behind it
+        // stays pressed against it: the escape drives off a contact behind,
+        // backs off one ahead, and turns away from one beside.
+        let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
+        let bumpers: Vec<f64> = nomad
+            .sensors
+            .iter()
+            .filter(|s| s.kind == SensorKind::Bump)
+            .map(|s| s.heading_deg)
+            .collect();
+        let escape_with = |pressed_deg: f64| {
+            let mut c = ReactiveController::new(&nomad, &MotionSection::default(), PERIOD);
+            let bumps = bumpers
+                .iter()
+                .map(|h| normalize_angle((h - pressed_deg).to_radians()).abs() < 0.01)
+                .collect::<Vec<_>>();
+            assert_eq!(bumps.iter().filter(|b| **b).count(), 1, "{pressed_deg}°");
+            c.on_frame(
+                at(0),
+                SensorFrame {
+                    readings: vec![6.5; nomad.sensors.len() - bumpers.len()],
+                    bumps,
+                    ..frame([0.0; 8])
+                },
+            );
+            c.decide(at(0))
+        };
+        let behind = escape_with(180.0);
+        assert_eq!(behind.activity, Activity::Escaping);
+        assert!(
+            behind.cmd.v > 0.0,
+            "drives off a contact behind: {behind:?}"
+        );
+        let ahead = escape_with(0.0);
+        assert!(ahead.cmd.v < 0.0, "backs off a contact ahead: {ahead:?}");
+        let left = escape_with(90.0);
+        assert!(
+            left.cmd.omega < 0.0,
+            "turns right, away from the left: {left:?}"
+        );
+        let right = escape_with(-90.0);
+        assert!(
+            right.cmd.omega > 0.0,
+            "turns left, away from the right: {right:?}"
+        );
     }
 
     #[test]
