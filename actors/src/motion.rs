@@ -232,6 +232,10 @@ const WALL_SEEN_FRACTION: f64 = 0.05;
 /// wall to keep, and the activation law turns the robot through it.
 const TRACKED_WALL_ANGLE: f64 = 0.35;
 
+/// Below this fraction of the cruise speed a wall follower is stopped by
+/// what is ahead: it must turn on the spot, not hold still.
+const BLOCKED_SPEED_FRACTION: f64 = 0.05;
+
 /// A sensor whose bearing sine exceeds this (about 65°) looks square to its side.
 const SQUARE_SIDE_SINE: f64 = 0.9;
 
@@ -269,6 +273,9 @@ pub struct ReactiveController {
     /// Direction of the last avoidance turn (+1 left, −1 right): reused when
     /// an obstacle is dead ahead so the robot does not dither in corners.
     turn_memory: f64,
+    /// The way a wall follower stopped by what is ahead turns on the spot
+    /// (+1 left, −1 right), kept until it can move again.
+    blocked_turn: Option<f64>,
     /// The wall's distance and angle from the readings, for wall following.
     tracker: WallTracker,
     /// The distance from the robot's centre at which the wall is kept, on
@@ -360,6 +367,7 @@ impl ReactiveController {
             frame_at: None,
             escape_until: None,
             turn_memory: -1.0,
+            blocked_turn: None,
             tracker: WallTracker::new(model),
             stand_off: [WallSide::Left, WallSide::Right].map(|side| stand_off(model, params, side)),
             stall_travel: model.body_radius,
@@ -386,6 +394,7 @@ impl ReactiveController {
     /// A goal arrived at `now`; it replaces the current one.
     pub fn on_goal(&mut self, now: Duration, goal: MotionGoal) {
         self.goal = goal;
+        self.blocked_turn = None;
         self.goal_at = Some(now);
     }
 
@@ -683,8 +692,30 @@ impl ReactiveController {
                 let wall_seen = seen >= WALL_SEEN_FRACTION * self.params.wall_follow_activation;
                 let ahead_level = front - if wall_seen { free_side } else { 0.0 };
                 let ahead = -sign * self.params.avoid_turn_gain * ahead_level;
-                let omega =
+                let mut omega =
                     self.avoid_turn_rate * (keep + ahead).clamp(-1.0, 1.0) + tracked.unwrap_or(0.0);
+                // Stopped by what is ahead (the speed limit): the laws may
+                // cancel or flip from frame to frame (the wall seen on one
+                // frame, not on the next), a deadlock in which a Nomad past
+                // a desk's end, the room's wall ahead on its free side, sat
+                // for hours. Turn on the spot and keep turning the same way
+                // until the robot can move: towards the wall side when what
+                // stops it is on the free side (round the end into the
+                // passage), else away from it (a corner ahead).
+                if speed_limit <= BLOCKED_SPEED_FRACTION * self.cruise_speed {
+                    let wall_ahead = s
+                        .front_centre
+                        .max(wall_side)
+                        .max((wall_side_sonar - wall_square).max(0.0));
+                    let turn = *self.blocked_turn.get_or_insert(if free_side > wall_ahead {
+                        sign
+                    } else {
+                        -sign
+                    });
+                    omega = turn * omega.abs().max(0.5 * self.avoid_turn_rate);
+                } else {
+                    self.blocked_turn = None;
+                }
                 Decision {
                     cmd: self.clamp(speed_limit, omega),
                     activity: Activity::FollowingWall,
@@ -1008,6 +1039,49 @@ mod tests {
         assert!(
             right.cmd.omega > 0.0,
             "turns left, away from the right: {right:?}"
+        );
+    }
+
+    #[test]
+    fn a_wall_follower_stopped_by_what_is_ahead_turns_one_way_until_it_can_move() {
+        // Khepera IR: 125 counts react, 1000 contact; 595 reads 0.75, which
+        // stops the robot (speed limit 1 − 1.5 × 0.75 < 0) short of an escape.
+        const STOPPING: f64 = 595.0;
+        let mut c = controller();
+        c.on_goal(
+            at(0),
+            MotionGoal::FollowWall {
+                side: WallSide::Left,
+            },
+        );
+        let mut decide = |t: u64, readings: [f64; 8]| {
+            c.on_frame(at(t), frame(readings));
+            c.decide(at(t))
+        };
+        // Something ahead-right (the free side), nothing on the left: round
+        // towards the wall side, on the spot.
+        let mut free_side = [FLOOR; 8];
+        free_side[4] = STOPPING;
+        let first = decide(0, free_side);
+        assert_eq!(first.activity, Activity::FollowingWall);
+        assert_eq!(first.cmd.v, 0.0, "{first:?}");
+        assert!(first.cmd.omega > 0.0, "turns left: {first:?}");
+        // Still stopped, now by what is dead ahead (which alone would turn
+        // it right): it keeps turning the way it began.
+        let mut dead_ahead = [FLOOR; 8];
+        dead_ahead[2] = STOPPING;
+        dead_ahead[3] = STOPPING;
+        let held = decide(100, dead_ahead);
+        assert_eq!(held.cmd.v, 0.0, "{held:?}");
+        assert!(held.cmd.omega > 0.0, "keeps turning left: {held:?}");
+        // Once it could move, the next stop chooses afresh.
+        let free = decide(200, [FLOOR; 8]);
+        assert!(free.cmd.v > 0.0, "{free:?}");
+        let fresh = decide(300, dead_ahead);
+        assert_eq!(fresh.cmd.v, 0.0, "{fresh:?}");
+        assert!(
+            fresh.cmd.omega < 0.0,
+            "a corner ahead: turns right, away from the wall: {fresh:?}"
         );
     }
 
