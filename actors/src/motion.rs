@@ -31,7 +31,7 @@ use tokio_util::sync::CancellationToken;
 use crate::msg::{
     DriverHandle, HandleError, MotionGoal, SensorFrame, StopReason, VelocityCmd, WallSide,
 };
-use crate::wall_tracker::WallTracker;
+use crate::wall_tracker::{WallTracker, LOOK_AHEAD_BODY_RADII};
 
 /// How one proximity reading is turned into an activation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -190,6 +190,11 @@ struct Surroundings {
     /// Largest activation on the left (bearing sine > 0.5) and on the right.
     left: f64,
     right: f64,
+    /// Like `left` and `right`, of the sensors not looking backward (bearing
+    /// cosine above −0.1): whether the wall beside has ended, whatever the
+    /// rear sensors still see of it.
+    left_ahead: f64,
+    right_ahead: f64,
     /// Like `front`, but only of the sensors looking ahead-left (bearing
     /// sine above [`AHEAD_SIDE_SINE`]) and ahead-right: wall following tells
     /// a wall ahead (turn away from the wall side) from something ahead on
@@ -276,6 +281,9 @@ pub struct ReactiveController {
     /// The way a wall follower stopped by what is ahead turns on the spot
     /// (+1 left, −1 right), kept until it can move again.
     blocked_turn: Option<f64>,
+    /// The convex-corner manoeuvre of wall tracking (see
+    /// [`ReactiveController::round_convex_corner`]).
+    corner: CornerWatch,
     /// The wall's distance and angle from the readings, for wall following.
     tracker: WallTracker,
     /// The distance from the robot's centre at which the wall is kept, on
@@ -291,6 +299,52 @@ pub struct ReactiveController {
     /// travel commanded since, and the last command with its time.
     stall: StallWatch,
 }
+
+/// Where the tracked wall was last beside the robot, and the rounding of
+/// its end under way (see [`ReactiveController::round_convex_corner`]).
+#[derive(Debug, Clone, Default)]
+struct CornerWatch {
+    /// The wall's point beside the robot on the last frame it was tracked
+    /// (odometry frame): where a wall that then vanishes ended.
+    last_beside: Option<(f64, f64)>,
+    /// Frames since, with nothing seen on the wall side.
+    untracked_frames: usize,
+    /// The frame last counted (decisions outnumber frames).
+    last_frame_t: Option<Duration>,
+    rounding: Option<Rounding>,
+}
+
+/// What a frame shows of the followed wall, for the corner manoeuvre.
+#[derive(Debug, Clone, Copy)]
+struct WallSides {
+    /// The wall is tracked (two or more ranges on one line near the stand-off).
+    tracked: bool,
+    /// Something on the wall side, seen by a sensor not looking backward.
+    beside: bool,
+    /// Something dead ahead within the stand-off activation.
+    ahead: bool,
+}
+
+/// A convex corner being rounded.
+#[derive(Debug, Clone, Copy)]
+struct Rounding {
+    /// The point circled, odometry frame.
+    corner: (f64, f64),
+    /// The heading on the last decision, for the turn so far.
+    last_heading: f64,
+    /// The turn so far towards the wall side, radians.
+    turned: f64,
+}
+
+/// Frames the tracked wall must be gone, with nothing seen on the wall
+/// side, before its end is rounded: one frame's gap is a sonar's flicker
+/// (4 frames, or ending a rounding that re-tracks the wall within a body
+/// radius, passed fewer Nomad runs: 91 and 92 of 102, against 96).
+const CORNER_FRAMES: usize = 2;
+
+/// A wall farther than this many stand-offs is not the one followed (the
+/// far wall of a room seen through a doorway): not tracked.
+const TRACKED_WALL_STAND_OFFS: f64 = 2.0;
 
 /// The stall watch's window (see [`ReactiveController::decide`]).
 #[derive(Debug, Clone, Default)]
@@ -368,6 +422,7 @@ impl ReactiveController {
             escape_until: None,
             turn_memory: -1.0,
             blocked_turn: None,
+            corner: CornerWatch::default(),
             tracker: WallTracker::new(model),
             stand_off: [WallSide::Left, WallSide::Right].map(|side| stand_off(model, params, side)),
             stall_travel: model.body_radius,
@@ -395,6 +450,7 @@ impl ReactiveController {
     pub fn on_goal(&mut self, now: Duration, goal: MotionGoal) {
         self.goal = goal;
         self.blocked_turn = None;
+        self.corner = CornerWatch::default();
         self.goal_at = Some(now);
     }
 
@@ -442,6 +498,11 @@ impl ReactiveController {
                 s.left = s.left.max(a);
             } else if sensor.sin < -0.5 {
                 s.right = s.right.max(a);
+            }
+            if sensor.sin > 0.5 && sensor.cos > -0.1 {
+                s.left_ahead = s.left_ahead.max(a);
+            } else if sensor.sin < -0.5 && sensor.cos > -0.1 {
+                s.right_ahead = s.right_ahead.max(a);
             }
         }
         s
@@ -523,6 +584,104 @@ impl ReactiveController {
             );
         }
         stalled
+    }
+
+    /// The convex-corner manoeuvre of wall tracking: once the tracked wall
+    /// has been gone for [`CORNER_FRAMES`] frames with nothing seen by the
+    /// wall side's sensors that do not look backward (`seen.beside`) and
+    /// nothing dead ahead (`seen.ahead`), the wall ended at a convex corner (a
+    /// doorway's jamb, a wall's end, an obstacle's corner), about where the
+    /// robot last had it beside it. The robot then circles that point at
+    /// the stand-off — the path the wall's own outline calls for — instead
+    /// of curving by activation, which at a sonar's stand-off turned it
+    /// away from a 1 m doorway. The turn rate: the circle's curvature plus
+    /// the pursuit of the circle one look-ahead on. It ends when a wall is
+    /// tracked again after an eighth of a turn, when something is dead
+    /// ahead (a concave corner: the normal law), after a quarter turn the
+    /// wrong way, or after three quarters of a full turn (nothing to round).
+    /// `None`: no rounding.
+    fn round_convex_corner(
+        &mut self,
+        (frame_t, pose): (Duration, cogmap_config::Pose),
+        side: WallSide,
+        stand_off: f64,
+        seen: WallSides,
+        speed: f64,
+    ) -> Option<f64> {
+        let WallSides {
+            tracked: wall_tracked,
+            beside: wall_beside,
+            ahead: wall_ahead,
+        } = seen;
+        let sign = match side {
+            WallSide::Left => 1.0,
+            WallSide::Right => -1.0,
+        };
+        let new_frame = self.corner.last_frame_t != Some(frame_t);
+        self.corner.last_frame_t = Some(frame_t);
+        if let Some(mut r) = self.corner.rounding {
+            r.turned += sign * normalize_angle(pose.theta - r.last_heading);
+            r.last_heading = pose.theta;
+            let done = (wall_tracked && r.turned >= std::f64::consts::FRAC_PI_4)
+                || wall_ahead
+                || r.turned >= 1.5 * std::f64::consts::PI
+                || r.turned <= -std::f64::consts::FRAC_PI_2;
+            if done {
+                self.corner.rounding = None;
+                self.corner.untracked_frames = 0;
+                self.corner.last_beside = None;
+            } else {
+                self.corner.rounding = Some(r);
+                let (dx, dy) = (pose.x - r.corner.0, pose.y - r.corner.1);
+                let rho = dx.hypot(dy);
+                let look_ahead = LOOK_AHEAD_BODY_RADII * self.tracker.body_radius();
+                // The circle's tangent, turned towards the corner when too far.
+                let tangent = dy.atan2(dx) + sign * std::f64::consts::FRAC_PI_2;
+                let wanted = tangent + sign * ((rho - stand_off) / look_ahead).atan();
+                let v = speed.max(0.0);
+                return Some(
+                    sign * v / stand_off
+                        + 2.0 * v * normalize_angle(wanted - pose.theta).sin() / look_ahead,
+                );
+            }
+            return None;
+        }
+        if wall_tracked {
+            self.corner.untracked_frames = 0;
+            // The wall's nearest point, beside the robot.
+            let normal = pose.theta + sign * std::f64::consts::FRAC_PI_2;
+            self.corner.last_beside = Some((
+                pose.x + stand_off * normal.cos(),
+                pose.y + stand_off * normal.sin(),
+            ));
+            return None;
+        }
+        if wall_ahead || wall_beside {
+            self.corner.untracked_frames = 0;
+            return None;
+        }
+        if new_frame {
+            self.corner.untracked_frames += 1;
+        }
+        if self.corner.untracked_frames >= CORNER_FRAMES {
+            // A wall last tracked far back is not the corner just passed.
+            let recent = self.corner.last_beside.take().filter(|c| {
+                (pose.x - c.0).hypot(pose.y - c.1) <= TRACKED_WALL_STAND_OFFS * stand_off
+            });
+            if let Some(corner) = recent {
+                self.corner.rounding = Some(Rounding {
+                    corner,
+                    last_heading: pose.theta,
+                    turned: 0.0,
+                });
+                tracing::debug!(
+                    corner_mm = ?((corner.0 * 1000.0).round(), (corner.1 * 1000.0).round()),
+                    "rounding a convex corner"
+                );
+                return self.round_convex_corner((frame_t, pose), side, stand_off, seen, speed);
+            }
+        }
+        None
     }
 
     /// The reactive rules for the control period starting at `now`.
@@ -633,9 +792,9 @@ impl ReactiveController {
                 }
             }
             MotionGoal::FollowWall { side } => {
-                let (sign, seen) = match side {
-                    WallSide::Left => (1.0, s.left),
-                    WallSide::Right => (-1.0, s.right),
+                let (sign, seen, seen_ahead) = match side {
+                    WallSide::Left => (1.0, s.left, s.left_ahead),
+                    WallSide::Right => (-1.0, s.right, s.right_ahead),
                 };
                 let (wall_side, wall_side_sonar, wall_square, free_side) = match side {
                     WallSide::Left => (
@@ -660,14 +819,35 @@ impl ReactiveController {
                     WallSide::Left => 0,
                     WallSide::Right => 1,
                 }];
-                let tracked = stand_off.filter(|_| self.wall_tracking).and_then(|d| {
+                let wall = stand_off.filter(|_| self.wall_tracking).and_then(|d| {
                     let frame = self.frame.as_ref()?;
-                    let wall = self
-                        .tracker
-                        .estimate(frame, side)
-                        .filter(|w| w.points >= 2 && w.angle.abs() <= TRACKED_WALL_ANGLE)?;
-                    Some(self.tracker.steer(&wall, side, d, speed_limit))
+                    self.tracker.estimate(frame, side).filter(|w| {
+                        w.points >= 2
+                            && w.angle.abs() <= TRACKED_WALL_ANGLE
+                            && w.distance <= TRACKED_WALL_STAND_OFFS * d
+                    })
                 });
+                let mut rounding = None;
+                let tracked = stand_off
+                    .zip(wall)
+                    .map(|(d, wall)| self.tracker.steer(&wall, side, d, speed_limit));
+                let wall_seen = seen >= WALL_SEEN_FRACTION * self.params.wall_follow_activation;
+                let wall_ahead = s
+                    .front_centre
+                    .max(wall_side)
+                    .max((wall_side_sonar - wall_square).max(0.0));
+                let at = self.frame.as_ref().map(|f| (f.t, f.odometry));
+                if let (Some(d), Some(at), true) = (stand_off, at, self.wall_tracking) {
+                    let seen = WallSides {
+                        tracked: wall.is_some(),
+                        beside: seen_ahead
+                            >= WALL_SEEN_FRACTION * self.params.wall_follow_activation,
+                        ahead: s.front_centre >= self.params.wall_follow_activation,
+                    };
+                    if let Some(omega) = self.round_convex_corner(at, side, d, seen, speed_limit) {
+                        rounding = Some(omega);
+                    }
+                }
                 let keep = match tracked {
                     Some(_) => 0.0,
                     None => {
@@ -689,11 +869,15 @@ impl ReactiveController {
                     .max(wall_side)
                     .max((wall_side_sonar - wall_square).max(0.0))
                     .max(free_side);
-                let wall_seen = seen >= WALL_SEEN_FRACTION * self.params.wall_follow_activation;
                 let ahead_level = front - if wall_seen { free_side } else { 0.0 };
                 let ahead = -sign * self.params.avoid_turn_gain * ahead_level;
-                let mut omega =
-                    self.avoid_turn_rate * (keep + ahead).clamp(-1.0, 1.0) + tracked.unwrap_or(0.0);
+                // Rounding a convex corner, what the sensors see ahead on the
+                // wall side is the corner's next face or a doorway's far
+                // jamb, not a wall to turn away from: the manoeuvre alone
+                // steers (the escape guards against contact).
+                let mut omega = rounding.unwrap_or_else(|| {
+                    self.avoid_turn_rate * (keep + ahead).clamp(-1.0, 1.0) + tracked.unwrap_or(0.0)
+                });
                 // Stopped by what is ahead (the speed limit): the laws may
                 // cancel or flip from frame to frame (the wall seen on one
                 // frame, not on the next), a deadlock in which a Nomad past
@@ -703,10 +887,6 @@ impl ReactiveController {
                 // stops it is on the free side (round the end into the
                 // passage), else away from it (a corner ahead).
                 if speed_limit <= BLOCKED_SPEED_FRACTION * self.cruise_speed {
-                    let wall_ahead = s
-                        .front_centre
-                        .max(wall_side)
-                        .max((wall_side_sonar - wall_square).max(0.0));
                     let turn = *self.blocked_turn.get_or_insert(if free_side > wall_ahead {
                         sign
                     } else {

@@ -250,6 +250,11 @@ impl WallTracker {
         Some(wall)
     }
 
+    /// The robot's body radius, metres (the look-ahead's unit).
+    pub fn body_radius(&self) -> f64 {
+        self.body_radius
+    }
+
     /// The turn rate (rad/s, positive = left) that brings the robot onto
     /// the line `stand_off` metres from the wall on `side`, at forward speed
     /// `speed`: pure pursuit of the point of that line one look-ahead `L`
