@@ -1,5 +1,6 @@
 //! Helpers shared by the end-to-end tests in `tests/`: the real `cogmap`
-//! binary and scratch directories. The tests themselves live in `tests/`.
+//! binary, scratch directories and the checks of a bench report that the
+//! matrix tests share. The tests themselves live in `tests/`.
 
 #![warn(missing_docs)]
 
@@ -95,4 +96,32 @@ pub fn run_bench(dir: &Path, suite: &str, extra: &[&str]) -> (String, String) {
     );
     let report = std::fs::read_to_string(dir.join("r.json")).expect("report");
     (report, table)
+}
+
+/// The runs of a `cogmap bench` JSON report.
+fn bench_runs(report: &serde_json::Value) -> &[serde_json::Value] {
+    report["runs"].as_array().map_or(&[], Vec::as_slice)
+}
+
+/// The median of the runs' e in a `cogmap bench` JSON report (the mean of
+/// the middle two for an even count).
+pub fn median_error(report: &serde_json::Value) -> f64 {
+    let mut errors: Vec<f64> = bench_runs(report)
+        .iter()
+        .map(|r| r["report"]["error"].as_f64().expect("every run reports e"))
+        .collect();
+    assert!(!errors.is_empty(), "a report without runs");
+    errors.sort_by(f64::total_cmp);
+    let n = errors.len();
+    (errors[(n - 1) / 2] + errors[n / 2]) / 2.0
+}
+
+/// Asserts that no run of a `cogmap bench` JSON report escalated or
+/// restarted an actor.
+pub fn assert_runs_undisturbed(report: &serde_json::Value) {
+    for run in bench_runs(report) {
+        let r = &run["report"];
+        assert!(!r["escalated"].as_bool().unwrap_or(true), "{r}");
+        assert_eq!(r["actor_restarts"].as_u64(), Some(0), "{r}");
+    }
 }

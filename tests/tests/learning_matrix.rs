@@ -13,7 +13,7 @@
 //! one known-good seed: every group has three, and the bounds are on pass
 //! counts and medians.
 
-use cogmap_tests::{run_bench, scratch_dir};
+use cogmap_tests::{assert_runs_undisturbed, median_error, run_bench, scratch_dir};
 use serde_json::Value;
 
 const SUITE: &str = r#"
@@ -78,18 +78,7 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
     // median e over all 24 is under 0.04 (today 0.024).
     let passed = summary["passed"].as_u64().expect("passed");
     assert!(passed >= 22, "{passed} of 24 passed\n{table}");
-    let mut errors: Vec<f64> = report["runs"]
-        .as_array()
-        .expect("runs")
-        .iter()
-        .map(|r| r["report"]["error"].as_f64().expect("e"))
-        .collect();
-    errors.sort_by(f64::total_cmp);
-    let median = (errors[11] + errors[12]) / 2.0;
+    let median = median_error(&report);
     assert!(median <= 0.04, "median e {median} over the matrix\n{table}");
-    for run in report["runs"].as_array().expect("runs") {
-        let r = &run["report"];
-        assert!(!r["escalated"].as_bool().unwrap_or(true), "{r}");
-        assert_eq!(r["actor_restarts"].as_u64(), Some(0), "{r}");
-    }
+    assert_runs_undisturbed(&report);
 }

@@ -11,7 +11,7 @@
 //! its corridor past every door (coverage 0.15) — and the test world on
 //! one in three, its robot held still between a desk's end and a wall.
 
-use cogmap_tests::{run_bench, scratch_dir};
+use cogmap_tests::{assert_runs_undisturbed, median_error, run_bench, scratch_dir};
 use serde_json::Value;
 
 const SUITE: &str = r#"
@@ -52,22 +52,11 @@ fn the_nomad_learns_rooms_behind_doorways() {
     // median e of at most 0.15 (today 0.110).
     let passed = summary["passed"].as_u64().expect("passed");
     assert!(passed >= 7, "{passed} of 9 passed\n{table}");
-    let mut errors: Vec<f64> = report["runs"]
-        .as_array()
-        .expect("runs")
-        .iter()
-        .map(|r| r["report"]["error"].as_f64().expect("e"))
-        .collect();
-    errors.sort_by(f64::total_cmp);
-    assert!(
-        errors[4] <= 0.15,
-        "median e {} over the matrix\n{table}",
-        errors[4]
-    );
+    let median = median_error(&report);
+    assert!(median <= 0.15, "median e {median} over the matrix\n{table}");
+    assert_runs_undisturbed(&report);
     for run in report["runs"].as_array().expect("runs") {
         let r = &run["report"];
-        assert!(!r["escalated"].as_bool().unwrap_or(true), "{r}");
-        assert_eq!(r["actor_restarts"].as_u64(), Some(0), "{r}");
         assert_eq!(r["collisions"].as_u64(), Some(0), "{r}");
     }
 }
