@@ -26,7 +26,11 @@
 //!    the grid is no longer read; the reactive module keeps following the
 //!    wall, and the edge ends when the heading leaves the line's axis by more
 //!    than [`EDGE_END_TURN`] (the wall on that side disappeared, or one
-//!    appeared ahead, and the robot turned). On every frame along it the
+//!    appeared ahead, and the robot turned), or — with wall tracking — when
+//!    the wall the side sensors range steps off the line by more than
+//!    `max_jog` over the travel a line needs (a step the robot passed
+//!    turning less: a cabinet along a corridor wall); the next line is then
+//!    bridged where the step began. On every frame along it the
 //!    wall the side sensors range ([`WallTracker`]) is that axis-parallel
 //!    line, so its direction in the odometry frame measures the heading's
 //!    drift, followed with the time constant of map-matching (without it a
@@ -46,13 +50,16 @@
 //!    first test; the next line must then align with the *second* one, and
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
 //!    trace goes on. The closed outline is accepted only if the robot's own
-//!    odometry path lies on one side of it and near its boundary (it was
-//!    following that boundary; an outline chained across several obstacles
-//!    fails this). Budgets on time, lines, travel without a line and travel
-//!    without any boundary in the window give [`ModellingOutcome::Aborted`].
+//!    odometry path lies on one side of it (but for a swing across shorter
+//!    than a line) and near its boundary (it was following that boundary;
+//!    an outline chained across several obstacles fails this). Budgets on
+//!    time, lines, travel without a line and travel without any boundary in
+//!    the window give [`ModellingOutcome::Aborted`].
 //!
 //! The same loop models an obstacle (robot outside) and an enclosing wall
-//! (robot inside); map-update tells them apart with `BoundaryKind::classify`.
+//! (robot inside); the side the path ran on goes with the outline, and
+//! map-update classifies by it (by the latest pose,
+//! `BoundaryKind::classify`, only without one).
 //!
 //! [`run`] is the thin async shell: it runs only while the mode is
 //! [`Mode::ModellingObstacle`], owns an [`crate::interpret::Interpreter`] (see
@@ -69,7 +76,7 @@ use tokio_util::sync::CancellationToken;
 
 use crate::interpret::{InterpretError, Interpreter};
 use crate::map::lines::{align, corner, fit_boundary, polygon_from_lines};
-use crate::map::{AxisLine, LineAcceptance, Orientation, Point, RectilinearPolygon};
+use crate::map::{AxisLine, BoundaryKind, LineAcceptance, Orientation, Point, RectilinearPolygon};
 use crate::msg::{
     AbortReason, MapSnapshot, Mode, ModeReceiver, ModellingOutcome, MotionGoal, ObstacleModelled,
     PoseCorrection, SensorFrame, VelocityCmd, WallSide,
@@ -187,6 +194,13 @@ pub struct ModellerParams {
     /// response inverted): along an accepted line its direction measures
     /// odometry's heading drift on every frame.
     pub wall_tracker: WallTracker,
+    /// Whether a step of the wall beside (raw readings) ends the edge
+    /// ([`ObstacleModeller::wall_stepped`]): with `[motion] wall_tracking`,
+    /// on by default for robots with sonars, which range a wall across the
+    /// whole reach. A Khepera's IR ranges only the first centimetres
+    /// reliably, less than its stand-off and a step together: with steps
+    /// detected, the `khepera` suite went from 376 to 370 of 380.
+    pub detect_steps: bool,
     /// How fast that drift is followed, seconds (`[map]
     /// localization_time_constant_s`, as map-matching while exploring);
     /// `None` with `[map] localization = false`.
@@ -230,6 +244,7 @@ impl ModellerParams {
             max_seek_travel: 20.0 * extent,
             max_unseen_travel: (4.0 * extent).min(20.0 * model.body_radius),
             wall_tracker: WallTracker::new(model),
+            detect_steps: motion.wall_tracking_for(model),
             heading_time_constant: map.localization.then_some(map.localization_time_constant_s),
         }
     }
@@ -370,6 +385,16 @@ pub struct ObstacleModeller {
     /// Frames of the current edge whose wall beside the robot registered
     /// the heading: the edge's path then measures nothing more.
     edge_registrations: usize,
+    /// While following: where the wall beside the robot (raw readings)
+    /// began to lie off the followed line by more than `max_jog`, and the
+    /// travel since — a step the robot took without turning far enough to
+    /// end the edge (see [`ObstacleModeller::wall_stepped`]).
+    step_run: Option<StepRun>,
+    /// The last edge ended at a step of the wall (raw readings): the
+    /// wall's offset after it and where it began. A parallel line there is
+    /// that step's next face, however little the robot's track moved
+    /// across (its stand-off is not the same on both faces).
+    stepped: Option<(f64, Point)>,
     /// The heading residuals of the current edge's wall fits (count, mean,
     /// sum of squared deviations): how precise the side sensors range.
     edge_residuals: (usize, f64, f64),
@@ -417,6 +442,8 @@ impl ObstacleModeller {
             path: Vec::new(),
             edge_end: None,
             edge_end_path: 0,
+            step_run: None,
+            stepped: None,
             follow_path_start: 0,
             trace_path_start: 0,
             heading_correction: None,
@@ -504,6 +531,69 @@ impl ObstacleModeller {
         let gain = (dt.as_secs_f64() / tau).min(1.0);
         self.edge_registrations += 1;
         self.heading_correction = Some(self.heading_correction.unwrap_or(0.0) - gain * off);
+    }
+
+    /// Whether the wall beside the robot, as its raw readings show it
+    /// ([`WallTracker::estimate`]), has stepped off the followed line: parallel to it
+    /// (within [`MAX_WALL_HEADING_RESIDUAL`]), within the reach, more than
+    /// `max_jog` off it, over the travel a line needs (half a sampling
+    /// window). A step towards the robot or away from it (a cabinet along
+    /// a corridor's wall) turns the reactive module by less than
+    /// [`EDGE_END_TURN`] when it is shallow next to the stand-off; without
+    /// this the new face is taken for the old line and the step is lost.
+    /// Frames that show no parallel wall neither count nor reset the run.
+    fn wall_stepped(&mut self, frame: &SensorFrame, moved: f64) -> Option<StepRun> {
+        if !self.params.detect_steps {
+            return None;
+        }
+        let side = self.side?;
+        let line = *self.closing.as_ref().or(self.lines.last())?;
+        let wall = self.params.wall_tracker.estimate(frame, side)?;
+        if wall.points < 2 || wall.distance > self.params.reach {
+            return None;
+        }
+        let pose = frame.odometry;
+        // The wall's normal, from the robot towards it (world frame).
+        let normal = pose.theta
+            + wall.angle
+            + match side {
+                WallSide::Left => std::f64::consts::FRAC_PI_2,
+                WallSide::Right => -std::f64::consts::FRAC_PI_2,
+            };
+        let (axis, residual) = nearest_axis(pose.theta + wall.angle);
+        let parallel = match line.orientation {
+            Orientation::Horizontal => axis.sin().abs() < 0.5,
+            Orientation::Vertical => axis.sin().abs() >= 0.5,
+        };
+        if !parallel || residual.abs() > MAX_WALL_HEADING_RESIDUAL {
+            return None;
+        }
+        let offset = match line.orientation {
+            Orientation::Horizontal => pose.y + wall.distance * normal.sin(),
+            Orientation::Vertical => pose.x + wall.distance * normal.cos(),
+        };
+        if (offset - line.offset).abs() <= self.params.max_jog {
+            self.step_run = None;
+            return None;
+        }
+        let run = self.step_run.get_or_insert(StepRun {
+            at: (pose.x, pose.y),
+            path_index: self.path.len(),
+            travel: 0.0,
+            wall: offset,
+        });
+        run.travel += moved;
+        run.wall = offset;
+        let needed = self.params.sampling_window as f64 * self.params.cell_size / 2.0;
+        if run.travel < needed {
+            return None;
+        }
+        tracing::debug!(
+            line_mm = (line.offset * 1000.0).round(),
+            wall_mm = (offset * 1000.0).round(),
+            "the wall beside stepped off the followed line"
+        );
+        self.step_run.take()
     }
 
     fn measure_heading_drift(&self, axis: f64) -> Option<f64> {
@@ -648,13 +738,21 @@ impl ObstacleModeller {
                 if off <= STEADY_HEADING {
                     self.register_heading(frame, axis, dt);
                 }
-                if off > EDGE_END_TURN {
+                let stepped = self.wall_stepped(frame, moved);
+                if off > EDGE_END_TURN || stepped.is_some() {
                     if self.edge_registrations == 0 {
                         self.heading_correction = self.measure_heading_drift(axis);
                     }
+                    // A step ends the edge where the wall left the line,
+                    // so the bridge is placed on the robot's transit.
+                    let (end, end_path) = stepped
+                        .map_or(((pose.x, pose.y), self.path.len()), |run| {
+                            (run.at, run.path_index)
+                        });
                     self.start_seeking();
-                    self.edge_end = Some((pose.x, pose.y));
-                    self.edge_end_path = self.path.len();
+                    self.edge_end = Some(end);
+                    self.edge_end_path = end_path;
+                    self.stepped = stepped.map(|run| (run.wall, run.at));
                     Step::Continue {
                         goal: None,
                         reset_grid: true,
@@ -766,6 +864,7 @@ impl ObstacleModeller {
 
     fn start_seeking(&mut self) {
         self.phase = Phase::Seeking;
+        self.step_run = None;
         self.windows.clear();
         self.seen_boundary = false;
         self.seek_travel = 0.0;
@@ -835,10 +934,13 @@ impl ObstacleModeller {
 
     /// Whether the robot's path since the first line fits a closed outline
     /// (the approach before it was not yet following): every point within
-    /// `max_corner_distance` of its boundary, and all on one side of it
+    /// `max_corner_distance` of its boundary, and on one side of it
     /// (outside an obstacle, inside an enclosure) but for points within a
-    /// cell of the boundary, where the lines' own error decides the side.
-    fn path_fits(&self, polygon: &RectilinearPolygon) -> Result<(), String> {
+    /// cell of the boundary, where the lines' own error decides the side,
+    /// and a swing across it shorter than any line.
+    /// `Ok` says which side the path ran on (`Enclosure`: inside), `None`
+    /// if no point of it was clear of the outline.
+    fn path_fits(&self, polygon: &RectilinearPolygon) -> Result<Option<BoundaryKind>, String> {
         let distance_to_boundary = |p: Point| distance_to_outline(polygon, p);
         let (mut inside, mut outside) = (0usize, 0usize);
         let trace = self.path.get(self.trace_path_start..).unwrap_or_default();
@@ -858,12 +960,21 @@ impl ObstacleModeller {
                 }
             }
         }
-        if inside > 0 && outside > 0 {
+        // A few points across — fewer than a line needs (half a sampling
+        // window of travel, the path sampled a cell apart) — are a swing
+        // of the follower at a corner, not a stretch along another
+        // boundary: a chained boundary puts at least a line's worth there.
+        let swing = self.params.sampling_window / 2;
+        if inside.min(outside) >= swing.max(1) {
             return Err(format!(
                 "the robot's path crosses the outline ({inside} points inside, {outside} outside): it chains other boundaries"
             ));
         }
-        Ok(())
+        Ok(match inside.cmp(&outside) {
+            std::cmp::Ordering::Greater => Some(BoundaryKind::Enclosure),
+            std::cmp::Ordering::Less => Some(BoundaryKind::Obstacle),
+            std::cmp::Ordering::Equal => None,
+        })
     }
 
     /// Whether a closed outline explains the incoherency that started the
@@ -898,6 +1009,8 @@ impl ObstacleModeller {
         self.phase = Phase::Following { axis };
         self.follow_path_start = self.path.len();
         self.edge_registrations = 0;
+        self.step_run = None;
+        let stepped = self.stepped.take();
         self.edge_residuals = (0, 0.0, 0.0);
         self.windows.clear();
         let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
@@ -929,7 +1042,9 @@ impl ObstacleModeller {
                 let reversed = self.went_round(&last, &line);
                 let next = if reversed { line } else { aligned };
                 let step = (next.offset - last.offset).abs();
-                let bridge = self.bridge(&last, &next);
+                let bridge = self
+                    .bridge(&last, &next)
+                    .or_else(|| self.stepped_bridge(stepped, &last, &next));
                 tracing::debug!(
                     last_mm = (last.offset * 1000.0).round(),
                     next_mm = (next.offset * 1000.0).round(),
@@ -974,6 +1089,36 @@ impl ObstacleModeller {
             }
         }
         self.add_line(line)
+    }
+
+    /// The edge between `last` and a parallel `next` at the step the raw
+    /// readings measured ([`ObstacleModeller::wall_stepped`]): where the
+    /// side sensors first saw the wall off `last` (its end is abeam then),
+    /// if `next` lies where they saw the wall after it (within `max_jog`).
+    fn stepped_bridge(
+        &self,
+        stepped: Option<(f64, Point)>,
+        last: &AxisLine,
+        next: &AxisLine,
+    ) -> Option<AxisLine> {
+        let (wall, (x, y)) = stepped?;
+        if (next.offset - wall).abs() > self.params.max_jog {
+            return None;
+        }
+        Some(match last.orientation {
+            Orientation::Horizontal => AxisLine {
+                orientation: Orientation::Vertical,
+                offset: x,
+                from: last.offset.min(next.offset),
+                to: last.offset.max(next.offset),
+            },
+            Orientation::Vertical => AxisLine {
+                orientation: Orientation::Horizontal,
+                offset: y,
+                from: last.offset.min(next.offset),
+                to: last.offset.max(next.offset),
+            },
+        })
     }
 
     /// Whether the robot, between the end of the edge on `last` and now on
@@ -1159,11 +1304,12 @@ impl ObstacleModeller {
                 return match polygon_from_lines(&self.lines) {
                     Ok(polygon) => match self
                         .path_fits(&polygon)
-                        .and_then(|()| self.explains_target(&polygon))
+                        .and_then(|side| self.explains_target(&polygon).map(|()| side))
                     {
-                        Ok(()) => Step::Done(ModellingOutcome::Modelled(ObstacleModelled {
+                        Ok(side) => Step::Done(ModellingOutcome::Modelled(ObstacleModelled {
                             polygon,
                             lines: self.lines.clone(),
+                            side,
                         })),
                         Err(why) => {
                             Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(why)))
@@ -1217,6 +1363,20 @@ fn distance_to_outline(polygon: &RectilinearPolygon, (x, y): Point) -> f64 {
             cogmap_config::geom::box_distance((x, y), a, b)
         })
         .fold(f64::INFINITY, f64::min)
+}
+
+/// A run of frames whose wall lies off the followed line (see
+/// [`ObstacleModeller::wall_stepped`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StepRun {
+    /// Where the robot was on the run's first frame: where the edge ended.
+    at: Point,
+    /// `path.len()` then: the transit to the next face starts there.
+    path_index: usize,
+    /// Travel since, metres.
+    travel: f64,
+    /// The wall's offset (the followed line's coordinate) on the last frame.
+    wall: f64,
 }
 
 /// Why the boundary-follow actor ended.
@@ -1846,6 +2006,76 @@ mod tests {
     /// pressed, for a wall 20° off the axis (a corner), for fits that
     /// scatter by ±7° (sensors too flat to range the wall), or with
     /// localization off.
+    /// A Nomad follows a wall 0.9 m to its right (the line accepted);
+    /// from x = 1 m its sonars see a face 0.45 m closer (a cabinet along a
+    /// corridor's wall) while its heading stays on the axis. The edge ends
+    /// once the face has been seen over the travel a line needs, where it
+    /// began; the next line there is bridged at that point, though the
+    /// robot's track never moved across. A face only 0.2 m closer (below
+    /// `max_jog`) is the same edge.
+    #[test]
+    fn a_step_of_the_wall_beside_ends_the_edge_where_it_began() {
+        let model = RobotModel::resolve("nomad200").expect("preset");
+        let params = ModellerParams::new(&model, &MapSection::default(), &MotionSection::default());
+        let grid = OccupancyGrid::new(
+            model.local_grid.cells as usize,
+            model.local_grid.cell_size,
+            4.6,
+        );
+        let bumps = model
+            .sensors
+            .iter()
+            .filter(|s| s.kind == cogmap_config::robot::SensorKind::Bump)
+            .count();
+        let run = |step_to: f64| {
+            let mut m = ObstacleModeller::new(params.clone(), vec![]);
+            m.side = Some(WallSide::Right);
+            m.lines.push(horizontal(-0.9));
+            m.phase = Phase::Following { axis: 0.0 };
+            let mut ended_at = None;
+            for k in 0..60u64 {
+                let x = 0.05 * k as f64;
+                let wall = if x < 1.0 { -0.9 } else { step_to };
+                let frame = SensorFrame {
+                    t: Duration::from_millis(100 * k),
+                    odometry: Pose::new(x, 0.0, 0.0),
+                    readings: crate::wall_tracker::readings_for_wall(&model, (0.0, wall), 0.0),
+                    bumps: vec![false; bumps],
+                };
+                if let Step::Continue {
+                    reset_grid: true, ..
+                } = m.on_frame(&frame, &grid)
+                {
+                    ended_at = Some(x);
+                    break;
+                }
+            }
+            (m, ended_at)
+        };
+        let (mut m, ended_at) = run(-0.45);
+        let needed =
+            MapSection::default().sampling_window as f64 * model.local_grid.cell_size / 2.0;
+        let ended_at = ended_at.expect("the step ends the edge");
+        assert!(
+            ended_at >= 1.0 + needed - 0.05 && ended_at <= 1.0 + needed + 0.1,
+            "{ended_at}"
+        );
+        assert_eq!(m.phase(), &Phase::Seeking);
+        let end = m.edge_end.expect("the edge's end");
+        assert!((end.0 - 1.0).abs() < 0.06, "{end:?}");
+        // The cabinet's face, fitted: bridged at the step.
+        m.on_line(horizontal(-0.45), 0.0);
+        let lines = m.lines();
+        assert_eq!(lines.len(), 3, "{lines:?}");
+        assert_eq!(lines[1].orientation, Orientation::Vertical);
+        assert!((lines[1].offset - 1.0).abs() < 0.06, "{lines:?}");
+        assert!((lines[2].offset + 0.45).abs() < 1e-9, "{lines:?}");
+
+        let (m, ended_at) = run(-0.7);
+        assert_eq!(ended_at, None, "a 0.2 m step is the same edge");
+        assert_eq!(m.phase(), &Phase::Following { axis: 0.0 });
+    }
+
     #[test]
     fn along_a_line_the_wall_beside_registers_the_heading() {
         let model = khepera();
@@ -2175,6 +2405,7 @@ mod tests {
             &ModellingOutcome::Modelled(ObstacleModelled {
                 polygon: square,
                 lines: vec![],
+                side: None,
             }),
             &[horizontal(0.5)],
         );
@@ -2307,10 +2538,14 @@ mod tests {
             (0.35, 0.60),
             (0.35, 0.45),
         ];
-        assert_eq!(m.path_fits(&block), Ok(()));
-        // A stretch inside the outline: the trace chained two boundaries.
+        assert_eq!(m.path_fits(&block), Ok(Some(BoundaryKind::Obstacle)));
+        // One point across (a swing at a corner): shorter than any line.
         m.path.push((0.50, 0.47));
-        assert!(m.path_fits(&block).is_err());
+        assert_eq!(m.path_fits(&block), Ok(Some(BoundaryKind::Obstacle)));
+        // A stretch inside the outline: the trace chained two boundaries.
+        m.path.extend([(0.48, 0.47), (0.46, 0.47)]);
+        let err = m.path_fits(&block).expect_err("three points inside");
+        assert!(err.contains("crosses the outline"), "{err}");
         // Far from the outline: not a boundary the robot followed.
         m.path = vec![(0.45, 0.35), (0.95, 0.35)];
         let err = m.path_fits(&block).expect_err("0.95 is 0.35 m off");

@@ -494,17 +494,24 @@ impl MapUpdater {
     }
 
     /// Inserts a modelled obstacle: classified as an obstacle or the room's
-    /// enclosure by whether it surrounds the robot's latest odometry pose
-    /// (or holds 90 % of the map's free area: the walls, whatever side of
-    /// their line the belief ended on), split into P, its lines recorded,
-    /// the graph rebuilt.
+    /// enclosure by the side of it the robot's path ran on while tracing
+    /// it, or without one by whether it surrounds the robot's latest
+    /// odometry pose (or holds 90 % of the map's free area: the walls,
+    /// whatever side of their line the belief ended on), split into P, its
+    /// lines recorded, the graph rebuilt.
     pub fn on_modelled(&mut self, modelled: &ObstacleModelled) -> Result<InsertReport, MapError> {
         let robot = self.pose.map(|p| (p.x, p.y)).unwrap_or_else(|| {
             // No frame yet: a point just outside the outline, so it is an obstacle.
             let b = modelled.polygon.bounds();
             (b.x0 - 1.0, b.y0 - 1.0)
         });
-        let mut kind = BoundaryKind::classify(&modelled.polygon, robot);
+        // The trace says which side is free, however the belief ended:
+        // generated:nomad200:8 seed 2 ended outside a re-trace of the
+        // walls, which went in as an obstacle and turned the whole map
+        // solid (e 0.08 → 0.75).
+        let mut kind = modelled
+            .side
+            .unwrap_or_else(|| BoundaryKind::classify(&modelled.polygon, robot));
         // A trace of the walls can end with the belief a hair outside its
         // own outline (the robot stops on the line it closed on): taken for
         // an obstacle, the whole room turned solid (generated:khepera:14
@@ -1240,6 +1247,7 @@ mod policy_tests {
         ObstacleModelled {
             polygon: RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 1.0, 0.6])),
             lines: Vec::new(),
+            side: None,
         }
     }
 
@@ -1261,6 +1269,28 @@ mod policy_tests {
         // Starting in modelling mode, the budget runs from the start.
         let started = EpisodePolicy::new(&p, Mode::ModellingObstacle);
         assert_eq!(started.deadline(), Some(Duration::from_secs(60)));
+    }
+
+    /// The side the trace ran on decides the kind, whatever the pose: the
+    /// room's outline with no pose known (a point outside it) is an
+    /// obstacle, but traced from inside it is the enclosure.
+    #[test]
+    fn the_side_the_trace_ran_on_classifies_the_outline() {
+        let p = params(true);
+        let mut by_pose = updater(&p);
+        by_pose.on_modelled(&room()).expect("inserted");
+        assert!(!by_pose.map().is_enclosed(), "outside it: an obstacle");
+        let mut by_trace = updater(&p);
+        by_trace
+            .on_modelled(&ObstacleModelled {
+                side: Some(BoundaryKind::Enclosure),
+                ..room()
+            })
+            .expect("inserted");
+        assert!(
+            by_trace.map().is_enclosed(),
+            "traced from inside: the walls"
+        );
     }
 
     #[test]
@@ -1298,6 +1328,7 @@ mod policy_tests {
             &ModellingOutcome::Modelled(ObstacleModelled {
                 polygon: eight,
                 lines: Vec::new(),
+                side: None,
             }),
         );
         match (&refused.cause, &refused.rejected) {

@@ -477,6 +477,12 @@ pub struct ObstacleModelled {
     pub polygon: crate::map::RectilinearPolygon,
     /// The boundary lines found, already aligned with existing ones (d_ε).
     pub lines: Vec<crate::map::AxisLine>,
+    /// The side of the outline the robot's path ran on while tracing it:
+    /// inside (`Enclosure`, the walls traced from within) or outside
+    /// (`Obstacle`); `None` if no point of it was clear of the outline.
+    /// The whole trace says which side is free; the pose at the end alone
+    /// can lie a hair across the line it closed on.
+    pub side: Option<crate::map::BoundaryKind>,
 }
 
 /// The end of one modelling episode.

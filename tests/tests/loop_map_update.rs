@@ -77,6 +77,7 @@ fn modelled(rect: [f64; 4]) -> ObstacleModelled {
     ObstacleModelled {
         polygon: RectilinearPolygon::from_rect(&r),
         lines,
+        side: None,
     }
 }
 
@@ -127,6 +128,7 @@ fn a_bad_outline_leaves_the_map_unchanged() {
     let flat = ObstacleModelled {
         polygon: RectilinearPolygon::from_rect(&Rect::from([0.2, 0.2, 0.3, 0.2])),
         lines: Vec::new(),
+        side: None,
     };
     assert!(u.on_modelled(&flat).is_err());
     assert_eq!(u.state(), before);
@@ -636,6 +638,7 @@ fn a_known_obstacle_traced_again_is_refused_and_registers_the_belief() {
                 side(Orientation::Horizontal, r.y1, r.x0, r.x1),
                 side(Orientation::Vertical, r.x0, r.y0, r.y1),
             ],
+            side: None,
         }
     };
     u.on_modelled(&all_sides(TABLE)).expect("the table");
@@ -683,6 +686,7 @@ fn the_walls_traced_again_register_the_belief_and_keep_to_the_known_walls() {
     let again = ObstacleModelled {
         polygon: RectilinearPolygon::new(notched).expect("a valid outline"),
         lines: modelled([0.02, -0.01, 1.02, 0.59]).lines,
+        side: None,
     };
     u.on_modelled(&again).expect("the walls again, drifted");
     let (dx, dy) = u.take_pose_shift().expect("a loop closure");
