@@ -395,6 +395,8 @@ pub struct ObstacleModeller {
     /// that step's next face, however little the robot's track moved
     /// across (its stand-off is not the same on both faces).
     stepped: Option<(f64, Point)>,
+    /// The ground the trace covered since its first line ([`MAX_STALE_LAPS`]).
+    ground: NewGround,
     /// The heading residuals of the current edge's wall fits (count, mean,
     /// sum of squared deviations): how precise the side sensors range.
     edge_residuals: (usize, f64, f64),
@@ -444,6 +446,7 @@ impl ObstacleModeller {
             edge_end_path: 0,
             step_run: None,
             stepped: None,
+            ground: NewGround::default(),
             follow_path_start: 0,
             trace_path_start: 0,
             heading_correction: None,
@@ -533,21 +536,15 @@ impl ObstacleModeller {
         self.heading_correction = Some(self.heading_correction.unwrap_or(0.0) - gain * off);
     }
 
-    /// Whether the wall beside the robot, as its raw readings show it
-    /// ([`WallTracker::estimate`]), has stepped off the followed line: parallel to it
-    /// (within [`MAX_WALL_HEADING_RESIDUAL`]), within the reach, more than
-    /// `max_jog` off it, over the travel a line needs (half a sampling
-    /// window). A step towards the robot or away from it (a cabinet along
-    /// a corridor's wall) turns the reactive module by less than
-    /// [`EDGE_END_TURN`] when it is shallow next to the stand-off; without
-    /// this the new face is taken for the old line and the step is lost.
-    /// Frames that show no parallel wall neither count nor reset the run.
-    fn wall_stepped(&mut self, frame: &SensorFrame, moved: f64) -> Option<StepRun> {
+    /// The axis-parallel wall the side sensors range on this frame
+    /// ([`WallTracker::estimate`], at least two sensors, within the reach and
+    /// within [`MAX_WALL_HEADING_RESIDUAL`] of an axis): its orientation
+    /// and offset in the odometry frame. `None` without step detection.
+    fn ranged_wall(&self, frame: &SensorFrame) -> Option<(Orientation, f64)> {
         if !self.params.detect_steps {
             return None;
         }
         let side = self.side?;
-        let line = *self.closing.as_ref().or(self.lines.last())?;
         let wall = self.params.wall_tracker.estimate(frame, side)?;
         if wall.points < 2 || wall.distance > self.params.reach {
             return None;
@@ -561,17 +558,35 @@ impl ObstacleModeller {
                 WallSide::Right => -std::f64::consts::FRAC_PI_2,
             };
         let (axis, residual) = nearest_axis(pose.theta + wall.angle);
-        let parallel = match line.orientation {
-            Orientation::Horizontal => axis.sin().abs() < 0.5,
-            Orientation::Vertical => axis.sin().abs() >= 0.5,
-        };
-        if !parallel || residual.abs() > MAX_WALL_HEADING_RESIDUAL {
+        if residual.abs() > MAX_WALL_HEADING_RESIDUAL {
             return None;
         }
-        let offset = match line.orientation {
-            Orientation::Horizontal => pose.y + wall.distance * normal.sin(),
-            Orientation::Vertical => pose.x + wall.distance * normal.cos(),
-        };
+        Some(if axis.sin().abs() < 0.5 {
+            (
+                Orientation::Horizontal,
+                pose.y + wall.distance * normal.sin(),
+            )
+        } else {
+            (Orientation::Vertical, pose.x + wall.distance * normal.cos())
+        })
+    }
+
+    /// Whether the wall beside the robot, as its raw readings show it
+    /// ([`WallTracker::estimate`]), has stepped off the followed line: parallel to it
+    /// (within [`MAX_WALL_HEADING_RESIDUAL`]), within the reach, more than
+    /// `max_jog` off it, over the travel a line needs (half a sampling
+    /// window). A step towards the robot or away from it (a cabinet along
+    /// a corridor's wall) turns the reactive module by less than
+    /// [`EDGE_END_TURN`] when it is shallow next to the stand-off; without
+    /// this the new face is taken for the old line and the step is lost.
+    /// Frames that show no parallel wall neither count nor reset the run.
+    fn wall_stepped(&mut self, frame: &SensorFrame, moved: f64) -> Option<StepRun> {
+        let line = *self.closing.as_ref().or(self.lines.last())?;
+        let (orientation, offset) = self.ranged_wall(frame)?;
+        if orientation != line.orientation {
+            return None;
+        }
+        let pose = frame.odometry;
         if (offset - line.offset).abs() <= self.params.max_jog {
             self.step_run = None;
             return None;
@@ -712,6 +727,14 @@ impl ObstacleModeller {
                 .is_none_or(|&(x, y)| (pose.x - x).hypot(pose.y - y) >= self.params.cell_size)
         {
             self.path.push((pose.x, pose.y));
+        }
+        if !self.lines.is_empty() && self.ground.stale_after((pose.x, pose.y), moved) {
+            tracing::debug!(
+                travel_m = self.ground.travel,
+                new_ground_until_m = self.ground.fresh,
+                "the trace goes round ground it covered without closing"
+            );
+            return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
         }
         match self.phase.clone() {
             Phase::Settling(seen) => self.settle(seen, grid),
@@ -1345,6 +1368,7 @@ impl ObstacleModeller {
         );
         if self.lines.is_empty() {
             self.trace_path_start = self.path.len();
+            self.ground = NewGround::new(self.params.reach);
         }
         self.lines.push(line);
         if self.lines.len() > self.params.max_lines {
@@ -1363,6 +1387,56 @@ fn distance_to_outline(polygon: &RectilinearPolygon, (x, y): Point) -> f64 {
             cogmap_config::geom::box_distance((x, y), a, b)
         })
         .fold(f64::INFINITY, f64::min)
+}
+
+/// Travel without entering new ground, in multiples of the travel that
+/// found the trace's ground, after which an episode that has not closed
+/// gives up: one lap is the closing test's chance and a second its retry
+/// after drift. A trace round the same figure again and again (two thin
+/// walls a passage apart, the follower taken from one to the other at
+/// their ends: a figure of eight that never closes) otherwise ran the
+/// 699 m travel budget, 5,800 s of a Nomad's run.
+pub const MAX_STALE_LAPS: f64 = 2.0;
+
+/// The ground a trace has covered: cells of the reach's size its path
+/// entered, and the travel when it last entered a new one.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct NewGround {
+    /// Side of a cell, metres (the reach: a wobble of the follower stays
+    /// within one).
+    cell: f64,
+    cells: std::collections::HashSet<(i64, i64)>,
+    /// Travel since the trace began, metres.
+    travel: f64,
+    /// `travel` when the path last entered a new cell.
+    fresh: f64,
+}
+
+impl NewGround {
+    fn new(cell: f64) -> NewGround {
+        NewGround {
+            cell,
+            ..NewGround::default()
+        }
+    }
+
+    /// The robot moved `moved` metres to `at`: whether the trace has run
+    /// [`MAX_STALE_LAPS`] times the travel that found its ground (at least
+    /// eight cells' worth) without entering new ground.
+    fn stale_after(&mut self, at: Point, moved: f64) -> bool {
+        if self.cell <= 0.0 {
+            return false;
+        }
+        self.travel += moved;
+        let key = (
+            (at.0 / self.cell).floor() as i64,
+            (at.1 / self.cell).floor() as i64,
+        );
+        if self.cells.insert(key) {
+            self.fresh = self.travel;
+        }
+        self.travel - self.fresh > (MAX_STALE_LAPS * self.fresh).max(8.0 * self.cell)
+    }
 }
 
 /// A run of frames whose wall lies off the followed line (see
@@ -2006,6 +2080,36 @@ mod tests {
     /// pressed, for a wall 20° off the axis (a corner), for fits that
     /// scatter by ±7° (sensors too flat to range the wall), or with
     /// localization off.
+    /// Round the same 4 m square again and again (cells of 0.5 m): the
+    /// ground is all found in the first lap, so the trace is stale after
+    /// about three — but a path that keeps entering new ground (a long
+    /// wall, rooms off a corridor) never is.
+    #[test]
+    fn a_trace_going_round_covered_ground_goes_stale_after_two_more_laps() {
+        let square = |s: f64| -> Point {
+            let s = s.rem_euclid(16.0);
+            match s {
+                s if s < 4.0 => (s, 0.0),
+                s if s < 8.0 => (4.0, s - 4.0),
+                s if s < 12.0 => (12.0 - s, 4.0),
+                s => (0.0, 16.0 - s),
+            }
+        };
+        let mut ground = NewGround::new(0.5);
+        let step = 0.05;
+        let stale_at = (1..)
+            .map(|k| k as f64 * step)
+            .take_while(|&s| s < 100.0)
+            .find(|&s| ground.stale_after(square(s), step))
+            .expect("stale within 100 m");
+        // The last new cell is entered just before the first lap ends
+        // (15 m), then two laps' worth of travel more.
+        assert!((16.0 * 2.75..=16.0 * 3.0).contains(&stale_at), "{stale_at}");
+
+        let mut ground = NewGround::new(0.5);
+        assert!((1..4000).all(|k| !ground.stale_after((k as f64 * step, 0.0), step)));
+    }
+
     /// A Nomad follows a wall 0.9 m to its right (the line accepted);
     /// from x = 1 m its sonars see a face 0.45 m closer (a cabinet along a
     /// corridor's wall) while its heading stays on the axis. The edge ends
