@@ -10,6 +10,8 @@
 //! the session before, the office passed on no seed — the robot followed
 //! its corridor past every door (coverage 0.15) — and the test world on
 //! one in three, its robot held still between a desk's end and a wall.
+//! The corridor runs on its own: its cabinets are learned only as steps
+//! of the wall beside.
 
 use cogmap_tests::{assert_runs_undisturbed, median_error, run_bench, scratch_dir};
 use serde_json::Value;
@@ -59,4 +61,40 @@ fn the_nomad_learns_rooms_behind_doorways() {
         let r = &run["report"];
         assert_eq!(r["collisions"].as_u64(), Some(0), "{r}");
     }
+}
+
+const CORRIDOR: &str = r#"
+name = "nomad-corridor"
+description = "the paper's corridor, for the test command"
+robot = "nomad200"
+duration = 10800.0
+seeds = 3
+worlds = ["corridor"]
+
+[criteria]
+min_coverage = 0.85
+"#;
+
+/// The paper's corridor (20 × 2.5 m, 0.45 m cabinets along both walls):
+/// a Nomad passing a cabinet turns less than the turn that ends an edge,
+/// so its face is found only as a step of the wall the side sonars range.
+/// Every seed covers the corridor with e at most 0.20 (today 0.161, 0.175
+/// and 0.177; 0.248, 0.224 and 0.227 before the step was detected, when
+/// the learned outline was the corridor's rectangle without its cabinets).
+#[test]
+fn the_nomad_models_the_corridors_cabinets() {
+    let dir = scratch_dir("nomad-corridor");
+    let (json, table) = run_bench(&dir, CORRIDOR, &[]);
+    let report: Value = serde_json::from_str(&json).expect("JSON");
+    assert_eq!(report["summary"]["runs"].as_u64(), Some(3), "{table}");
+    for run in report["runs"].as_array().expect("runs") {
+        let r = &run["report"];
+        let e = r["error"].as_f64().expect("e");
+        assert!(
+            run["pass"].as_bool() == Some(true) && e <= 0.20,
+            "seed {}: e {e}\n{table}",
+            run["seed"]
+        );
+    }
+    assert_runs_undisturbed(&report);
 }
