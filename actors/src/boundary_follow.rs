@@ -53,8 +53,9 @@
 //!    odometry path lies on one side of it (but for a swing across shorter
 //!    than a line) and near its boundary (it was following that boundary;
 //!    an outline chained across several obstacles fails this). Budgets on
-//!    time, lines, travel without a line and travel without any boundary in
-//!    the window give [`ModellingOutcome::Aborted`].
+//!    time, lines, travel, travel without a line, travel without any
+//!    boundary in the window and travel over ground the trace has covered
+//!    ([`MAX_STALE_LAPS`]) give [`ModellingOutcome::Aborted`].
 //!
 //! The same loop models an obstacle (robot outside) and an enclosing wall
 //! (robot inside); the side the path ran on goes with the outline, and
