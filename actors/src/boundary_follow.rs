@@ -196,7 +196,7 @@ pub struct ModellerParams {
     /// odometry's heading drift on every frame.
     pub wall_tracker: WallTracker,
     /// Whether a step of the wall beside (raw readings) ends the edge
-    /// ([`ObstacleModeller::wall_stepped`]): with `[motion] wall_tracking`,
+    /// (see `ObstacleModeller::wall_stepped`): with `[motion] wall_tracking`,
     /// on by default for robots with sonars, which range a wall across the
     /// whole reach. A Khepera's IR ranges only the first centimetres
     /// reliably, less than its stand-off and a step together: with steps
