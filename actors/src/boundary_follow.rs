@@ -10,7 +10,10 @@
 //! [`ModellingOutcome`]. The episode, in the paper's order:
 //!
 //! 1. **Approach / choose the side.** Standing still for
-//!    [`SETTLE_FRAMES`] frames lets the grid integrate; the side of the
+//!    [`SETTLE_FRAMES`] frames lets the grid integrate; while the
+//!    incoherency's point lies behind the robot's sides it turns on the
+//!    spot towards it (a follower started with its obstacle behind drives
+//!    away from it); then the side of the
 //!    boundary cell nearest to the robot becomes the wall side, and the
 //!    reactive module is asked to follow the wall on it
 //!    ([`MotionGoal::FollowWall`]). While the grid shows no boundary at all
@@ -162,6 +165,9 @@ pub struct ModellerParams {
     /// Forward speed while approaching an obstacle not yet in the grid, m/s
     /// (the `[motion]` cruise speed).
     pub approach_speed: f64,
+    /// Turn rate while turning to face the incoherency, rad/s (the
+    /// `[motion]` turn rate).
+    pub approach_turn_rate: f64,
     /// The side kept on the wall when the grid shows nothing at the start.
     pub default_side: WallSide,
     /// A corner farther than this from where the robot ended the previous
@@ -230,6 +236,7 @@ impl ModellerParams {
             cell_size,
             reach: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius),
             approach_speed: model.drive.max_speed * motion.cruise_speed_fraction,
+            approach_turn_rate: model.drive.max_turn_rate * motion.turn_rate_fraction,
             max_corner_distance: (extent / 2.0).min(REACH_BODY_RADII * model.body_radius)
                 + 4.0 * model.body_radius,
             max_jog: model.body_radius,
@@ -398,6 +405,9 @@ pub struct ObstacleModeller {
     stepped: Option<(f64, Point)>,
     /// The ground the trace covered since its first line ([`MAX_STALE_LAPS`]).
     ground: NewGround,
+    /// When the robot began to turn to face the incoherency
+    /// ([`ObstacleModeller::turn_to_face_target`]).
+    facing_since: Option<Duration>,
     /// The heading residuals of the current edge's wall fits (count, mean,
     /// sum of squared deviations): how precise the side sensors range.
     edge_residuals: (usize, f64, f64),
@@ -448,6 +458,7 @@ impl ObstacleModeller {
             step_run: None,
             stepped: None,
             ground: NewGround::default(),
+            facing_since: None,
             follow_path_start: 0,
             trace_path_start: 0,
             heading_correction: None,
@@ -803,6 +814,13 @@ impl ObstacleModeller {
     /// it is near), within the seek-travel budget.
     fn approach(&mut self, travel: f64, grid: &OccupancyGrid) -> Step {
         let pose = self.last_pose.unwrap_or_default();
+        if let Some(omega) = self.turn_to_face_target(pose) {
+            self.phase = Phase::Approaching { travel };
+            return Step::Continue {
+                goal: Some(MotionGoal::Velocity(VelocityCmd { v: 0.0, omega })),
+                reset_grid: false,
+            };
+        }
         if let Some(side) = self.boundary_side(grid, pose) {
             self.side = Some(side);
             self.start_seeking();
@@ -823,6 +841,28 @@ impl ObstacleModeller {
             })),
             reset_grid: false,
         }
+    }
+
+    /// While the incoherency's point lies behind the robot's sides
+    /// (bearing beyond ±90°), the turn on the spot towards it: a wall
+    /// follower started with its obstacle behind drives away from it (a
+    /// Nomad starting 0.9 m in front of a wall it faced away from lost
+    /// contact after 5 m of travel beside nothing). `None` once it is
+    /// beside or ahead, or with no point (a resumed episode).
+    /// The turn is given up after twice the time a half turn takes: what
+    /// keeps the robot from turning (avoidance cancelling it beside a
+    /// wall) held a Nomad turning on the spot for 2,650 s.
+    fn turn_to_face_target(&mut self, pose: Pose) -> Option<f64> {
+        let (x, y) = self.target?;
+        let bearing = normalize_angle((y - pose.y).atan2(x - pose.x) - pose.theta);
+        if bearing.abs() <= std::f64::consts::FRAC_PI_2 || self.params.approach_turn_rate <= 0.0 {
+            return None;
+        }
+        let now = self.last_frame_t.unwrap_or_default();
+        let started = *self.facing_since.get_or_insert(now);
+        let patience = 2.0 * std::f64::consts::PI / self.params.approach_turn_rate;
+        (now.saturating_sub(started).as_secs_f64() <= patience)
+            .then(|| bearing.signum() * self.params.approach_turn_rate)
     }
 
     /// The side of the boundary cell (P > 1 − ε) nearest to the robot in the
@@ -1749,6 +1789,64 @@ mod tests {
             scene.step(&mut modeller, pose(0.45, 0.35, 180.0), in_block);
         }
         assert_eq!(modeller.side(), Some(WallSide::Right));
+    }
+
+    /// The incoherency was seen behind the robot (at its back left): it
+    /// turns on the spot towards it — left — until the point is beside
+    /// it, and only then approaches; a point ahead needs no turn.
+    #[test]
+    fn turns_to_face_an_incoherency_seen_behind_it() {
+        let p = params();
+        let rate = p.approach_turn_rate;
+        let speed = p.approach_speed;
+        let mut modeller = ObstacleModeller::new(p, vec![]).with_target(Some((0.0, 0.15)));
+        let mut scene = Scene::new();
+        let nothing = |_: f64, _: f64| false;
+        for _ in 0..SETTLE_FRAMES {
+            scene.step(&mut modeller, pose(0.1, 0.1, 0.0), nothing);
+        }
+        let turn = Step::Continue {
+            goal: Some(MotionGoal::Velocity(VelocityCmd {
+                v: 0.0,
+                omega: rate,
+            })),
+            reset_grid: false,
+        };
+        // Bearing 153° at heading 0°, still 98° at heading 55°.
+        for theta in [0.0, 30.0, 55.0] {
+            assert_eq!(
+                scene.step(&mut modeller, pose(0.1, 0.1, theta), nothing),
+                turn
+            );
+        }
+        // At heading 70° the point lies 83° off: beside, no more turning.
+        let step = scene.step(&mut modeller, pose(0.1, 0.1, 70.0), nothing);
+        assert_eq!(
+            step,
+            Step::Continue {
+                goal: Some(MotionGoal::Velocity(VelocityCmd {
+                    v: speed,
+                    omega: 0.0
+                })),
+                reset_grid: false
+            }
+        );
+        // Seen ahead: straight on from the start.
+        let mut ahead = ObstacleModeller::new(params(), vec![]).with_target(Some((0.3, 0.1)));
+        let mut scene = Scene::new();
+        for _ in 0..SETTLE_FRAMES {
+            scene.step(&mut ahead, pose(0.1, 0.1, 0.0), nothing);
+        }
+        assert_eq!(
+            scene.step(&mut ahead, pose(0.1, 0.1, 0.0), nothing),
+            Step::Continue {
+                goal: Some(MotionGoal::Velocity(VelocityCmd {
+                    v: speed,
+                    omega: 0.0
+                })),
+                reset_grid: false
+            }
+        );
     }
 
     #[test]

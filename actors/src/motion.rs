@@ -765,8 +765,16 @@ impl ReactiveController {
                 } else {
                     cmd.v
                 };
+                // A turn on the spot sweeps nothing new for a round body:
+                // avoidance added to it cancelled the turn beside a wall
+                // and held a Nomad turning in place for 2,650 s.
+                let omega = if cmd.v == 0.0 {
+                    cmd.omega
+                } else {
+                    cmd.omega + avoid_omega
+                };
                 Decision {
-                    cmd: self.clamp(v, cmd.omega + avoid_omega),
+                    cmd: self.clamp(v, omega),
                     activity: Activity::HoldingVelocity,
                 }
             }
@@ -1356,6 +1364,34 @@ mod tests {
         // A fresh frame revives it.
         c.on_frame(at(1400), frame([FLOOR; 8]));
         assert_eq!(c.decide(at(1400)).activity, Activity::Wandering);
+    }
+
+    /// Something on the left makes avoidance turn right: a held velocity
+    /// that drives gets that turn added, but a held turn on the spot (the
+    /// modeller facing the obstacle it saw) is kept as it is.
+    #[test]
+    fn a_held_turn_on_the_spot_is_not_cancelled_by_avoidance() {
+        let mut left = [FLOOR; 8];
+        left[0] = 400.0;
+        left[1] = 300.0;
+        let held = |cmd: VelocityCmd| {
+            let mut c = controller();
+            c.on_goal(at(0), MotionGoal::Velocity(cmd));
+            c.on_frame(at(0), frame(left));
+            c.decide(at(0))
+        };
+        let turn = VelocityCmd { v: 0.0, omega: 0.5 };
+        let d = held(turn);
+        assert_eq!(d.activity, Activity::HoldingVelocity);
+        assert_eq!(d.cmd, turn);
+        let drive = held(VelocityCmd {
+            v: 0.03,
+            omega: 0.5,
+        });
+        assert!(
+            drive.cmd.omega < 0.5 - 0.1,
+            "avoidance turns it right: {drive:?}"
+        );
     }
 
     #[test]
