@@ -51,7 +51,7 @@ fn the_nomad_learns_rooms_behind_doorways() {
         );
     }
     // The whole matrix: at least 7 of the 9 runs pass (today 8), with a
-    // median e of at most 0.15 (today 0.110).
+    // median e of at most 0.15 (today 0.112).
     let passed = summary["passed"].as_u64().expect("passed");
     assert!(passed >= 7, "{passed} of 9 passed\n{table}");
     let median = median_error(&report);
