@@ -1791,6 +1791,17 @@ mod tests {
         assert_eq!(modeller.side(), Some(WallSide::Right));
     }
 
+    /// The approach's step: straight ahead at `speed`, refreshed each frame.
+    fn straight_ahead(speed: f64) -> Step {
+        Step::Continue {
+            goal: Some(MotionGoal::Velocity(VelocityCmd {
+                v: speed,
+                omega: 0.0,
+            })),
+            reset_grid: false,
+        }
+    }
+
     /// The incoherency was seen behind the robot (at its back left): it
     /// turns on the spot towards it — left — until the point is beside
     /// it, and only then approaches; a point ahead needs no turn.
@@ -1821,16 +1832,7 @@ mod tests {
         }
         // At heading 70° the point lies 83° off: beside, no more turning.
         let step = scene.step(&mut modeller, pose(0.1, 0.1, 70.0), nothing);
-        assert_eq!(
-            step,
-            Step::Continue {
-                goal: Some(MotionGoal::Velocity(VelocityCmd {
-                    v: speed,
-                    omega: 0.0
-                })),
-                reset_grid: false
-            }
-        );
+        assert_eq!(step, straight_ahead(speed));
         // Seen ahead: straight on from the start.
         let mut ahead = ObstacleModeller::new(params(), vec![]).with_target(Some((0.3, 0.1)));
         let mut scene = Scene::new();
@@ -1839,13 +1841,7 @@ mod tests {
         }
         assert_eq!(
             scene.step(&mut ahead, pose(0.1, 0.1, 0.0), nothing),
-            Step::Continue {
-                goal: Some(MotionGoal::Velocity(VelocityCmd {
-                    v: speed,
-                    omega: 0.0
-                })),
-                reset_grid: false
-            }
+            straight_ahead(speed)
         );
     }
 
@@ -1867,16 +1863,7 @@ mod tests {
                 pose(0.1 + 0.01 * k as f64, 0.1, 0.0),
                 nothing,
             );
-            assert_eq!(
-                step,
-                Step::Continue {
-                    goal: Some(MotionGoal::Velocity(VelocityCmd {
-                        v: speed,
-                        omega: 0.0
-                    })),
-                    reset_grid: false
-                }
-            );
+            assert_eq!(step, straight_ahead(speed));
         }
         assert!(matches!(modeller.phase(), Phase::Approaching { .. }));
         let mut last = Step::NOTHING;
