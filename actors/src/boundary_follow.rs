@@ -215,6 +215,14 @@ pub struct ModellerParams {
 }
 
 impl ModellerParams {
+    /// The least travel along an edge that makes a line: half a sampling
+    /// window (the seek's condition; a step of the wall beside must hold
+    /// as long, and a swing across an outline shorter than it is no
+    /// stretch along another boundary).
+    pub fn line_travel(&self) -> f64 {
+        self.sampling_window as f64 * self.cell_size / 2.0
+    }
+
     /// The parameters for `model` with the `[map]` and `[motion]` sections.
     /// Budgets (no config key exists for them): 128 lines (a room's walls
     /// with the obstacles against them have a few dozen edges; rooms off
@@ -551,11 +559,8 @@ impl ObstacleModeller {
     /// The axis-parallel wall the side sensors range on this frame
     /// ([`WallTracker::estimate`], at least two sensors, within the reach and
     /// within [`MAX_WALL_HEADING_RESIDUAL`] of an axis): its orientation
-    /// and offset in the odometry frame. `None` without step detection.
+    /// and offset in the odometry frame.
     fn ranged_wall(&self, frame: &SensorFrame) -> Option<(Orientation, f64)> {
-        if !self.params.detect_steps {
-            return None;
-        }
         let side = self.side?;
         let wall = self.params.wall_tracker.estimate(frame, side)?;
         if wall.points < 2 || wall.distance > self.params.reach {
@@ -593,6 +598,9 @@ impl ObstacleModeller {
     /// this the new face is taken for the old line and the step is lost.
     /// Frames that show no parallel wall neither count nor reset the run.
     fn wall_stepped(&mut self, frame: &SensorFrame, moved: f64) -> Option<StepRun> {
+        if !self.params.detect_steps {
+            return None;
+        }
         let line = *self.closing.as_ref().or(self.lines.last())?;
         let (orientation, offset) = self.ranged_wall(frame)?;
         if orientation != line.orientation {
@@ -611,8 +619,7 @@ impl ObstacleModeller {
         });
         run.travel += moved;
         run.wall = offset;
-        let needed = self.params.sampling_window as f64 * self.params.cell_size / 2.0;
-        if run.travel < needed {
+        if run.travel < self.params.line_travel() {
             return None;
         }
         tracing::debug!(
@@ -970,7 +977,7 @@ impl ObstacleModeller {
         // A line needs the robot to have run along the edge for half a
         // window's length: grids integrated while standing still, or just
         // after a turn, have seen the edge from one place only.
-        let min_travel = self.params.sampling_window as f64 * self.params.cell_size / 2.0;
+        let min_travel = self.params.line_travel();
         if self.windows.len() < FIT_FRAMES || self.seek_travel < min_travel {
             return Step::NOTHING;
         }
