@@ -70,9 +70,9 @@ pub fn repo_file(relative: &str) -> PathBuf {
 }
 
 /// Runs `cogmap bench` in `dir` on the suite file text `suite`, two jobs at
-/// once, with `extra` arguments (`--explorer …`): the JSON report's text
-/// and the printed table. A failed bench fails the test, with its stderr.
-pub fn run_bench(dir: &Path, suite: &str, extra: &[&str]) -> (String, String) {
+/// once, with `extra` arguments (`--explorer …`): the JSON report and the
+/// printed table. A failed bench fails the test, with its stderr.
+pub fn run_bench(dir: &Path, suite: &str, extra: &[&str]) -> (serde_json::Value, String) {
     std::fs::write(dir.join("suite.toml"), suite).expect("suite file");
     let out = Command::new(cogmap_binary())
         .current_dir(dir)
@@ -95,7 +95,10 @@ pub fn run_bench(dir: &Path, suite: &str, extra: &[&str]) -> (String, String) {
         String::from_utf8_lossy(&out.stderr)
     );
     let report = std::fs::read_to_string(dir.join("r.json")).expect("report");
-    (report, table)
+    (
+        serde_json::from_str(&report).expect("the report is JSON"),
+        table,
+    )
 }
 
 /// The runs of a `cogmap bench` JSON report.

@@ -11,7 +11,6 @@
 //! (3 seeds: 94 % of the times, 5: 84 %), which is why it takes ten.
 
 use cogmap_tests::{run_bench, scratch_dir};
-use serde_json::Value;
 
 const SUITE: &str = r#"
 name = "fig14-lab"
@@ -51,8 +50,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 #[test]
 fn active_exploration_keeps_the_lab_less_uncertain_than_a_random_walk() {
     let dir = scratch_dir("fig14-lab");
-    let (json, table) = run_bench(&dir, SUITE, &["--explorer", "active,random"]);
-    let report: Value = serde_json::from_str(&json).expect("JSON");
+    let (report, table) = run_bench(&dir, SUITE, &["--explorer", "active,random"]);
     let curves = |explorer: &str| -> Vec<Vec<(f64, f64)>> {
         report["runs"]
             .as_array()

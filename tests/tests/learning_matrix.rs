@@ -14,7 +14,6 @@
 //! counts and medians.
 
 use cogmap_tests::{assert_runs_undisturbed, median_error, run_bench, scratch_dir};
-use serde_json::Value;
 
 const SUITE: &str = r#"
 name = "learning-matrix"
@@ -55,8 +54,7 @@ robot = "khepera-low"
 #[test]
 fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
     let dir = scratch_dir("learning-matrix");
-    let (json, table) = run_bench(&dir, SUITE, &[]);
-    let report: Value = serde_json::from_str(&json).expect("JSON");
+    let (report, table) = run_bench(&dir, SUITE, &[]);
     let summary = &report["summary"];
     assert_eq!(summary["runs"].as_u64(), Some(8 * 3), "{table}");
 

@@ -14,7 +14,6 @@
 //! of the wall beside.
 
 use cogmap_tests::{assert_runs_undisturbed, median_error, run_bench, scratch_dir};
-use serde_json::Value;
 
 const SUITE: &str = r#"
 name = "nomad-matrix"
@@ -31,8 +30,7 @@ min_coverage = 0.85
 #[test]
 fn the_nomad_learns_rooms_behind_doorways() {
     let dir = scratch_dir("nomad-matrix");
-    let (json, table) = run_bench(&dir, SUITE, &[]);
-    let report: Value = serde_json::from_str(&json).expect("JSON");
+    let (report, table) = run_bench(&dir, SUITE, &[]);
     let summary = &report["summary"];
     assert_eq!(summary["runs"].as_u64(), Some(3 * 3), "{table}");
 
@@ -84,8 +82,7 @@ min_coverage = 0.85
 #[test]
 fn the_nomad_models_the_corridors_cabinets() {
     let dir = scratch_dir("nomad-corridor");
-    let (json, table) = run_bench(&dir, CORRIDOR, &[]);
-    let report: Value = serde_json::from_str(&json).expect("JSON");
+    let (report, table) = run_bench(&dir, CORRIDOR, &[]);
     assert_eq!(report["summary"]["runs"].as_u64(), Some(3), "{table}");
     for run in report["runs"].as_array().expect("runs") {
         let r = &run["report"];
