@@ -1007,13 +1007,23 @@ impl ObstacleModeller {
     /// (the approach before it was not yet following): every point within
     /// `max_corner_distance` of its boundary, and on one side of it
     /// (outside an obstacle, inside an enclosure) but for points within a
-    /// cell of the boundary, where the lines' own error decides the side,
-    /// and a swing across it shorter than any line.
+    /// body radius (at least a cell) of the boundary, where the lines' own
+    /// error decides the side, and swings across it each shorter than any line.
     /// `Ok` says which side the path ran on (`Enclosure`: inside), `None`
     /// if no point of it was clear of the outline.
     fn path_fits(&self, polygon: &RectilinearPolygon) -> Result<Option<BoundaryKind>, String> {
         let distance_to_boundary = |p: Point| distance_to_outline(polygon, p);
+        // Within a body radius of the outline the side is the lines' error
+        // and the follower's swing at a corner: a path along a boundary on
+        // the far side keeps a stand-off (more than a body radius) from it.
+        // (The corner of `office`'s cabinet, its short top bridged, had the
+        // path of a trace through every room 0.24 m out for 4 points.)
+        let band = self.params.cell_size.max(self.params.max_jog);
         let (mut inside, mut outside) = (0usize, 0usize);
+        // The longest runs of consecutive points clear of the outline on
+        // each side (points within a cell of it neither count nor break a run).
+        let (mut run, mut longest) = ((None, 0usize), [(0usize, (0.0, 0.0), 0.0); 2]);
+        let (mut run_start, mut run_depth) = ((0.0, 0.0), 0.0f64);
         let trace = self.path.get(self.trace_path_start..).unwrap_or_default();
         for &p in trace {
             let d = distance_to_boundary(p);
@@ -1023,22 +1033,40 @@ impl ObstacleModeller {
                     p.0, p.1
                 ));
             }
-            if d > self.params.cell_size {
-                if polygon.contains(p.0, p.1) {
+            if d > band {
+                let is_inside = polygon.contains(p.0, p.1);
+                if is_inside {
                     inside += 1;
                 } else {
                     outside += 1;
                 }
+                run = match run {
+                    (Some(side), n) if side == is_inside => (Some(side), n + 1),
+                    _ => {
+                        (run_start, run_depth) = (p, 0.0);
+                        (Some(is_inside), 1)
+                    }
+                };
+                run_depth = run_depth.max(d);
+                let k = usize::from(is_inside);
+                if run.1 > longest[k].0 {
+                    longest[k] = (run.1, run_start, run_depth);
+                }
             }
         }
-        // A few points across — fewer than a line needs (half a sampling
-        // window of travel, the path sampled a cell apart) — are a swing
-        // of the follower at a corner, not a stretch along another
-        // boundary: a chained boundary puts at least a line's worth there.
+        // A swing across shorter than a line needs (half a sampling window
+        // of travel, the path sampled a cell apart) is the follower's at a
+        // corner or a doorway, not a stretch along another boundary: a
+        // chained boundary puts at least a line's worth there in one run.
+        // Counted per swing: a trace through the six rooms of `office`
+        // swung 5 points out in all over 966 and was refused when the
+        // points across were summed.
         let swing = self.params.sampling_window / 2;
-        if inside.min(outside) >= swing.max(1) {
+        let (minority, from, depth) = if inside >= outside { longest[0] } else { longest[1] };
+        if minority >= swing.max(1) {
             return Err(format!(
-                "the robot's path crosses the outline ({inside} points inside, {outside} outside): it chains other boundaries"
+                "the robot's path crosses the outline ({inside} points inside, {outside} outside, {minority} in a row from ({:.3}, {:.3}), up to {depth:.3} m across): it chains other boundaries",
+                from.0, from.1
             ));
         }
         Ok(match inside.cmp(&outside) {
@@ -2739,9 +2767,14 @@ mod tests {
         // One point across (a swing at a corner): shorter than any line.
         m.path.push((0.50, 0.47));
         assert_eq!(m.path_fits(&block), Ok(Some(BoundaryKind::Obstacle)));
+        // Another swing, of two points, after the path came back out: each
+        // is counted on its own (three across in all), and each is shorter
+        // than any line.
+        m.path.extend([(0.35, 0.60), (0.50, 0.50), (0.52, 0.50)]);
+        assert_eq!(m.path_fits(&block), Ok(Some(BoundaryKind::Obstacle)));
         // A stretch inside the outline: the trace chained two boundaries.
         m.path.extend([(0.48, 0.47), (0.46, 0.47)]);
-        let err = m.path_fits(&block).expect_err("three points inside");
+        let err = m.path_fits(&block).expect_err("three points inside in a row");
         assert!(err.contains("crosses the outline"), "{err}");
         // Far from the outline: not a boundary the robot followed.
         m.path = vec![(0.45, 0.35), (0.95, 0.35)];
