@@ -1062,7 +1062,11 @@ impl ObstacleModeller {
         // swung 5 points out in all over 966 and was refused when the
         // points across were summed.
         let swing = self.params.sampling_window / 2;
-        let (minority, from, depth) = if inside >= outside { longest[0] } else { longest[1] };
+        let (minority, from, depth) = if inside >= outside {
+            longest[0]
+        } else {
+            longest[1]
+        };
         if minority >= swing.max(1) {
             return Err(format!(
                 "the robot's path crosses the outline ({inside} points inside, {outside} outside, {minority} in a row from ({:.3}, {:.3}), up to {depth:.3} m across): it chains other boundaries",
@@ -2774,7 +2778,9 @@ mod tests {
         assert_eq!(m.path_fits(&block), Ok(Some(BoundaryKind::Obstacle)));
         // A stretch inside the outline: the trace chained two boundaries.
         m.path.extend([(0.48, 0.47), (0.46, 0.47)]);
-        let err = m.path_fits(&block).expect_err("three points inside in a row");
+        let err = m
+            .path_fits(&block)
+            .expect_err("three points inside in a row");
         assert!(err.contains("crosses the outline"), "{err}");
         // Far from the outline: not a boundary the robot followed.
         m.path = vec![(0.45, 0.35), (0.95, 0.35)];
