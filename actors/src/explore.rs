@@ -40,9 +40,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio_util::sync::CancellationToken;
 
 use crate::map::planner::{shortest_path, start_partition, waypoints};
-use crate::map::{
-    ExplorationUtility, PartitionId, Partitioning, Plan, Point, Selection, TopologicalGraph,
-};
+use crate::map::{ExplorationUtility, PartitionId, Partitioning, Plan, Point, Selection};
 use crate::msg::{MapFeedback, MapSnapshot, Mode, ModeReceiver, MotionGoal, SensorFrame};
 
 /// How targets are chosen (paper Fig. 14 compares the two).
@@ -203,74 +201,6 @@ pub struct Explorer {
     escaping_from: Option<PartitionId>,
     /// Where the robot last moved to (beyond `min_progress`) and when.
     last_moved: Option<(Point, Duration)>,
-    /// Selections since the failed crossings were last forgotten (`None`:
-    /// never), so that they are forgotten at most once per
-    /// [`recovery_selections`].
-    selections_since_forget: Option<u32>,
-}
-
-/// The selections it takes a partition visited once to recover the
-/// utility of one never visited (c = λⁿ ≤ 1/K): the clock on which a failed
-/// crossing is forgotten too, as an old visit comes to count as none.
-/// Without decay (λ = 1) nothing recovers, and nothing is forgotten.
-pub fn recovery_selections(utility: &ExplorationUtility) -> Option<u32> {
-    (utility.lambda < 1.0 && utility.k > 1.0)
-        .then(|| (utility.k.ln() / (1.0 / utility.lambda).ln()).ceil() as u32)
-}
-
-/// Whether failed crossings (D's entries between free partitions) are all
-/// that keeps the robot, in `from`, off the free partition it would most
-/// like to explore: one outside its component of the graph, which the
-/// failed crossings' boundaries would join to it, of higher utility than
-/// any in its component. (A planned crossing is over an arc, so its
-/// boundary is wide enough for the robot.)
-fn cut_off_by_failed_crossings(
-    p: &Partitioning,
-    graph: &TopologicalGraph,
-    utility: &ExplorationUtility,
-    from: PartitionId,
-) -> bool {
-    let failed = p.failed_crossings();
-    let Some(me) = graph.index_of(from) else {
-        return false;
-    };
-    if failed.is_empty() {
-        return false;
-    }
-    let components = graph.components();
-    let mut parent: Vec<usize> = (0..graph.nodes().len()).collect();
-    fn root(parent: &mut [usize], mut k: usize) -> usize {
-        while parent[k] != k {
-            parent[k] = parent[parent[k]];
-            k = parent[k];
-        }
-        k
-    }
-    let joins = graph.arcs().iter().map(|a| (a.a, a.b)).chain(
-        failed
-            .iter()
-            .filter_map(|&(a, b)| Some((graph.index_of(a)?, graph.index_of(b)?))),
-    );
-    for (a, b) in joins {
-        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-        parent[ra] = rb;
-    }
-    let mine = root(&mut parent, me);
-    let (mut here, mut beyond) = (0.0f64, 0.0f64);
-    for q in p.free_partitions() {
-        let Some(k) = graph.index_of(q.id) else {
-            continue;
-        };
-        let u = utility.utility(q.visits);
-        if components[k] == components[me] {
-            if q.id != from {
-                here = here.max(u);
-            }
-        } else if root(&mut parent, k) == mine {
-            beyond = beyond.max(u);
-        }
-    }
-    beyond > here
 }
 
 /// The most points a utility curve keeps: a daemon selects targets for
@@ -333,7 +263,6 @@ impl Explorer {
             curve: Vec::new(),
             last_selection: None,
             tabu: std::collections::BTreeMap::new(),
-            selections_since_forget: None,
             escaping_from: None,
             last_moved: None,
         }
@@ -593,33 +522,6 @@ impl Explorer {
             );
         }
         self.escaping_from = if cut_off { from } else { None };
-        // Failed crossings are evidence of a moment (the reactive module
-        // held the robot off a doorway, odometry put a waypoint in a
-        // wall): once they are all that cuts the robot off from ground it
-        // would most like to explore, they are forgotten and tried again, on the
-        // clock a visit is forgotten on. Left in D for ever, one hold-up at
-        // a doorway kept a room unvisited for the rest of the run
-        // (`generated:khepera:14` seed 1: from 1,600 s on, U_m stuck at 1.06).
-        let due = match (
-            self.selections_since_forget,
-            recovery_selections(&self.params.utility),
-        ) {
-            (_, None) => false,
-            (None, Some(_)) => true,
-            (Some(n), Some(every)) => n >= every,
-        };
-        if due
-            && from.is_some_and(|from| {
-                cut_off_by_failed_crossings(&p, graph, &self.params.utility, from)
-            })
-        {
-            tracing::info!(
-                failed_crossings = p.failed_crossings().len(),
-                "partitions never entered lie beyond failed crossings only: forgetting them"
-            );
-            self.selections_since_forget = Some(0);
-            return vec![ExploreOutput::Feedback(MapFeedback::ForgetFailedCrossings)];
-        }
         let eligible = |id: PartitionId| {
             if cut_off {
                 return Some(id) != from && !tabu.contains_key(&id);
@@ -645,7 +547,6 @@ impl Explorer {
             return Vec::new();
         };
         self.last_selection = Some(t);
-        self.selections_since_forget = self.selections_since_forget.map(|n| n.saturating_add(1));
         push_bounded(&mut self.curve, [t.as_secs_f64(), selection.mean_utility]);
         let mut out = vec![
             ExploreOutput::Feedback(MapFeedback::TargetSelected {
@@ -921,68 +822,5 @@ mod frontier_tests {
         // Everything entered: no frontier.
         let none = |_: PartitionId| false;
         assert!(select_frontier(&utility, &mut p, &graph, here, &none).is_none());
-    }
-}
-
-#[cfg(test)]
-mod forget_tests {
-    use super::*;
-    use crate::map::TopologicalGraph;
-
-    const UTILITY: ExplorationUtility = ExplorationUtility {
-        lambda: 0.95,
-        k: 2.0,
-    };
-
-    /// The ring of free partitions around the room's block, the robot in
-    /// the one at (0.5, 0.5), and its free neighbours.
-    fn ring() -> (Partitioning, PartitionId, Vec<PartitionId>) {
-        let p = crate::map::fixtures::room();
-        let from = p.partition_at(0.5, 0.5).expect("free").id;
-        let graph = TopologicalGraph::build(&p, 0.3);
-        let k = graph.index_of(from).expect("a node");
-        let neighbours = graph
-            .arcs()
-            .iter()
-            .filter_map(|a| match (a.a == k, a.b == k) {
-                (true, _) => Some(graph.nodes()[a.b]),
-                (_, true) => Some(graph.nodes()[a.a]),
-                _ => None,
-            })
-            .collect();
-        (p, from, neighbours)
-    }
-
-    #[test]
-    fn failed_crossings_that_cut_the_robot_off_are_forgotten_on_the_visit_clock() {
-        let (mut p, from, neighbours) = ring();
-        assert!(!neighbours.is_empty());
-        let cut = |p: &Partitioning| {
-            let graph = TopologicalGraph::build(p, 0.3);
-            cut_off_by_failed_crossings(p, &graph, &UTILITY, from)
-        };
-        // Nothing failed: the whole ring is the robot's component.
-        assert!(!cut(&p));
-        // Every crossing out of the robot's partition failed: the rest of
-        // the ring, never entered, lies beyond failed crossings only.
-        for &to in &neighbours {
-            p.record_failed_crossing(from, to).expect("adjacent");
-        }
-        assert_eq!(p.failed_crossings().len(), neighbours.len());
-        assert!(cut(&p));
-        // The obstacle's own entries in D are not failed crossings.
-        let obstacle_entries = p.negative().len() - neighbours.len();
-        assert!(obstacle_entries > 0);
-        assert_eq!(p.forget_failed_crossings(), neighbours.len());
-        assert_eq!(p.negative().len(), obstacle_entries);
-        assert!(!cut(&p));
-        // Forgotten after as many selections as a visit takes to count as
-        // none (0.95^14 < 1/2 < 0.95^13); never without decay.
-        assert_eq!(recovery_selections(&UTILITY), Some(14));
-        let no_decay = ExplorationUtility {
-            lambda: 1.0,
-            k: 2.0,
-        };
-        assert_eq!(recovery_selections(&no_decay), None);
     }
 }

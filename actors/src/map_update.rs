@@ -777,11 +777,6 @@ impl MapUpdater {
                 self.map.record_failed_crossing(from, to)?;
                 self.changed();
             }
-            MapFeedback::ForgetFailedCrossings => {
-                if self.map.forget_failed_crossings() > 0 {
-                    self.changed();
-                }
-            }
         }
         Ok(())
     }
@@ -1099,16 +1094,8 @@ pub async fn run(
                 let Some(fb) = fb else { feedback_open = false; continue };
                 match core.on_feedback(fb) {
                     Ok(()) => {
-                        match fb {
-                            MapFeedback::FailedCrossing { from, to } => {
-                                tracing::info!(%from, %to, "failed crossing recorded in D");
-                            }
-                            MapFeedback::ForgetFailedCrossings => {
-                                tracing::info!(
-                                    "failed crossings forgotten: they cut the robot off from partitions it never entered"
-                                );
-                            }
-                            _ => {}
+                        if let MapFeedback::FailedCrossing { from, to } = fb {
+                            tracing::info!(%from, %to, "failed crossing recorded in D");
                         }
                         store.save(&core.state())?;
                         publish(&core, revision_base);

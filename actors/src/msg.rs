@@ -601,10 +601,6 @@ pub enum MapFeedback {
         /// The partition it failed to enter.
         to: crate::map::PartitionId,
     },
-    /// Failed crossings cut the robot off from partitions it has never
-    /// entered: every failed crossing leaves D, to be tried again (see
-    /// [`crate::map::Partitioning::forget_failed_crossings`]).
-    ForgetFailedCrossings,
 }
 
 // ---- boundary-follow → sensor-poll ----

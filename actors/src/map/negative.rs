@@ -65,22 +65,6 @@ impl NegativeExperiences {
         self.partners.entry(b).or_default().insert(a);
     }
 
-    /// Removes the entry of the pair, if any; whether there was one.
-    pub fn remove(&mut self, a: PartitionId, b: PartitionId) -> bool {
-        if self.entries.remove(&key(a, b)).is_none() {
-            return false;
-        }
-        for (x, y) in [(a, b), (b, a)] {
-            if let Some(set) = self.partners.get_mut(&x) {
-                set.remove(&y);
-                if set.is_empty() {
-                    self.partners.remove(&x);
-                }
-            }
-        }
-        true
-    }
-
     /// Whether the transition between `a` and `b` is forbidden.
     pub fn contains(&self, a: PartitionId, b: PartitionId) -> bool {
         self.entries.contains_key(&key(a, b))
@@ -178,12 +162,6 @@ mod tests {
         assert!(d.contains(PartitionId(3), PartitionId(1)));
         assert_eq!(d.len(), 2);
         assert_eq!(d.iter().next().unwrap().boundary, seg(0.0, 2.0));
-        let mut copy = d.clone();
-        assert!(copy.remove(PartitionId(4), PartitionId(1)));
-        assert!(!copy.remove(PartitionId(4), PartitionId(1)));
-        assert!(!copy.contains(PartitionId(1), PartitionId(4)));
-        assert_eq!(copy.involving(PartitionId(4)).count(), 0);
-        assert_eq!(copy.len(), 1);
         let taken = d.take_involving(PartitionId(1));
         assert_eq!(taken.len(), 2);
         assert!(d.is_empty());

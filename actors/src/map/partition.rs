@@ -486,28 +486,6 @@ impl Partitioning {
         Ok(())
     }
 
-    /// The entries of D between two free partitions: the failed crossings
-    /// the explorer recorded (an obstacle's own entries have one of its
-    /// occupied partitions on a side), as pairs.
-    pub fn failed_crossings(&self) -> Vec<(PartitionId, PartitionId)> {
-        let free = |id| self.parts.get(&id).is_some_and(|q| q.label == Label::Free);
-        self.negative
-            .iter()
-            .filter(|e| free(e.a) && free(e.b))
-            .map(|e| (e.a, e.b))
-            .collect()
-    }
-
-    /// Forgets every failed crossing (see [`Self::failed_crossings`]), so
-    /// that the robot tries those boundaries again; how many there were.
-    pub fn forget_failed_crossings(&mut self) -> usize {
-        let failed = self.failed_crossings();
-        for &(a, b) in &failed {
-            self.negative.remove(a, b);
-        }
-        failed.len()
-    }
-
     fn fresh_id(&mut self) -> PartitionId {
         let id = PartitionId(self.next_id);
         self.next_id += 1;
