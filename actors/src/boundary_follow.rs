@@ -2782,6 +2782,18 @@ mod tests {
             .path_fits(&block)
             .expect_err("three points inside in a row");
         assert!(err.contains("crosses the outline"), "{err}");
+        // Three points in a row 2 cm inside the block's bottom side: within
+        // a body radius (2.75 cm) of the outline, where the lines' error
+        // decides the side, so no swing (at 5 cm inside they are one).
+        let around = m.path[..5].to_vec();
+        m.path = around.clone();
+        m.path
+            .extend([(0.45, 0.42), (0.47, 0.42), (0.49, 0.42), (0.65, 0.35)]);
+        assert_eq!(m.path_fits(&block), Ok(Some(BoundaryKind::Obstacle)));
+        m.path = around;
+        m.path
+            .extend([(0.45, 0.45), (0.47, 0.45), (0.49, 0.45), (0.65, 0.35)]);
+        assert!(m.path_fits(&block).is_err());
         // Far from the outline: not a boundary the robot followed.
         m.path = vec![(0.45, 0.35), (0.95, 0.35)];
         let err = m.path_fits(&block).expect_err("0.95 is 0.35 m off");
