@@ -1020,10 +1020,11 @@ impl ObstacleModeller {
         // path of a trace through every room 0.24 m out for 4 points.)
         let band = self.params.cell_size.max(self.params.max_jog);
         let (mut inside, mut outside) = (0usize, 0usize);
-        // The longest runs of consecutive points clear of the outline on
-        // each side (points within a cell of it neither count nor break a run).
-        let (mut run, mut longest) = ((None, 0usize), [(0usize, (0.0, 0.0), 0.0); 2]);
-        let (mut run_start, mut run_depth) = ((0.0, 0.0), 0.0f64);
+        // The run of consecutive points clear of the outline on one side
+        // (points within the band neither count nor break it), and the
+        // longest on each side (index: inside).
+        let mut run: Option<(bool, Swing)> = None;
+        let mut longest = [Swing::default(); 2];
         let trace = self.path.get(self.trace_path_start..).unwrap_or_default();
         for &p in trace {
             let d = distance_to_boundary(p);
@@ -1040,17 +1041,22 @@ impl ObstacleModeller {
                 } else {
                     outside += 1;
                 }
-                run = match run {
-                    (Some(side), n) if side == is_inside => (Some(side), n + 1),
-                    _ => {
-                        (run_start, run_depth) = (p, 0.0);
-                        (Some(is_inside), 1)
+                let swing = match run {
+                    Some((side, mut swing)) if side == is_inside => {
+                        swing.points += 1;
+                        swing.depth = swing.depth.max(d);
+                        swing
                     }
+                    _ => Swing {
+                        points: 1,
+                        from: p,
+                        depth: d,
+                    },
                 };
-                run_depth = run_depth.max(d);
+                run = Some((is_inside, swing));
                 let k = usize::from(is_inside);
-                if run.1 > longest[k].0 {
-                    longest[k] = (run.1, run_start, run_depth);
+                if swing.points > longest[k].points {
+                    longest[k] = swing;
                 }
             }
         }
@@ -1061,16 +1067,11 @@ impl ObstacleModeller {
         // Counted per swing: a trace through the six rooms of `office`
         // swung 5 points out in all over 966 and was refused when the
         // points across were summed.
-        let swing = self.params.sampling_window / 2;
-        let (minority, from, depth) = if inside >= outside {
-            longest[0]
-        } else {
-            longest[1]
-        };
-        if minority >= swing.max(1) {
+        let minority = longest[usize::from(inside < outside)];
+        if minority.points >= (self.params.sampling_window / 2).max(1) {
             return Err(format!(
-                "the robot's path crosses the outline ({inside} points inside, {outside} outside, {minority} in a row from ({:.3}, {:.3}), up to {depth:.3} m across): it chains other boundaries",
-                from.0, from.1
+                "the robot's path crosses the outline ({inside} points inside, {outside} outside, {} in a row from ({:.3}, {:.3}), up to {:.3} m across): it chains other boundaries",
+                minority.points, minority.from.0, minority.from.1, minority.depth
             ));
         }
         Ok(match inside.cmp(&outside) {
@@ -1456,6 +1457,18 @@ impl ObstacleModeller {
         }
         Step::NOTHING
     }
+}
+
+/// A run of consecutive path points on one side of a closed outline
+/// ([`ObstacleModeller::path_fits`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Swing {
+    /// How many points.
+    points: usize,
+    /// Where it began.
+    from: Point,
+    /// The farthest of its points from the outline, metres.
+    depth: f64,
 }
 
 /// The distance from `(x, y)` to the nearest edge of `polygon`.
