@@ -75,6 +75,14 @@ pub struct ExploreParams {
     pub min_progress: f64,
     /// No progress for this long: the crossing failed.
     pub progress_timeout: Duration,
+    /// No progress for this long since the robot first touched something
+    /// (see [`crate::motion::ContactSense`]): the trip is given up as at the
+    /// progress timeout, but no failed crossing goes to D (one contact at
+    /// a doorway's jamb would cut a room off for ever). A robot held
+    /// against an obstacle the map does not hold touched it again at every
+    /// escape for the whole progress timeout (a hundred contacts in one
+    /// run); a few escapes tell as much.
+    pub contact_patience: Duration,
     /// No progress for this long: the straight run is blocked, wander on.
     pub straight_timeout: Duration,
     /// How far ahead the straight run's goal lies, metres.
@@ -111,6 +119,7 @@ impl ExploreParams {
             arrive_tolerance: body_radius,
             min_progress: 0.2 * body_radius,
             progress_timeout: Duration::from_secs(20),
+            contact_patience: Duration::from_secs(4),
             straight_timeout: Duration::from_secs(4),
             straight_distance: 1000.0 * body_radius,
             min_selection_interval: Duration::from_secs(2),
@@ -174,6 +183,8 @@ enum Phase {
         best: f64,
         /// When it last got nearer.
         last_progress: Duration,
+        /// When the robot first touched something since `last_progress`.
+        pressed_since: Option<Duration>,
         /// P's shape when planned: (partitions, next id); a change means replan.
         shape: (usize, u64),
         /// Whether the robot has been in the target partition on this trip.
@@ -201,6 +212,8 @@ pub struct Explorer {
     escaping_from: Option<PartitionId>,
     /// Where the robot last moved to (beyond `min_progress`) and when.
     last_moved: Option<(Point, Duration)>,
+    /// Whether the latest frame showed a contact ([`Explorer::note_touching`]).
+    touching: bool,
 }
 
 /// The most points a utility curve keeps: a daemon selects targets for
@@ -265,7 +278,14 @@ impl Explorer {
             tabu: std::collections::BTreeMap::new(),
             escaping_from: None,
             last_moved: None,
+            touching: false,
         }
+    }
+
+    /// Notes whether the latest frame shows a contact (the shell calls it
+    /// before [`Explorer::step`] with [`crate::motion::ContactSense`]'s answer).
+    pub fn note_touching(&mut self, touching: bool) {
+        self.touching = touching;
     }
 
     /// U_m after each selection so far, `[t_s, U_m]`.
@@ -345,6 +365,7 @@ impl Explorer {
             route,
             best,
             last_progress,
+            pressed_since,
             shape: planned,
             target,
             reached,
@@ -367,7 +388,13 @@ impl Explorer {
                     route.pop_front();
                     *best = f64::INFINITY;
                     *last_progress = t;
+                    *pressed_since = None;
                 }
+                if self.touching && pressed_since.is_none() {
+                    *pressed_since = Some(t);
+                }
+                let pressed_too_long = pressed_since
+                    .is_some_and(|at| t.saturating_sub(at) > self.params.contact_patience);
                 match route.front() {
                     None => {
                         if *reached {
@@ -382,8 +409,18 @@ impl Explorer {
                         if d < *best - self.params.min_progress {
                             *best = d;
                             *last_progress = t;
-                        } else if t.saturating_sub(*last_progress) > self.params.progress_timeout {
-                            let from = start_partition(p, here).ok();
+                            *pressed_since = None;
+                        } else if pressed_too_long
+                            || t.saturating_sub(*last_progress) > self.params.progress_timeout
+                        {
+                            // Only the full timeout is evidence that the
+                            // crossing cannot be made: a robot pressed
+                            // against something gives the trip up, but D
+                            // (for ever) is not told — a contact at a
+                            // doorway's jamb is not a wall across it.
+                            let timed_out =
+                                t.saturating_sub(*last_progress) > self.params.progress_timeout;
+                            let from = start_partition(p, here).ok().filter(|_| timed_out);
                             let next = plan.as_ref().zip(from).and_then(|(plan, from)| {
                                 let k = plan.partitions.iter().position(|&q| q == from)?;
                                 plan.partitions.get(k + 1).copied()
@@ -403,6 +440,7 @@ impl Explorer {
                                 route.pop_front();
                                 *best = f64::INFINITY;
                                 *last_progress = t;
+                                *pressed_since = None;
                             } else {
                                 failed = true;
                             }
@@ -628,6 +666,7 @@ impl Explorer {
             route: route.clone().into(),
             best: f64::INFINITY,
             last_progress: t,
+            pressed_since: None,
             shape: shape(p),
             reached: false,
         };
@@ -694,6 +733,7 @@ pub enum ExploreError {
 /// The explore actor: steps the core on every frame while exploring.
 pub async fn run(
     params: ExploreParams,
+    contact: crate::motion::ContactSense,
     endpoints: ExploreEndpoints,
     cancel: CancellationToken,
 ) -> Result<(), ExploreError> {
@@ -738,6 +778,7 @@ pub async fn run(
                     if map.applied.is_some_and(|a| a.incoherency) || mode.current() != Mode::Exploring {
                         continue;
                     }
+                    core.note_touching(contact.touching(&frame));
                     for output in core.step(frame.t, frame.odometry, &map) {
                         match output {
                             ExploreOutput::Goal(goal) => {

@@ -62,6 +62,56 @@ impl ResponseScale {
     }
 }
 
+/// Whether the robot is touching something, as motion's own scales say: a
+/// bump, or a proximity reading at which motion escapes (`escape_activation`;
+/// the sensors sit at discrete headings, so a body pressed against a wall
+/// between two of them reads less than the contact level). Explore
+/// uses it to give up a crossing the robot is pressed against sooner than
+/// its progress timeout, the time in which a robot held against an obstacle
+/// the map does not hold touched it again and again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactSense {
+    /// One scale per reading of a frame, in the frame's order; `None` for a
+    /// sonar whose contact distance is 0 (it cannot tell a contact).
+    scales: Vec<Option<ResponseScale>>,
+    /// The activation that counts as touching.
+    level: f64,
+}
+
+impl ContactSense {
+    /// The contact levels of this robot under these motion settings.
+    pub fn new(model: &RobotModel, params: &MotionSection) -> Self {
+        let scales = model
+            .sensors
+            .iter()
+            .filter(|s| s.kind != SensorKind::Bump)
+            .map(|s| match s.kind {
+                SensorKind::Sonar => (params.sonar_contact_distance > 0.0).then_some(
+                    ResponseScale::SonarMetres {
+                        react: params.sonar_react_distance,
+                        contact: params.sonar_contact_distance,
+                    },
+                ),
+                _ => Some(ir_scale(&model.ir, params)),
+            })
+            .collect();
+        ContactSense {
+            scales,
+            level: params.escape_activation,
+        }
+    }
+
+    /// Whether `frame` shows a contact.
+    pub fn touching(&self, frame: &SensorFrame) -> bool {
+        frame.bumps.iter().any(|&b| b)
+            || frame
+                .readings
+                .iter()
+                .zip(&self.scales)
+                .any(|(&r, scale)| scale.is_some_and(|s| s.activation(r) >= self.level))
+    }
+}
+
 /// The IR activation scale of a model: the counts it reads at the react
 /// and contact ranges. A degenerate table (no rise towards contact) falls
 /// back to the noise floor and the largest value.
@@ -1055,6 +1105,25 @@ mod tests {
     }
 
     const FLOOR: f64 = 80.0;
+
+    #[test]
+    fn contact_is_a_bump_or_a_reading_at_the_escape_level() {
+        let k = khepera();
+        let params = MotionSection::default();
+        let sense = ContactSense::new(&k, &params);
+        assert!(!sense.touching(&frame([FLOOR; 8])));
+        // Khepera IR: react 125 counts, contact 1000; the escape level 0.85
+        // is 125·8^0.85 ≈ 732 counts, on any sensor (a rear one too).
+        let level = 125.0 * 8f64.powf(params.escape_activation);
+        let mut readings = [FLOOR; 8];
+        readings[7] = level - 5.0;
+        assert!(!sense.touching(&frame(readings)));
+        readings[7] = level + 5.0;
+        assert!(sense.touching(&frame(readings)));
+        let mut bumped = frame([FLOOR; 8]);
+        bumped.bumps = vec![false, true];
+        assert!(sense.touching(&bumped));
+    }
 
     fn controller() -> ReactiveController {
         ReactiveController::new(&khepera(), &MotionSection::default(), PERIOD)

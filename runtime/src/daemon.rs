@@ -39,7 +39,7 @@ use cogmap_actors::map::{ExplorationUtility, MapState, PartitionParams};
 use cogmap_actors::map_update::{
     self, IncoherencyParams, LocalizationParams, MapUpdateEndpoints, MapUpdateParams,
 };
-use cogmap_actors::motion::{self, MotionEndpoints, ReactiveController};
+use cogmap_actors::motion::{self, ContactSense, MotionEndpoints, ReactiveController};
 use cogmap_actors::msg::{
     EpisodeOutcome, MapFeedback, MapSnapshot, Mode, ModeCause, ModellingOutcome, MotionGoal,
     PoseCorrection, SensorFrame, StopReason,
@@ -77,6 +77,11 @@ pub const EXPLORE: &str = "explore";
 pub const BOUNDARY_FOLLOW: &str = "boundary-follow";
 /// Every actor the daemon can run, in start order (the last three only with the learning loop).
 pub const ACTORS: &[&str] = &[SENSOR_POLL, MOTION, MAP_UPDATE, EXPLORE, BOUNDARY_FOLLOW];
+
+/// How many of motion's escapes (`motion.escape_duration_s` each) explore
+/// lets a robot pressed against something make before it gives the
+/// crossing up ([`ExploreParams::contact_patience`]).
+const CONTACT_ESCAPES: f64 = 5.0;
 
 /// A modelling episode without an outcome this long after boundary-follow's
 /// own budget is aborted by map-update (so a boundary-follow generation that
@@ -706,6 +711,9 @@ async fn supervise_in(
         let explorer = ExplorationUtility::from_config(&config.explore);
         let seed = config.sim.seed;
         let body_radius = model.body_radius;
+        let contact = ContactSense::new(model, &config.motion);
+        let contact_patience =
+            Duration::from_secs_f64(CONTACT_ESCAPES * config.motion.escape_duration_s);
         let explore_factory: ActorFactory = {
             let frames = frames_tx.clone();
             let mode = supervisor.mode();
@@ -720,14 +728,17 @@ async fn supervise_in(
                     utility_curve: utility_curve.clone(),
                 };
                 // A restarted generation draws other directions than the one that failed.
-                let params = ExploreParams::for_robot(
+                let mut params = ExploreParams::for_robot(
                     explorer,
                     options.strategy,
                     body_radius,
                     seed ^ u64::from(ctx.generation).wrapping_mul(0x9E37_79B9_7F4A_7C15),
                 );
+                // A few of motion's escapes: pressed against something that long, the crossing failed.
+                params.contact_patience = contact_patience;
+                let contact = contact.clone();
                 Box::pin(async move {
-                    explore::run(params, endpoints, ctx.cancel)
+                    explore::run(params, contact, endpoints, ctx.cancel)
                         .await
                         .map_err(Into::into)
                 })

@@ -192,16 +192,16 @@ fn coverage_visits_the_inset_corners_axis_parallel() {
     );
 }
 
-#[test]
-fn a_crossing_without_progress_is_reported_as_failed() {
-    let map = lab();
-    let snap = snapshot(&map);
-    let mut core = Explorer::new(params(Strategy::Active, 1));
-    let start = Pose::new(0.1, 0.1, 0.0);
-    let from = map.partition_at(0.1, 0.1).expect("free").id;
-    // Pick a selection whose path leaves the start partition.
+/// Steps `core` at `start` until it selects a target other than the start
+/// partition; the time reached and that target.
+fn select_a_trip_out(
+    core: &mut Explorer,
+    snap: &MapSnapshot,
+    start: Pose,
+    from: cogmap_actors::map::PartitionId,
+) -> (f64, cogmap_actors::map::PartitionId) {
     let mut t = 0.0;
-    let mut out = core.step(at(t), start, &snap);
+    let mut out = core.step(at(t), start, snap);
     let mut guard = 0;
     while out
         .iter()
@@ -212,19 +212,29 @@ fn a_crossing_without_progress_is_reported_as_failed() {
         assert!(guard < 5);
         core.reset();
         t += 3.0;
-        out = core.step(at(t), start, &snap);
+        out = core.step(at(t), start, snap);
     }
-    let failed_target = out
+    let target = out
         .iter()
         .find_map(|o| match o {
             ExploreOutput::Selected(s) => Some(s.target),
             _ => None,
         })
         .expect("a selection");
-    // The robot never moves: after the timeout the first crossing is failed.
-    let mut failed = None;
+    (t, target)
+}
+
+/// Steps a robot that never moves from `start` (touching nothing) until a
+/// crossing is reported failed: after how many 0.1 s steps, the feedback
+/// and the target selected in the same step.
+fn step_until_a_failed_crossing(
+    core: &mut Explorer,
+    snap: &MapSnapshot,
+    start: Pose,
+    t: f64,
+) -> Option<(u32, MapFeedback, Option<cogmap_actors::map::PartitionId>)> {
     for k in 1..400 {
-        let out = core.step(at(t + 0.1 * k as f64), start, &snap);
+        let out = core.step(at(t + 0.1 * k as f64), start, snap);
         if let Some(fb) = out.iter().find_map(|o| match o {
             ExploreOutput::Feedback(f @ MapFeedback::FailedCrossing { .. }) => Some(*f),
             _ => None,
@@ -233,11 +243,23 @@ fn a_crossing_without_progress_is_reported_as_failed() {
                 ExploreOutput::Selected(sel) => Some(sel.target),
                 _ => None,
             });
-            failed = Some((k, fb, reselected));
-            break;
+            return Some((k, fb, reselected));
         }
     }
-    let (k, fb, reselected) = failed.expect("a failed crossing");
+    None
+}
+
+#[test]
+fn a_crossing_without_progress_is_reported_as_failed() {
+    let map = lab();
+    let snap = snapshot(&map);
+    let mut core = Explorer::new(params(Strategy::Active, 1));
+    let start = Pose::new(0.1, 0.1, 0.0);
+    let from = map.partition_at(0.1, 0.1).expect("free").id;
+    let (t, failed_target) = select_a_trip_out(&mut core, &snap, start, from);
+    // The robot never moves: after the timeout the first crossing is failed.
+    let (k, fb, reselected) =
+        step_until_a_failed_crossing(&mut core, &snap, start, t).expect("a failed crossing");
     assert!(0.1 * k as f64 > 20.0, "not before the 20 s timeout: {k}");
     let MapFeedback::FailedCrossing { from: a, to: b } = fb else {
         unreachable!()
@@ -248,6 +270,56 @@ fn a_crossing_without_progress_is_reported_as_failed() {
     // target alone, though its counter is still 0.
     let next = reselected.expect("selects again");
     assert_ne!(next, failed_target);
+}
+
+/// Steps a robot that never moves from `start` and touches something until
+/// the trip is given up (a new selection, the target left alone): after how
+/// many 0.1 s steps, and whether a failed crossing was reported on the way.
+fn step_until_given_up(
+    core: &mut Explorer,
+    snap: &MapSnapshot,
+    start: Pose,
+    t: f64,
+    target: cogmap_actors::map::PartitionId,
+) -> Option<(u32, bool)> {
+    let mut failed_crossing = false;
+    for k in 1..400 {
+        core.note_touching(true);
+        let out = core.step(at(t + 0.1 * k as f64), start, snap);
+        failed_crossing |= out
+            .iter()
+            .any(|o| matches!(o, ExploreOutput::Feedback(MapFeedback::FailedCrossing { .. })));
+        if let Some(next) = out.iter().find_map(|o| match o {
+            ExploreOutput::Selected(sel) => Some(sel.target),
+            _ => None,
+        }) {
+            assert_ne!(next, target, "the target given up is left alone");
+            return Some((k, failed_crossing));
+        }
+    }
+    None
+}
+
+#[test]
+fn a_trip_the_robot_is_pressed_against_is_given_up_after_the_contact_patience() {
+    let map = lab();
+    let snap = snapshot(&map);
+    let from = map.partition_at(0.1, 0.1).expect("free").id;
+    let start = Pose::new(0.1, 0.1, 0.0);
+    let p = params(Strategy::Active, 1);
+    let (patience, timeout) = (p.contact_patience, p.progress_timeout);
+    assert!(patience < timeout);
+    let mut core = Explorer::new(p);
+    let (t, target) = select_a_trip_out(&mut core, &snap, start, from);
+    let (k, failed_crossing) =
+        step_until_given_up(&mut core, &snap, start, t, target).expect("given up");
+    let waited = Duration::from_secs_f64(0.1 * k as f64);
+    assert!(
+        waited > patience && waited < patience + Duration::from_millis(500),
+        "given up after {waited:?}, patience {patience:?}"
+    );
+    // A contact is no evidence that the crossing cannot be made: D is not told.
+    assert!(!failed_crossing);
 }
 
 #[test]

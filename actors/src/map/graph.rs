@@ -2,10 +2,22 @@
 //! arc joins two adjacent free partitions whose shared boundary is wide
 //! enough for the robot (its diameter plus a margin) and whose transition
 //! is not forbidden in D. Derived afresh from P after each update.
+//!
+//! Each arc also carries where the robot crosses its boundary. The paper
+//! crosses at the boundary's middle; but a boundary is often longer than the
+//! gap it stands for (a thin wall with a doorway, modelled as two slabs a
+//! centimetre apart, leaves sliver partitions whose boundaries run along the
+//! wall past the doorway), and its middle can lie against an obstacle of
+//! the map itself. So the crossing is the middle of the longest part of the
+//! boundary that is at least half the minimum passage (a body radius and
+//! half the door margin) from every occupied partition, the boundary's
+//! middle only where no part is that clear.
 
 use std::collections::HashMap;
 
-use super::geom::AxisSegment;
+use cogmap_config::Rect;
+
+use super::geom::{AxisSegment, Orientation, Point};
 use super::partition::{Label, PartitionId, Partitioning};
 
 /// One arc: the two partitions and the boundary the robot crosses.
@@ -17,6 +29,8 @@ pub struct GraphArc {
     pub b: usize,
     /// The shared boundary segment.
     pub boundary: AxisSegment,
+    /// Where on `boundary` the robot crosses (see the module doc).
+    pub crossing: Point,
 }
 
 /// The graph abstracted from P.
@@ -35,6 +49,11 @@ impl TopologicalGraph {
         let nodes: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
         let node_index: HashMap<PartitionId, usize> =
             nodes.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+        let occupied: Vec<Rect> = p
+            .partitions()
+            .filter(|q| q.label == Label::Occupied)
+            .map(|q| q.rect)
+            .collect();
         let mut arcs = Vec::new();
         let mut incident = vec![Vec::new(); nodes.len()];
         for (ka, &a) in nodes.iter().enumerate() {
@@ -52,6 +71,7 @@ impl TopologicalGraph {
                     a: ka,
                     b: kb,
                     boundary,
+                    crossing: crossing_point(&boundary, &occupied, 0.5 * min_passage),
                 });
             }
         }
@@ -120,6 +140,50 @@ impl TopologicalGraph {
     }
 }
 
+/// The middle of the longest part of `boundary` whose points are at least
+/// `clearance` from every rectangle of `occupied`; the boundary's middle if
+/// no part is.
+pub fn crossing_point(boundary: &AxisSegment, occupied: &[Rect], clearance: f64) -> Point {
+    // Each rectangle closer than `clearance` to the boundary's line blocks
+    // an interval of it: its extent along the line, widened by how far the
+    // clearance circle reaches at that distance.
+    let mut blocked: Vec<(f64, f64)> = occupied
+        .iter()
+        .filter_map(|r| {
+            let (lo, hi, near, far) = match boundary.orientation {
+                Orientation::Vertical => (r.y0, r.y1, r.x0, r.x1),
+                Orientation::Horizontal => (r.x0, r.x1, r.y0, r.y1),
+            };
+            let d = (near - boundary.at).max(boundary.at - far).max(0.0);
+            (d < clearance).then(|| {
+                let reach = (clearance * clearance - d * d).sqrt();
+                (lo - reach, hi + reach)
+            })
+        })
+        .filter(|&(lo, hi)| hi > boundary.from && lo < boundary.to)
+        .collect();
+    blocked.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut best: Option<(f64, f64)> = None;
+    let mut open_from = boundary.from;
+    let mut consider = |lo: f64, hi: f64| {
+        if hi > lo && best.is_none_or(|(b0, b1)| hi - lo > b1 - b0) {
+            best = Some((lo, hi));
+        }
+    };
+    for (lo, hi) in blocked {
+        consider(open_from, lo.min(boundary.to));
+        open_from = open_from.max(hi);
+    }
+    consider(open_from, boundary.to);
+    let along = best.map_or(0.5 * (boundary.from + boundary.to), |(lo, hi)| {
+        0.5 * (lo + hi)
+    });
+    match boundary.orientation {
+        Orientation::Vertical => (boundary.at, along),
+        Orientation::Horizontal => (along, boundary.at),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -166,5 +230,45 @@ mod tests {
         assert!(wide.has_arc(top, n));
         p.record_failed_crossing(top, n).unwrap();
         assert!(!TopologicalGraph::build(&p, 0.3).has_arc(top, n));
+    }
+
+    #[test]
+    fn the_crossing_is_the_middle_of_the_boundarys_clear_part() {
+        let vertical = AxisSegment {
+            orientation: Orientation::Vertical,
+            at: 1.0,
+            from: 0.0,
+            to: 1.0,
+        };
+        // Nothing near: the middle, as the paper has it.
+        assert_eq!(crossing_point(&vertical, &[], 0.05), (1.0, 0.5));
+        let far = Rect::from([1.2, 0.0, 1.5, 1.0]);
+        assert_eq!(crossing_point(&vertical, &[far], 0.05), (1.0, 0.5));
+        // A thin wall with a doorway at 0.30-0.45, modelled as two slabs a
+        // centimetre apart: the lower one on the boundary's line up to
+        // 0.30, the upper one 1 cm to the right from 0.45. The boundary's
+        // middle (0.5) lies against the upper slab; the crossing is in the
+        // doorway: above 0.30 + 0.05 and below 0.45 - sqrt(0.05² - 0.01²).
+        let lower = Rect::from([0.98, 0.0, 1.0, 0.30]);
+        let upper = Rect::from([1.01, 0.45, 1.03, 1.0]);
+        let (x, y) = crossing_point(&vertical, &[upper, lower], 0.05);
+        let top = 0.45 - (0.05f64 * 0.05 - 0.01 * 0.01).sqrt();
+        assert_eq!(x, 1.0);
+        assert!((y - 0.5 * (0.35 + top)).abs() < 1e-12, "{y}");
+        // The longest clear part wins; a boundary blocked everywhere is
+        // crossed at its middle.
+        let horizontal = AxisSegment {
+            orientation: Orientation::Horizontal,
+            at: 0.0,
+            from: 0.0,
+            to: 2.0,
+        };
+        let post = Rect::from([0.4, -0.3, 0.5, -0.02]);
+        let (x, y) = crossing_point(&horizontal, &[post], 0.05);
+        assert_eq!(y, 0.0);
+        let reach = (0.05f64 * 0.05 - 0.02 * 0.02).sqrt();
+        assert!((x - 0.5 * (0.5 + reach + 2.0)).abs() < 1e-12, "{x}");
+        let slab = Rect::from([-1.0, 0.01, 3.0, 0.2]);
+        assert_eq!(crossing_point(&horizontal, &[slab], 0.05), (1.0, 0.0));
     }
 }

@@ -1,10 +1,14 @@
 //! The planner (paper §III-E): the shortest path on the topological graph
 //! from the robot's position to a target partition, then the low-level plan
 //! of axis-parallel waypoints (move parallel to the next shared boundary
-//! until in front of its middle, then cross it perpendicularly).
+//! until in front of its crossing point, then cross it perpendicularly).
+//! The paper crosses at a boundary's middle; the crossing point here is the
+//! middle of the part of the boundary clear of the map's obstacles by a
+//! body radius ([`super::graph::crossing_point`]), which is the same point
+//! wherever the whole boundary is clear.
 //!
-//! Path costs run along boundary midpoints: start → middle of each crossed
-//! boundary → centre of the target, each leg measured in Manhattan distance
+//! Path costs run along crossing points: start → each crossing point →
+//! centre of the target, each leg measured in Manhattan distance
 //! because the robot only moves parallel to the axes. Dijkstra runs over
 //! (arc, side) states so that this cost is exact.
 
@@ -22,9 +26,18 @@ pub struct Plan {
     /// The partitions passed through, from the start's to the target.
     pub partitions: Vec<PartitionId>,
     /// The boundaries crossed, one fewer than `partitions`.
-    pub crossings: Vec<AxisSegment>,
-    /// Length along the boundary midpoints to the target's centre, metres (Manhattan).
+    pub crossings: Vec<Crossing>,
+    /// Length along the crossing points to the target's centre, metres (Manhattan).
     pub cost: f64,
+}
+
+/// One boundary a path crosses, and where.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Crossing {
+    /// The shared boundary.
+    pub boundary: AxisSegment,
+    /// The point of `boundary` the robot crosses at.
+    pub at: Point,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -110,7 +123,7 @@ pub fn shortest_path(
             }
             let arc = &arcs[e];
             let state = if arc.a == node { 2 * e + 1 } else { 2 * e };
-            let c = base + manhattan(here, arc.boundary.midpoint());
+            let c = base + manhattan(here, arc.crossing);
             if c < dist[state] {
                 dist[state] = c;
                 prev[state] = from_state;
@@ -137,7 +150,7 @@ pub fn shortest_path(
             break;
         }
         let node = node_of(state);
-        let here = arcs[state / 2].boundary.midpoint();
+        let here = arcs[state / 2].crossing;
         if node == t {
             let total = cost + manhattan(here, goal);
             if best.is_none_or(|(b, _)| total < b) {
@@ -160,7 +173,11 @@ pub fn shortest_path(
     let mut crossings = Vec::new();
     let mut nodes = Vec::new();
     while state != usize::MAX {
-        crossings.push(arcs[state / 2].boundary);
+        let arc = &arcs[state / 2];
+        crossings.push(Crossing {
+            boundary: arc.boundary,
+            at: arc.crossing,
+        });
         nodes.push(graph.nodes()[node_of(state)]);
         state = prev[state];
     }
@@ -176,7 +193,7 @@ pub fn shortest_path(
 
 /// The low-level plan: axis-parallel waypoints from `start` through the
 /// plan's boundaries to the target's centre. Each crossing is two moves:
-/// parallel to the boundary until in front of its middle, then perpendicular
+/// parallel to the boundary until in front of its crossing point, then perpendicular
 /// across it, `clearance` deep into the next partition (at most half its depth).
 pub fn waypoints(
     p: &Partitioning,
@@ -192,12 +209,13 @@ pub fn waypoints(
             *pos = pt;
         }
     };
-    for (k, seg) in plan.crossings.iter().enumerate() {
+    for (k, crossing) in plan.crossings.iter().enumerate() {
+        let seg = &crossing.boundary;
         let next = p
             .get(plan.partitions[k + 1])
             .ok_or(MapError::UnknownPartition(plan.partitions[k + 1]))?
             .rect;
-        let (mx, my) = seg.midpoint();
+        let (mx, my) = crossing.at;
         match seg.orientation {
             Orientation::Vertical => {
                 push((pos.0, my), &mut out, &mut pos);
@@ -234,7 +252,7 @@ pub fn waypoints(
         .rect
         .center();
     // Finish deeper along the last crossing's direction, then sideways.
-    match plan.crossings.last().map(|s| s.orientation) {
+    match plan.crossings.last().map(|c| c.boundary.orientation) {
         Some(Orientation::Horizontal) => {
             push((pos.0, cy), &mut out, &mut pos);
         }
@@ -293,9 +311,9 @@ mod tests {
             prev = w;
         }
         assert_eq!(*wps.last().unwrap(), p.get(target).unwrap().rect.center());
-        // Every boundary is crossed at its middle, perpendicular to it.
-        for seg in &plan.crossings {
-            let m = seg.midpoint();
+        // Every boundary is crossed at its crossing point, perpendicular to it.
+        for crossing in &plan.crossings {
+            let (seg, m) = (&crossing.boundary, crossing.at);
             let crossed_at_middle = wps.windows(2).any(|w| match seg.orientation {
                 Orientation::Vertical => {
                     w[0].1 == m.1 && w[1].1 == m.1 && (w[0].0 - seg.at) * (w[1].0 - seg.at) <= 0.0
@@ -332,16 +350,21 @@ mod tests {
         let g = TopologicalGraph::build(&p, 0.1);
         let plan = shortest_path(&p, &g, (0.5, 1.8), b).unwrap();
         assert_eq!(plan.partitions, vec![a, b]);
-        let seg = plan.crossings[0];
+        let seg = plan.crossings[0].boundary;
         assert_eq!(
             (seg.orientation, seg.at, seg.from, seg.to),
             (Orientation::Vertical, 1.0, 0.0, 0.8)
         );
         let wps = waypoints(&p, (0.5, 1.8), &plan, 0.1).unwrap();
-        // Down to the middle of the boundary (y = 0.4), across to x = 1.1,
-        // then to the centre (2, 0.4) of the target.
-        assert_eq!(wps, vec![(0.5, 0.4), (1.1, 0.4), (2.0, 0.4)]);
-        assert!((plan.cost - (0.5 + 1.4 + 1.0)).abs() < 1e-12);
+        // The obstacle's corner (1, 0.8) blocks the boundary's top 0.05
+        // (half the minimum passage), so the crossing is the middle of
+        // [0, 0.75]: down to y = 0.375, across to x = 1.1, on to the
+        // target's centre (2, 0.4).
+        assert_eq!(
+            wps,
+            vec![(0.5, 0.375), (1.1, 0.375), (2.0, 0.375), (2.0, 0.4)]
+        );
+        assert!((plan.cost - (0.5 + 1.425 + 1.025)).abs() < 1e-12);
     }
 
     #[test]
