@@ -86,12 +86,12 @@ impl ContactSense {
             .iter()
             .filter(|s| s.kind != SensorKind::Bump)
             .map(|s| match s.kind {
-                SensorKind::Sonar => (params.sonar_contact_distance > 0.0).then_some(
-                    ResponseScale::SonarMetres {
+                SensorKind::Sonar => {
+                    (params.sonar_contact_distance > 0.0).then_some(ResponseScale::SonarMetres {
                         react: params.sonar_react_distance,
                         contact: params.sonar_contact_distance,
-                    },
-                ),
+                    })
+                }
                 _ => Some(ir_scale(&model.ir, params)),
             })
             .collect();

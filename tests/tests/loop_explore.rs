@@ -286,9 +286,12 @@ fn step_until_given_up(
     for k in 1..400 {
         core.note_touching(true);
         let out = core.step(at(t + 0.1 * k as f64), start, snap);
-        failed_crossing |= out
-            .iter()
-            .any(|o| matches!(o, ExploreOutput::Feedback(MapFeedback::FailedCrossing { .. })));
+        failed_crossing |= out.iter().any(|o| {
+            matches!(
+                o,
+                ExploreOutput::Feedback(MapFeedback::FailedCrossing { .. })
+            )
+        });
         if let Some(next) = out.iter().find_map(|o| match o {
             ExploreOutput::Selected(sel) => Some(sel.target),
             _ => None,
