@@ -79,8 +79,8 @@ pub const BOUNDARY_FOLLOW: &str = "boundary-follow";
 pub const ACTORS: &[&str] = &[SENSOR_POLL, MOTION, MAP_UPDATE, EXPLORE, BOUNDARY_FOLLOW];
 
 /// How many of motion's escapes (`motion.escape_duration_s` each) explore
-/// lets a robot pressed against something make before it gives the
-/// crossing up ([`ExploreParams::contact_patience`]).
+/// lets a robot pressed against something make before it gives the trip
+/// up ([`ExploreParams::contact_patience`]).
 const CONTACT_ESCAPES: f64 = 5.0;
 
 /// A modelling episode without an outcome this long after boundary-follow's
@@ -734,7 +734,7 @@ async fn supervise_in(
                     body_radius,
                     seed ^ u64::from(ctx.generation).wrapping_mul(0x9E37_79B9_7F4A_7C15),
                 );
-                // A few of motion's escapes: pressed against something that long, the crossing failed.
+                // A few of motion's escapes: pressed against something that long, the trip is given up.
                 params.contact_patience = contact_patience;
                 let contact = contact.clone();
                 Box::pin(async move {
