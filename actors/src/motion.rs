@@ -85,14 +85,10 @@ impl ContactSense {
             .sensors
             .iter()
             .filter(|s| s.kind != SensorKind::Bump)
-            .map(|s| match s.kind {
-                SensorKind::Sonar => {
-                    (params.sonar_contact_distance > 0.0).then_some(ResponseScale::SonarMetres {
-                        react: params.sonar_react_distance,
-                        contact: params.sonar_contact_distance,
-                    })
-                }
-                _ => Some(ir_scale(&model.ir, params)),
+            .map(|s| {
+                let sonar_blind =
+                    s.kind == SensorKind::Sonar && params.sonar_contact_distance <= 0.0;
+                (!sonar_blind).then(|| sensor_scale(s.kind, model, params))
             })
             .collect();
         ContactSense {
@@ -109,6 +105,19 @@ impl ContactSense {
                 .iter()
                 .zip(&self.scales)
                 .any(|(&r, scale)| scale.is_some_and(|s| s.activation(r) >= self.level))
+    }
+}
+
+/// The activation scale of one (non-bump) sensor of `model`: sonar metres
+/// or IR counts, as `params` sets them (the controller and
+/// [`ContactSense`] read readings the same way).
+fn sensor_scale(kind: SensorKind, model: &RobotModel, params: &MotionSection) -> ResponseScale {
+    match kind {
+        SensorKind::Sonar => ResponseScale::SonarMetres {
+            react: params.sonar_react_distance,
+            contact: params.sonar_contact_distance,
+        },
+        _ => ir_scale(&model.ir, params),
     }
 }
 
@@ -415,13 +424,7 @@ impl ReactiveController {
             .iter()
             .filter(|s| s.kind != SensorKind::Bump)
             .map(|s| {
-                let scale = match s.kind {
-                    SensorKind::Sonar => ResponseScale::SonarMetres {
-                        react: params.sonar_react_distance,
-                        contact: params.sonar_contact_distance,
-                    },
-                    _ => ir_scale(&model.ir, params),
-                };
+                let scale = sensor_scale(s.kind, model, params);
                 let facing = s.heading_deg.to_radians();
                 let (mut sy, mut sx) = facing.sin_cos();
                 let r = s.x.hypot(s.y);

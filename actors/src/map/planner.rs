@@ -3,9 +3,9 @@
 //! of axis-parallel waypoints (move parallel to the next shared boundary
 //! until in front of its crossing point, then cross it perpendicularly).
 //! The paper crosses at a boundary's middle; the crossing point here is the
-//! middle of the part of the boundary clear of the map's obstacles by a
-//! body radius ([`super::graph::crossing_point`]), which is the same point
-//! wherever the whole boundary is clear.
+//! middle of the part of the boundary clear of the map's obstacles by half
+//! the minimum passage, about a body radius ([`super::graph::crossing_point`]),
+//! which is the same point wherever the whole boundary is clear.
 //!
 //! Path costs run along crossing points: start → each crossing point →
 //! centre of the target, each leg measured in Manhattan distance
@@ -314,7 +314,7 @@ mod tests {
         // Every boundary is crossed at its crossing point, perpendicular to it.
         for crossing in &plan.crossings {
             let (seg, m) = (&crossing.boundary, crossing.at);
-            let crossed_at_middle = wps.windows(2).any(|w| match seg.orientation {
+            let crossed_there = wps.windows(2).any(|w| match seg.orientation {
                 Orientation::Vertical => {
                     w[0].1 == m.1 && w[1].1 == m.1 && (w[0].0 - seg.at) * (w[1].0 - seg.at) <= 0.0
                 }
@@ -323,8 +323,8 @@ mod tests {
                 }
             });
             assert!(
-                crossed_at_middle || wps.first().is_some_and(|w| *w == m),
-                "{seg:?} not crossed at its middle"
+                crossed_there || wps.first().is_some_and(|w| *w == m),
+                "{seg:?} not crossed at {m:?}"
             );
         }
     }
