@@ -195,12 +195,22 @@ pub fn shortest_path(
 /// plan's boundaries to the target's centre. Each crossing is two moves:
 /// parallel to the boundary until in front of its crossing point, then perpendicular
 /// across it, `clearance` deep into the next partition (at most half its depth).
+///
+/// The paper makes the parallel move where the robot is. Where that line
+/// passes within `clearance` of an obstacle (a table's corner beside the
+/// partition's side), the robot first steps towards the boundary, to the
+/// line of the same Manhattan length that keeps farthest from the map's
+/// obstacles ([`approach_line`]): the reactive module otherwise holds the
+/// robot off the corner until the trip times out and the crossing goes
+/// into D (lab seed 2: a shelf's corner 2.4 cm from the turn cut the
+/// room's right half off for the rest of the hour).
 pub fn waypoints(
     p: &Partitioning,
     start: Point,
     plan: &Plan,
     clearance: f64,
 ) -> Result<Vec<Point>, MapError> {
+    let obstacles = Obstacles::of(p);
     let mut out: Vec<Point> = Vec::new();
     let mut pos = start;
     let push = |pt: Point, out: &mut Vec<Point>, pos: &mut Point| {
@@ -218,7 +228,9 @@ pub fn waypoints(
         let (mx, my) = crossing.at;
         match seg.orientation {
             Orientation::Vertical => {
-                push((pos.0, my), &mut out, &mut pos);
+                let x = approach_line(&obstacles, pos, seg, crossing.at, clearance);
+                push((x, pos.1), &mut out, &mut pos);
+                push((x, my), &mut out, &mut pos);
                 let into_right = next.x0 == seg.at;
                 let depth = clearance.min(0.5 * next.width());
                 let x = if into_right {
@@ -229,7 +241,9 @@ pub fn waypoints(
                 push((x, my), &mut out, &mut pos);
             }
             Orientation::Horizontal => {
-                push((mx, pos.1), &mut out, &mut pos);
+                let y = approach_line(&obstacles, pos, seg, crossing.at, clearance);
+                push((pos.0, y), &mut out, &mut pos);
+                push((mx, y), &mut out, &mut pos);
                 let into_top = next.y0 == seg.at;
                 let depth = clearance.min(0.5 * next.height());
                 let y = if into_top {
@@ -262,6 +276,89 @@ pub fn waypoints(
     }
     push((cx, cy), &mut out, &mut pos);
     Ok(out)
+}
+
+/// Lines parallel to a boundary the approach may take, between the
+/// robot's and the boundary's (the paper's line is the first).
+const APPROACH_CANDIDATES: usize = 16;
+
+/// What the approach to a crossing keeps clear of: the occupied
+/// partitions and, once the walls are modelled, the universe's edges.
+struct Obstacles {
+    occupied: Vec<cogmap_config::Rect>,
+    walls: Option<cogmap_config::Rect>,
+}
+
+impl Obstacles {
+    fn of(p: &Partitioning) -> Obstacles {
+        Obstacles {
+            occupied: p
+                .partitions()
+                .filter(|q| q.label == Label::Occupied)
+                .map(|q| q.rect)
+                .collect(),
+            walls: p.universe().filter(|_| p.is_enclosed()),
+        }
+    }
+
+    /// The distance from the axis-parallel segment a–b to the nearest obstacle.
+    fn clearance_of(&self, a: Point, b: Point) -> f64 {
+        let (x0, x1) = (a.0.min(b.0), a.0.max(b.0));
+        let (y0, y1) = (a.1.min(b.1), a.1.max(b.1));
+        let to_walls = self.walls.map_or(f64::INFINITY, |u| {
+            (x0 - u.x0).min(u.x1 - x1).min(y0 - u.y0).min(u.y1 - y1)
+        });
+        self.occupied
+            .iter()
+            .map(|r| {
+                let gx = (r.x0 - x1).max(x0 - r.x1).max(0.0);
+                let gy = (r.y0 - y1).max(y0 - r.y1).max(0.0);
+                gx.hypot(gy)
+            })
+            .fold(to_walls, f64::min)
+    }
+}
+
+/// The coordinate across `seg` of the line the robot moves parallel to
+/// `seg` on before it turns to cross at `at`: of the lines between the
+/// robot's (`pos`) and the boundary's, which all give the same Manhattan
+/// length, the first (from the robot's) whose three legs (the step towards
+/// the boundary, the parallel move, the approach to `at`) keep `want` from
+/// every obstacle, else the one that keeps farthest. The step's first
+/// `want` is not counted: it starts where the robot already is.
+fn approach_line(obstacles: &Obstacles, pos: Point, seg: &AxisSegment, at: Point, want: f64) -> f64 {
+    // In the boundary's frame: u across it, v along it.
+    let (u0, v0, v_at) = match seg.orientation {
+        Orientation::Vertical => (pos.0, pos.1, at.1),
+        Orientation::Horizontal => (pos.1, pos.0, at.0),
+    };
+    let point = |u: f64, v: f64| match seg.orientation {
+        Orientation::Vertical => (u, v),
+        Orientation::Horizontal => (v, u),
+    };
+    let score = |u: f64| {
+        let step_from = u0 + (u - u0).clamp(-want, want);
+        let step = if u == u0 {
+            f64::INFINITY
+        } else {
+            obstacles.clearance_of(point(step_from, v0), point(u, v0))
+        };
+        let parallel = obstacles.clearance_of(point(u, v0), point(u, v_at));
+        let approach = obstacles.clearance_of(point(u, v_at), point(seg.at, v_at));
+        step.min(parallel).min(approach)
+    };
+    let mut best = (u0, score(u0));
+    for k in 1..=APPROACH_CANDIDATES {
+        if best.1 >= want {
+            break;
+        }
+        let u = u0 + (seg.at - u0) * k as f64 / APPROACH_CANDIDATES as f64;
+        let s = score(u);
+        if s > best.1 {
+            best = (u, s);
+        }
+    }
+    best.0
 }
 
 #[cfg(test)]
@@ -365,6 +462,83 @@ mod tests {
             vec![(0.5, 0.375), (1.1, 0.375), (2.0, 0.375), (2.0, 0.4)]
         );
         assert!((plan.cost - (0.5 + 1.425 + 1.025)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_approach_steps_off_an_obstacle_the_papers_line_would_graze() {
+        // A vertical boundary at x = 1 crossed at (1, 0.5), the robot at
+        // (0.2, 0.1), a shelf [0, 0.25] × [0.55, 1] whose corner lies 5 cm
+        // from the paper's turn at (0.2, 0.5).
+        let seg = AxisSegment {
+            orientation: Orientation::Vertical,
+            at: 1.0,
+            from: 0.0,
+            to: 1.0,
+        };
+        let shelf = Obstacles {
+            occupied: vec![Rect::from([0.0, 0.55, 0.25, 1.0])],
+            walls: Some(Rect::from([0.0, 0.0, 2.0, 1.0])),
+        };
+        let u = approach_line(&shelf, (0.2, 0.1), &seg, (1.0, 0.5), 0.1);
+        // Lines every 5 cm towards the boundary: 0.25 and 0.30 still pass
+        // within 0.1 of the corner; 0.35 is the first that keeps it.
+        assert!((u - 0.35).abs() < 1e-12, "{u}");
+        assert!(shelf.clearance_of((u, 0.1), (u, 0.5)) >= 0.1 - 1e-12);
+        // Nothing near the paper's line: it is kept.
+        let clear = Obstacles {
+            occupied: vec![Rect::from([0.0, 0.9, 0.25, 1.0])],
+            walls: Some(Rect::from([0.0, 0.0, 2.0, 1.0])),
+        };
+        assert_eq!(approach_line(&clear, (0.2, 0.1), &seg, (1.0, 0.5), 0.1), 0.2);
+        // Nowhere keeps `want` (a shelf along the whole approach, 5 cm
+        // above the crossing): the paper's line, as good as any.
+        let tight = Obstacles {
+            occupied: vec![Rect::from([0.0, 0.55, 2.0, 1.0])],
+            walls: Some(Rect::from([0.0, 0.0, 2.0, 1.0])),
+        };
+        let u = approach_line(&tight, (0.2, 0.1), &seg, (1.0, 0.5), 0.1);
+        assert!((u - 0.2).abs() < 1e-12, "every line is 5 cm off the shelf: {u}");
+    }
+
+    #[test]
+    fn waypoints_keep_off_a_corner_beside_the_turn() {
+        // The room [0, 2] × [0, 1], a shelf [0, 0.3] × [0.55, 1] in its
+        // top-left corner, a wall [1, 1.2] × [0, 0.6] up from the floor.
+        // The robot, 3 cm right of the shelf's side, goes over the wall:
+        // the paper's route would run up that side at 3 cm.
+        let mut p = Partitioning::new(PartitionParams::default());
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 2.0, 1.0])),
+            BoundaryKind::Enclosure,
+        )
+        .unwrap();
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.55, 0.3, 1.0])),
+            BoundaryKind::Obstacle,
+        )
+        .unwrap();
+        p.insert_obstacle(
+            &RectilinearPolygon::from_rect(&Rect::from([1.0, 0.0, 1.2, 0.6])),
+            BoundaryKind::Obstacle,
+        )
+        .unwrap();
+        let g = TopologicalGraph::build(&p, 0.1);
+        let start = (0.33, 0.1);
+        let target = p.partition_at(1.6, 0.2).unwrap().id;
+        let plan = shortest_path(&p, &g, start, target).unwrap();
+        let wps = waypoints(&p, start, &plan, 0.1).unwrap();
+        let obstacles = Obstacles::of(&p);
+        let mut prev = start;
+        for &w in &wps {
+            assert!(w.0 == prev.0 || w.1 == prev.1, "{prev:?} → {w:?}");
+            // Every leg but the crossings' own keeps 0.1 off the map's
+            // obstacles (the crossing points here are all that clear).
+            assert!(
+                obstacles.clearance_of(prev, w) >= 0.1 - 1e-12,
+                "{prev:?} → {w:?} passes within 0.1 of an obstacle: {wps:?}"
+            );
+            prev = w;
+        }
     }
 
     #[test]
