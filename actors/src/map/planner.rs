@@ -326,7 +326,13 @@ impl Obstacles {
 /// the boundary, the parallel move, the approach to `at`) keep `want` from
 /// every obstacle, else the one that keeps farthest. The step's first
 /// `want` is not counted: it starts where the robot already is.
-fn approach_line(obstacles: &Obstacles, pos: Point, seg: &AxisSegment, at: Point, want: f64) -> f64 {
+fn approach_line(
+    obstacles: &Obstacles,
+    pos: Point,
+    seg: &AxisSegment,
+    at: Point,
+    want: f64,
+) -> f64 {
     // In the boundary's frame: u across it, v along it.
     let (u0, v0, v_at) = match seg.orientation {
         Orientation::Vertical => (pos.0, pos.1, at.1),
@@ -489,7 +495,10 @@ mod tests {
             occupied: vec![Rect::from([0.0, 0.9, 0.25, 1.0])],
             walls: Some(Rect::from([0.0, 0.0, 2.0, 1.0])),
         };
-        assert_eq!(approach_line(&clear, (0.2, 0.1), &seg, (1.0, 0.5), 0.1), 0.2);
+        assert_eq!(
+            approach_line(&clear, (0.2, 0.1), &seg, (1.0, 0.5), 0.1),
+            0.2
+        );
         // Nowhere keeps `want` (a shelf along the whole approach, 5 cm
         // above the crossing): the paper's line, as good as any.
         let tight = Obstacles {
@@ -497,7 +506,10 @@ mod tests {
             walls: Some(Rect::from([0.0, 0.0, 2.0, 1.0])),
         };
         let u = approach_line(&tight, (0.2, 0.1), &seg, (1.0, 0.5), 0.1);
-        assert!((u - 0.2).abs() < 1e-12, "every line is 5 cm off the shelf: {u}");
+        assert!(
+            (u - 0.2).abs() < 1e-12,
+            "every line is 5 cm off the shelf: {u}"
+        );
     }
 
     #[test]
