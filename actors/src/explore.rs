@@ -14,7 +14,8 @@
 //!   of the latest snapshot and the decay is sent back as
 //!   [`MapFeedback::TargetSelected`], a covered target as
 //!   [`MapFeedback::TargetCovered`] (one visit); a crossing that makes no progress
-//!   within a timeout is sent as [`MapFeedback::FailedCrossing`] (into D).
+//!   within a timeout is sent as [`MapFeedback::FailedCrossing`] (map-update
+//!   puts it into D, or raises an incoherency where the robot saw what held it).
 //! - Two guards keep the counters meaningful: selections are at least
 //!   `min_selection_interval` apart (each one decays every counter), and a
 //!   target the robot never got into (a sliver, a failed crossing) is not

@@ -229,6 +229,23 @@ impl IncoherencyDetector {
         self.obstacle_points_above(frame, self.params.ir_near_counts)
     }
 
+    /// The obstacle points this frame's readings show out to where the
+    /// reactive module reacts (IR above [`IncoherencyParams::ir_seen_counts`]):
+    /// what a robot held off something by avoidance sees of it.
+    pub fn obstacle_points_seen(&self, frame: &SensorFrame) -> Vec<Point> {
+        self.obstacle_points_above(frame, self.params.ir_seen_counts)
+    }
+
+    /// How near a known obstacle a point counts as that obstacle.
+    pub fn margin(&self) -> f64 {
+        self.params.margin
+    }
+
+    /// How long after it is seen an obstacle point still says what blocks the robot.
+    pub fn cooldown(&self) -> Duration {
+        self.params.cooldown
+    }
+
     /// [`Self::obstacle_points`] with IR readings above `ir_counts`.
     fn obstacle_points_above(&self, frame: &SensorFrame, ir_counts: f64) -> Vec<Point> {
         let pose = frame.odometry;
@@ -395,7 +412,18 @@ pub struct MapUpdater {
     /// metres, to add to the belief), for the shell to apply once (see
     /// [`MapUpdater::take_pose_shift`]).
     pose_shift: Option<(f64, f64)>,
+    /// The obstacle points of the latest frame that showed any (out to the
+    /// reactive module's reach, see
+    /// [`IncoherencyDetector::obstacle_points_seen`]) and its time: what
+    /// blocks the robot when explore reports a failed crossing.
+    seen: Option<(Duration, Vec<Point>)>,
+    /// Boundaries whose failed crossing raised an incoherency instead of
+    /// going into D, newest last: a second failure there goes into D.
+    blocked_once: Vec<crate::map::AxisSegment>,
 }
+
+/// Boundaries kept in [`MapUpdater`]'s `blocked_once`; the oldest go first.
+const BLOCKED_ONCE_KEPT: usize = 64;
 
 /// Lines of refused re-traces kept as explained: a few laps of a room's
 /// walls; the oldest go first.
@@ -437,6 +465,8 @@ impl MapUpdater {
             applied: None,
             retraced: Vec::new(),
             pose_shift: None,
+            seen: None,
+            blocked_once: Vec::new(),
             explained: lines.clone(),
             lines,
         }
@@ -749,6 +779,10 @@ impl MapUpdater {
             }
         }
         self.current = here;
+        let seen = self.detector.obstacle_points_seen(frame);
+        if !seen.is_empty() {
+            self.seen = Some((frame.t, seen));
+        }
         if detect {
             effect.incoherency = self.detector.on_frame(&self.map, &self.explained, frame);
             if let Some(inc) = effect.incoherency {
@@ -762,8 +796,20 @@ impl MapUpdater {
         effect
     }
 
-    /// Applies explore's feedback.
-    pub fn on_feedback(&mut self, feedback: MapFeedback) -> Result<(), MapError> {
+    /// Applies explore's feedback. A failed crossing where the robot saw
+    /// what held it (see [`Self::blocking_point`]) is an incoherency: what
+    /// blocks a passage the map holds free is an obstacle to model, and
+    /// once it is modelled the map explains the block. Such a crossing goes
+    /// into D only if it fails again there (the obstacle could not be
+    /// modelled, or was not the blocker), as does one where nothing was
+    /// seen, or when no episode can be started (`can_model` false: not
+    /// exploring, or no boundary-follow runs). The incoherency is returned
+    /// for the shell to report.
+    pub fn on_feedback(
+        &mut self,
+        feedback: MapFeedback,
+        can_model: bool,
+    ) -> Result<Option<Incoherency>, MapError> {
         match feedback {
             MapFeedback::TargetSelected { lambda } => {
                 self.map.decay_visits(lambda);
@@ -774,11 +820,88 @@ impl MapUpdater {
                 self.revision += 1;
             }
             MapFeedback::FailedCrossing { from, to } => {
-                self.map.record_failed_crossing(from, to)?;
-                self.changed();
+                let boundary = self.boundary_between(from, to)?;
+                let near = self.detector.margin();
+                let failed_before = self.blocked_once.iter().any(|b| {
+                    b.orientation == boundary.orientation
+                        && (b.at - boundary.at).abs() <= near
+                        && b.from < boundary.to + near
+                        && boundary.from < b.to + near
+                });
+                let blocking = (can_model && !failed_before)
+                    .then(|| self.blocking_point(&boundary))
+                    .flatten();
+                match blocking {
+                    Some(inc) => {
+                        let excess =
+                            (self.blocked_once.len() + 1).saturating_sub(BLOCKED_ONCE_KEPT);
+                        self.blocked_once.drain(..excess);
+                        self.blocked_once.push(boundary);
+                        self.incoherency = Some(inc.at);
+                        return Ok(Some(inc));
+                    }
+                    None => {
+                        self.map.record_failed_crossing(from, to)?;
+                        self.changed();
+                    }
+                }
             }
         }
-        Ok(())
+        Ok(None)
+    }
+
+    fn boundary_between(
+        &self,
+        from: PartitionId,
+        to: PartitionId,
+    ) -> Result<crate::map::AxisSegment, MapError> {
+        let rect = |id| {
+            self.map
+                .get(id)
+                .map(|q| q.rect)
+                .ok_or(MapError::UnknownPartition(id))
+        };
+        crate::map::geom::shared_boundary(&rect(from)?, &rect(to)?).ok_or(MapError::State(format!(
+            "{from} and {to} share no boundary"
+        )))
+    }
+
+    /// What held the robot at `boundary`: of the
+    /// obstacle points it saw last (within the detector's cooldown of the
+    /// latest frame), the one nearest that boundary that lies in a free
+    /// partition more than a body radius (half the detector's margin) from
+    /// every occupied one. The detector's margin of two body radii is for
+    /// odometry error along a wall; here the robot could not pass, and an
+    /// unmodelled wall end a few centimetres beyond a modelled one (a
+    /// doorway modelled wider than it is) otherwise never raised an
+    /// incoherency: `generated:khepera:5` seed 8 had four rooms cut off by
+    /// such crossings, in D for ever, U_m 2.0 at 3,600 s.
+    pub fn blocking_point(&self, boundary: &crate::map::AxisSegment) -> Option<Incoherency> {
+        let (t, points) = self.seen.as_ref()?;
+        let latest = self.applied.map_or(*t, |a| a.t);
+        if latest.saturating_sub(*t) > self.detector.cooldown() {
+            return None;
+        }
+        let clear_of_known = self.detector.margin() / 2.0;
+        points
+            .iter()
+            .filter_map(|&pt| {
+                let p = self
+                    .map
+                    .partition_at(pt.0, pt.1)
+                    .filter(|q| q.label == Label::Free)?;
+                let unexplained = self
+                    .map
+                    .partitions()
+                    .filter(|q| q.label == Label::Occupied)
+                    .all(|q| q.rect.distance_to(pt.0, pt.1) > clear_of_known);
+                unexplained.then_some((boundary.distance_to(pt), pt, p.id))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, at, partition)| Incoherency {
+                at,
+                partition: Some(partition),
+            })
     }
 
     /// The latest map, cheap to share.
@@ -1092,13 +1215,22 @@ pub async fn run(
             }
             fb = feedback.recv(), if feedback_open => {
                 let Some(fb) = fb else { feedback_open = false; continue };
-                match core.on_feedback(fb) {
-                    Ok(()) => {
-                        if let MapFeedback::FailedCrossing { from, to } = fb {
+                let can_model = params.report_incoherency && mode.current() == Mode::Exploring;
+                match core.on_feedback(fb, can_model) {
+                    Ok(blocking) => {
+                        if let (MapFeedback::FailedCrossing { from, to }, None) = (fb, blocking) {
                             tracing::info!(%from, %to, "failed crossing recorded in D");
                         }
                         store.save(&core.state())?;
                         publish(&core, revision_base);
+                        if let Some(inc) = blocking {
+                            tracing::info!(
+                                at_mm = %format!("({:.0}, {:.0})", inc.at.0 * 1000.0, inc.at.1 * 1000.0),
+                                partition = %inc.partition.map_or_else(|| "none".to_string(), |p| p.to_string()),
+                                "incoherency: an obstacle blocks a crossing the map holds free"
+                            );
+                            let _ = causes.send(EpisodePolicy::cause_of(&inc)).await;
+                        }
                     }
                     Err(e) => tracing::debug!(error = %e, ?fb, "stale feedback ignored"),
                 }

@@ -594,7 +594,8 @@ pub enum MapFeedback {
         /// The target partition.
         target: crate::map::PartitionId,
     },
-    /// The robot could not cross from `from` into `to`: (from, to, false) goes into D.
+    /// The robot could not cross from `from` into `to`: (from, to, false) goes
+    /// into D, unless the robot saw what held it (then an incoherency there).
     FailedCrossing {
         /// The partition the robot was in.
         from: crate::map::PartitionId,

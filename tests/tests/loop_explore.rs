@@ -382,7 +382,9 @@ fn closed_loop(strategy: Strategy, selections: usize, seed: u64) -> (Vec<[f64; 2
             match o {
                 ExploreOutput::Goal(MotionGoal::Waypoints(w)) => route = w,
                 ExploreOutput::Goal(g) => panic!("unexpected goal {g:?}"),
-                ExploreOutput::Feedback(fb) => map.on_feedback(fb).expect("applies"),
+                ExploreOutput::Feedback(fb) => {
+                    map.on_feedback(fb, false).expect("applies");
+                }
                 ExploreOutput::Selected(_) => {}
             }
         }
@@ -627,7 +629,7 @@ fn covering_the_target_is_reported_as_a_visit() {
         MapUpdater::resume(&MapState::capture(&map, &[]), MIN_PASSAGE, detector).expect("resumes");
     let before = updater.map().get(here).expect("exists").visits;
     updater
-        .on_feedback(MapFeedback::TargetCovered { target: here })
+        .on_feedback(MapFeedback::TargetCovered { target: here }, true)
         .expect("a known partition");
     assert_eq!(
         updater.map().get(here).expect("exists").visits,

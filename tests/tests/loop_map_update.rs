@@ -168,7 +168,7 @@ fn a_visit_is_counted_on_entering_a_partition_not_while_staying() {
     assert_eq!(e.visited, Some(right));
     assert_eq!(visits(&u, right), v_right + 1.0);
     // Decay from explore's selection.
-    u.on_feedback(MapFeedback::TargetSelected { lambda: 0.5 })
+    u.on_feedback(MapFeedback::TargetSelected { lambda: 0.5 }, true)
         .expect("applies");
     assert_eq!(visits(&u, right), 0.5 * (v_right + 1.0));
 }
@@ -183,8 +183,11 @@ fn a_failed_crossing_goes_into_d_and_drops_the_arc() {
     let s = u.snapshot();
     let arc = s.graph.arcs()[0];
     let (a, b) = (s.graph.nodes()[arc.a], s.graph.nodes()[arc.b]);
-    u.on_feedback(MapFeedback::FailedCrossing { from: a, to: b })
+    // Nothing seen: no episode could model what held the robot.
+    let blocking = u
+        .on_feedback(MapFeedback::FailedCrossing { from: a, to: b }, true)
         .expect("adjacent");
+    assert_eq!(blocking, None);
     assert!(u.map().negative().contains(a, b));
     let after = u.snapshot();
     assert!(!after.graph.has_arc(a, b), "a forbidden crossing is no arc");
@@ -192,8 +195,59 @@ fn a_failed_crossing_goes_into_d_and_drops_the_arc() {
     // A stale id is an error, not a panic.
     let gone = cogmap_actors::map::PartitionId(9_999);
     assert!(u
-        .on_feedback(MapFeedback::FailedCrossing { from: a, to: gone })
+        .on_feedback(MapFeedback::FailedCrossing { from: a, to: gone }, true)
         .is_err());
+}
+
+#[test]
+fn a_crossing_blocked_by_what_the_robot_sees_is_an_incoherency_then_d_if_it_fails_again() {
+    let mut u = updater();
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    u.on_modelled(&modelled(TABLE)).expect("inserts");
+    // The free partitions left of and right of x = 0.40 below the table:
+    // the robot, at (0.30, 0.1) facing +x, sees something 2 cm ahead of
+    // its front sensors, 10 cm from the table (the map holds it free).
+    let a = u.map().partition_at(0.30, 0.1).expect("free").id;
+    let b = u.map().partition_at(0.45, 0.1).expect("free").id;
+    assert_ne!(a, b);
+    let near = khepera().ir.response_at(0.02);
+    u.on_frame(&frame(10.0, Pose::new(0.30, 0.1, 0.0), front(near)), false);
+    let inc = u
+        .on_feedback(MapFeedback::FailedCrossing { from: a, to: b }, true)
+        .expect("adjacent")
+        .expect("what held the robot is an incoherency");
+    assert!(
+        (inc.at.0 - 0.35).abs() < 0.02 && (inc.at.1 - 0.1).abs() < 0.03,
+        "{inc:?}"
+    );
+    assert!(
+        !u.map().negative().contains(a, b),
+        "not in D: the episode models it"
+    );
+    assert_eq!(
+        u.snapshot().incoherency,
+        Some(inc.at),
+        "boundary-follow reads it there"
+    );
+    // The same boundary fails again: now it goes into D.
+    u.on_frame(&frame(40.0, Pose::new(0.30, 0.1, 0.0), front(near)), false);
+    let again = u
+        .on_feedback(MapFeedback::FailedCrossing { from: a, to: b }, true)
+        .expect("adjacent");
+    assert_eq!(again, None);
+    assert!(u.map().negative().contains(a, b));
+    // No episode possible (not exploring): D at once.
+    let mut u = updater();
+    u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
+    u.on_modelled(&modelled(ROOM)).expect("inserts");
+    u.on_modelled(&modelled(TABLE)).expect("inserts");
+    u.on_frame(&frame(10.0, Pose::new(0.30, 0.1, 0.0), front(near)), false);
+    let none = u
+        .on_feedback(MapFeedback::FailedCrossing { from: a, to: b }, false)
+        .expect("adjacent");
+    assert_eq!(none, None);
+    assert!(u.map().negative().contains(a, b));
 }
 
 #[test]

@@ -72,6 +72,16 @@ impl AxisSegment {
         }
     }
 
+    /// The distance from `pt` to the segment.
+    pub fn distance_to(&self, pt: Point) -> f64 {
+        let (along, across) = match self.orientation {
+            Orientation::Horizontal => (pt.0, pt.1),
+            Orientation::Vertical => (pt.1, pt.0),
+        };
+        let beyond = (self.from - along).max(along - self.to).max(0.0);
+        beyond.hypot(across - self.at)
+    }
+
     /// The common part of two collinear segments, if it has positive length.
     pub fn overlap(&self, other: &AxisSegment) -> Option<AxisSegment> {
         if self.orientation != other.orientation || self.at != other.at {
