@@ -869,12 +869,15 @@ impl MapUpdater {
     /// What held the robot at `boundary`: of the
     /// obstacle points it saw last (within the detector's cooldown of the
     /// latest frame), the one nearest that boundary that lies in a free
-    /// partition more than a body radius (half the detector's margin) from
-    /// every occupied one. The detector's margin of two body radii is for
-    /// odometry error along a wall; here the robot could not pass, and an
-    /// unmodelled wall end a few centimetres beyond a modelled one (a
-    /// doorway modelled wider than it is) otherwise never raised an
-    /// incoherency: `generated:khepera:5` seed 8 had four rooms cut off by
+    /// partition farther than the detector's margin (two body radii: the
+    /// odometry error a known obstacle is seen with) from every occupied
+    /// one. Unlike the detector it reads as far as the reactive module
+    /// reacts (avoidance holds a blocked robot beyond the detector's "near")
+    /// and takes no line as explaining a point (an inserted outline's lines
+    /// are its occupied partitions' sides; a refused re-trace's lie where
+    /// the map has nothing). An unmodelled wall end
+    /// beyond a modelled one (a doorway modelled wider than it is)
+    /// otherwise never raised an incoherency: `generated:khepera:5` seed 8 had four rooms cut off by
     /// such crossings, in D for ever, U_m 2.0 at 3,600 s.
     pub fn blocking_point(&self, boundary: &crate::map::AxisSegment) -> Option<Incoherency> {
         let (t, points) = self.seen.as_ref()?;
@@ -882,7 +885,7 @@ impl MapUpdater {
         if latest.saturating_sub(*t) > self.detector.cooldown() {
             return None;
         }
-        let clear_of_known = self.detector.margin() / 2.0;
+        let clear_of_known = self.detector.margin();
         points
             .iter()
             .filter_map(|&pt| {
