@@ -871,7 +871,7 @@ impl MapUpdater {
     /// latest frame), the one nearest that boundary that lies in a free
     /// partition farther than the detector's margin (two body radii: the
     /// odometry error a known obstacle is seen with) from every occupied
-    /// one. Unlike the detector it reads as far as the reactive module
+    /// one and from the modelled walls. Unlike the detector it reads as far as the reactive module
     /// reacts (avoidance holds a blocked robot beyond the detector's "near")
     /// and takes no line as explaining a point (an inserted outline's lines
     /// are its occupied partitions' sides; a refused re-trace's lie where
@@ -886,6 +886,8 @@ impl MapUpdater {
             return None;
         }
         let clear_of_known = self.detector.margin();
+        // Once the walls are modelled, the universe's edge is a wall too.
+        let walls = self.map.universe().filter(|_| self.map.is_enclosed());
         points
             .iter()
             .filter_map(|&pt| {
@@ -893,11 +895,13 @@ impl MapUpdater {
                     .map
                     .partition_at(pt.0, pt.1)
                     .filter(|q| q.label == Label::Free)?;
-                let unexplained = self
-                    .map
-                    .partitions()
-                    .filter(|q| q.label == Label::Occupied)
-                    .all(|q| q.rect.distance_to(pt.0, pt.1) > clear_of_known);
+                let off_the_walls = walls.is_none_or(|u| edge_distance(&u, pt) > clear_of_known);
+                let unexplained = off_the_walls
+                    && self
+                        .map
+                        .partitions()
+                        .filter(|q| q.label == Label::Occupied)
+                        .all(|q| q.rect.distance_to(pt.0, pt.1) > clear_of_known);
                 unexplained.then_some((boundary.distance_to(pt), pt, p.id))
             })
             .min_by(|a, b| a.0.total_cmp(&b.0))
