@@ -2,7 +2,8 @@
 //! frames (insertion, snapshot revisions, visit counting, failed crossings,
 //! persistence round trip, incoherency detection), and its async shell over
 //! real channels in paused time (outcome → mode cause + snapshot + store;
-//! a restarted generation resumes the stored map; incoherency → cause).
+//! a restarted generation resumes the stored map; incoherency → cause; a
+//! blocked crossing → incoherency).
 
 use std::sync::atomic::AtomicU32;
 use std::sync::Arc;
@@ -399,6 +400,7 @@ fn any_obstacle_while_p_is_empty_is_an_incoherency_then_a_cooldown() {
 struct Harness {
     frames: broadcast::Sender<SensorFrame>,
     outcomes: mpsc::Sender<ModellingOutcome>,
+    feedback: mpsc::Sender<MapFeedback>,
     causes: mpsc::Receiver<ModeCause>,
     snapshots: watch::Receiver<Option<MapSnapshot>>,
     mode: ModeSender,
@@ -422,7 +424,7 @@ fn start(store: Arc<dyn MapStore>, snapshots_tx: watch::Sender<Option<MapSnapsho
     let model = khepera();
     let (frames, frames_rx) = broadcast::channel(16);
     let (outcomes, outcomes_rx) = mpsc::channel(4);
-    let (_feedback, feedback_rx) = mpsc::channel(4);
+    let (feedback, feedback_rx) = mpsc::channel(4);
     let (causes_tx, causes) = mpsc::channel(4);
     let (mode, mode_rx) = mode_channel(Mode::Exploring);
     let snapshots = snapshots_tx.subscribe();
@@ -442,6 +444,7 @@ fn start(store: Arc<dyn MapStore>, snapshots_tx: watch::Sender<Option<MapSnapsho
     Harness {
         frames,
         outcomes,
+        feedback,
         causes,
         snapshots,
         mode,
@@ -558,6 +561,76 @@ async fn the_actor_reports_an_incoherency_only_while_exploring_and_aborts_a_sile
             // snapshot says.
             let seen = h.snapshots.borrow().as_ref().and_then(|s| s.incoherency);
             assert_eq!(seen, Some(at));
+        }
+        other => panic!("expected an incoherency, got {other:?}"),
+    }
+    h.cancel.cancel();
+    h.task.await.expect("joins").expect("clean exit");
+}
+
+/// The shell: a failed crossing with something seen beyond the detector's
+/// "near" (4.5 cm ahead of the front sensors: no incoherency of its own)
+/// is reported to the supervisor as an incoherency there, and D is not told.
+#[tokio::test(start_paused = true)]
+async fn the_actor_reports_a_blocked_crossing_as_an_incoherency() {
+    let store = Arc::new(MemoryStore::default());
+    let (snapshots_tx, _) = watch::channel(None);
+    let mut h = start(store, snapshots_tx);
+    tokio::time::sleep(Duration::from_millis(10)).await;
+    h.frames
+        .send(frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]))
+        .expect("a subscriber");
+    tokio::time::sleep(Duration::from_millis(10)).await;
+    for rect in [ROOM, TABLE] {
+        h.outcomes
+            .send(ModellingOutcome::Modelled(modelled(rect)))
+            .await
+            .expect("sends");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        assert!(matches!(
+            h.causes.try_recv(),
+            Ok(ModeCause::ObstacleModelled)
+        ));
+    }
+    let (a, b) = {
+        let snap = h.snapshots.borrow();
+        let p = &snap.as_ref().expect("a snapshot").partitioning;
+        let a = p.partition_at(0.30, 0.1).expect("free").id;
+        let b = p.partition_at(0.45, 0.1).expect("free").id;
+        (a, b)
+    };
+    assert_ne!(a, b);
+    let beyond_near = khepera().ir.response_at(0.045);
+    // Past the detector's cooldown after the episodes.
+    for k in 0..5 {
+        h.frames
+            .send(frame(
+                20.0 + k as f64 * 0.1,
+                Pose::new(0.30, 0.1, 0.0),
+                front(beyond_near),
+            ))
+            .expect("a subscriber");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert!(
+        h.causes.try_recv().is_err(),
+        "the detector alone says nothing"
+    );
+    h.feedback
+        .send(MapFeedback::FailedCrossing { from: a, to: b })
+        .await
+        .expect("sends");
+    tokio::time::sleep(Duration::from_millis(10)).await;
+    match h.causes.try_recv() {
+        Ok(ModeCause::Incoherency { at }) => {
+            assert!(
+                (at.0 - 0.375).abs() < 0.02 && (at.1 - 0.1).abs() < 0.03,
+                "{at:?}"
+            );
+            let snap = h.snapshots.borrow();
+            let s = snap.as_ref().expect("a snapshot");
+            assert_eq!(s.incoherency, Some(at));
+            assert!(!s.partitioning.negative().contains(a, b), "D is not told");
         }
         other => panic!("expected an incoherency, got {other:?}"),
     }
