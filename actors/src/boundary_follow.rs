@@ -341,6 +341,19 @@ pub enum Phase {
     },
 }
 
+/// The drive towards the incoherency's point before the boundary is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum TargetDrive {
+    NotStarted,
+    /// Since when, and the distance to the point then (metres).
+    Driving {
+        since: Duration,
+        from: f64,
+    },
+    /// The point is within reach, or the drive gave up: not again this episode.
+    Ended,
+}
+
 /// The pure boundary-follow state machine for one obstacle.
 #[derive(Debug, Clone)]
 pub struct ObstacleModeller {
@@ -416,6 +429,11 @@ pub struct ObstacleModeller {
     /// When the robot began to turn to face the incoherency
     /// ([`ObstacleModeller::turn_to_face_target`]).
     facing_since: Option<Duration>,
+    /// The drive towards the incoherency's point
+    /// ([`ObstacleModeller::drive_towards_target`]): when it began and the
+    /// distance then; `Ended` once the point is within reach or the
+    /// drive's patience ran out.
+    target_drive: TargetDrive,
     /// The heading residuals of the current edge's wall fits (count, mean,
     /// sum of squared deviations): how precise the side sensors range.
     edge_residuals: (usize, f64, f64),
@@ -467,6 +485,7 @@ impl ObstacleModeller {
             stepped: None,
             ground: NewGround::default(),
             facing_since: None,
+            target_drive: TargetDrive::NotStarted,
             follow_path_start: 0,
             trace_path_start: 0,
             heading_correction: None,
@@ -828,6 +847,13 @@ impl ObstacleModeller {
                 reset_grid: false,
             };
         }
+        if let Some(cmd) = self.drive_towards_target(pose) {
+            self.phase = Phase::Approaching { travel };
+            return Step::Continue {
+                goal: Some(MotionGoal::Velocity(cmd)),
+                reset_grid: false,
+            };
+        }
         if let Some(side) = self.boundary_side(grid, pose) {
             self.side = Some(side);
             self.start_seeking();
@@ -870,6 +896,45 @@ impl ObstacleModeller {
         let patience = 2.0 * std::f64::consts::PI / self.params.approach_turn_rate;
         (now.saturating_sub(started).as_secs_f64() <= patience)
             .then(|| bearing.signum() * self.params.approach_turn_rate)
+    }
+
+    /// While the incoherency's point is farther than `reach` from the
+    /// robot, the drive towards it (the reactive module keeps it off what
+    /// is in the way). The follower fits lines from boundary points within
+    /// `reach` across, so from farther off the boundary it would follow is
+    /// whatever lies nearest the robot: a Nomad that saw a desk 1 m ahead
+    /// with the room's wall 0.8 m behind it followed the wall round the
+    /// building for 2,400 s, and the outline was refused for not passing
+    /// near the desk. Given up (the episode goes on from where the robot
+    /// is) after three times the time the straight drive takes plus a half
+    /// turn: what is in the way may hold it off for good.
+    fn drive_towards_target(&mut self, pose: Pose) -> Option<VelocityCmd> {
+        let (x, y) = self.target?;
+        let distance = (x - pose.x).hypot(y - pose.y);
+        let now = self.last_frame_t.unwrap_or_default();
+        let (speed, turn_rate) = (self.params.approach_speed, self.params.approach_turn_rate);
+        let (since, from) = match self.target_drive {
+            TargetDrive::Ended => return None,
+            TargetDrive::Driving { since, from } => (since, from),
+            TargetDrive::NotStarted => (now, distance),
+        };
+        let patience = 3.0 * from / speed.max(f64::EPSILON)
+            + std::f64::consts::PI / turn_rate.max(f64::EPSILON);
+        if distance <= self.params.reach
+            || speed <= 0.0
+            || now.saturating_sub(since).as_secs_f64() > patience
+        {
+            self.target_drive = TargetDrive::Ended;
+            return None;
+        }
+        self.target_drive = TargetDrive::Driving { since, from };
+        let bearing = normalize_angle((y - pose.y).atan2(x - pose.x) - pose.theta);
+        // Full turn rate from 45° off; no forward speed beyond 90°.
+        let omega = (bearing / std::f64::consts::FRAC_PI_4).clamp(-1.0, 1.0) * turn_rate;
+        Some(VelocityCmd {
+            v: speed * bearing.cos().max(0.0),
+            omega,
+        })
     }
 
     /// The side of the boundary cell (P > 1 − ε) nearest to the robot in the
@@ -1416,6 +1481,11 @@ impl ObstacleModeller {
                             side,
                         })),
                         Err(why) => {
+                            tracing::debug!(
+                                corners = ?polygon.vertices(),
+                                path = ?self.path.get(self.trace_path_start..).unwrap_or_default(),
+                                "outline refused"
+                            );
                             Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(why)))
                         }
                     },
@@ -1882,9 +1952,12 @@ mod tests {
                 turn
             );
         }
-        // At heading 70° the point lies 83° off: beside, no more turning.
+        // At heading 70° the point lies 83° off: beside, no more turning on
+        // the spot; it is 0.112 m away, beyond the 0.11 m reach, so the
+        // robot drives towards it, turning at the full rate (over 45° off).
         let step = scene.step(&mut modeller, pose(0.1, 0.1, 70.0), nothing);
-        assert_eq!(step, straight_ahead(speed));
+        let bearing = (0.05f64).atan2(-0.1) - 70f64.to_radians();
+        assert_drives(&step, speed * bearing.cos(), rate);
         // Seen ahead: straight on from the start.
         let mut ahead = ObstacleModeller::new(params(), vec![]).with_target(Some((0.3, 0.1)));
         let mut scene = Scene::new();
@@ -1895,6 +1968,107 @@ mod tests {
             scene.step(&mut ahead, pose(0.1, 0.1, 0.0), nothing),
             straight_ahead(speed)
         );
+    }
+
+    /// `step` is a velocity command of `v` and `omega` (to rounding).
+    fn assert_drives(step: &Step, v: f64, omega: f64) {
+        match step {
+            Step::Continue {
+                goal: Some(MotionGoal::Velocity(cmd)),
+                reset_grid: false,
+            } => assert!(
+                (cmd.v - v).abs() < 1e-9 && (cmd.omega - omega).abs() < 1e-9,
+                "{cmd:?}, wanted v {v}, omega {omega}"
+            ),
+            other => panic!("{other:?} is not a velocity command"),
+        }
+    }
+
+    /// The block and, 5 cm to the right of a robot at y 0.35, a wall below y 0.30.
+    fn block_and_wall(x: f64, y: f64) -> bool {
+        in_block(x, y) || y < 0.30
+    }
+
+    /// The incoherency's point (the block's bottom edge) lies 0.35 m ahead,
+    /// beyond the reach, with the wall on the right nearer: the robot drives
+    /// towards the point, steering to it, and chooses the block's side once
+    /// the point is within reach — not the wall that was nearest at the start.
+    #[test]
+    fn drives_towards_an_incoherency_out_of_reach_before_choosing_the_boundary() {
+        let p = params();
+        let (rate, speed, reach) = (p.approach_turn_rate, p.approach_speed, p.reach);
+        let target = (0.45, 0.40);
+        let mut modeller = ObstacleModeller::new(p, vec![]).with_target(Some(target));
+        let mut scene = Scene::new();
+        let start = pose(0.1, 0.35, 0.0);
+        for _ in 0..SETTLE_FRAMES {
+            scene.step(&mut modeller, start, block_and_wall);
+        }
+        let bearing = (0.05f64).atan2(0.35);
+        assert_drives(
+            &scene.step(&mut modeller, start, block_and_wall),
+            speed * bearing.cos(),
+            bearing / std::f64::consts::FRAC_PI_4 * rate,
+        );
+        assert!(matches!(modeller.phase(), Phase::Approaching { .. }));
+        // Still out of reach: still driving.
+        let near = pose(0.30, 0.35, 0.0);
+        assert!((target.0 - near.x).hypot(target.1 - near.y) > reach);
+        assert!(matches!(
+            scene.step(&mut modeller, near, block_and_wall),
+            Step::Continue {
+                goal: Some(MotionGoal::Velocity(VelocityCmd { v, .. })),
+                ..
+            } if v > 0.0
+        ));
+        // Within reach: the block's edge, on the left, is the boundary.
+        let there = pose(0.42, 0.36, 0.0);
+        assert!((target.0 - there.x).hypot(target.1 - there.y) <= reach);
+        assert_eq!(
+            scene.step(&mut modeller, there, block_and_wall),
+            Step::Continue {
+                goal: Some(MotionGoal::FollowWall {
+                    side: WallSide::Left
+                }),
+                reset_grid: false
+            }
+        );
+    }
+
+    /// Held where it is (something in the way), the drive gives up after
+    /// three times the straight drive's time plus a half turn, and the
+    /// episode goes on with the boundary nearest the robot.
+    #[test]
+    fn the_drive_towards_an_incoherency_gives_up_when_the_robot_is_held() {
+        let p = params();
+        let patience = 3.0 * 0.35f64.hypot(0.05) / p.approach_speed
+            + std::f64::consts::PI / p.approach_turn_rate;
+        let mut modeller = ObstacleModeller::new(p, vec![]).with_target(Some((0.45, 0.40)));
+        let mut scene = Scene::new();
+        let held = pose(0.1, 0.35, 0.0);
+        let mut driving = Duration::ZERO;
+        let side = loop {
+            match scene.step(&mut modeller, held, block_and_wall) {
+                Step::Continue {
+                    goal: Some(MotionGoal::Velocity(_)),
+                    ..
+                } => driving += Duration::from_millis(100),
+                Step::Continue {
+                    goal: Some(MotionGoal::FollowWall { side }),
+                    ..
+                } => break side,
+                _ => {}
+            }
+            assert!(
+                driving.as_secs_f64() < 2.0 * patience,
+                "the drive never gave up"
+            );
+        };
+        assert!(
+            (driving.as_secs_f64() - patience).abs() <= 0.25,
+            "{driving:?} vs {patience}"
+        );
+        assert_eq!(side, WallSide::Right);
     }
 
     #[test]

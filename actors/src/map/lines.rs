@@ -333,6 +333,34 @@ pub fn align(line: AxisLine, existing: &[AxisLine], d_epsilon: f64) -> (AxisLine
     }
 }
 
+/// Drops the second copy of any run of four or more lines that the trace
+/// holds twice in a row (the same orientations and offsets: alignment
+/// snapped the second lap onto the first). A follower that passed a room's
+/// doorway on its first lap round the room goes round it again and leaves
+/// by the doorway on the second: its lines hold the room's walls twice, and
+/// the outline built from them overlaps itself, which the path check then
+/// refuses (`office`, a 1 m doorway for the Nomad 200: a building's
+/// 2,800 s trace thrown away). With one copy the outline goes round the
+/// room once and out of the doorway where the robot left by it. Returns
+/// how many lines were dropped.
+pub fn drop_repeated_laps(lines: &mut Vec<AxisLine>) -> usize {
+    let same = |a: &AxisLine, b: &AxisLine| a.orientation == b.orientation && a.offset == b.offset;
+    let before = lines.len();
+    'again: loop {
+        let n = lines.len();
+        for k in 4..=n / 2 {
+            for i in 0..=n - 2 * k {
+                if (0..k).all(|j| same(&lines[i + j], &lines[i + k + j])) {
+                    lines.drain(i + k..i + 2 * k);
+                    continue 'again;
+                }
+            }
+        }
+        break;
+    }
+    before - lines.len()
+}
+
 /// The corner where two consecutive, perpendicular lines meet.
 pub fn corner(a: &AxisLine, b: &AxisLine) -> Result<Point, MapError> {
     match (a.orientation, b.orientation) {
@@ -351,8 +379,11 @@ pub fn corner(a: &AxisLine, b: &AxisLine) -> Result<Point, MapError> {
 /// A line whose two neighbours ended up at the same offset (alignment made
 /// them collinear) is an edge of zero length: it and the second neighbour
 /// are dropped, joining the two collinear edges into one.
+///
+/// A lap traced twice in a row (see [`drop_repeated_laps`]) counts once.
 pub fn polygon_from_lines(lines: &[AxisLine]) -> Result<RectilinearPolygon, MapError> {
     let mut lines = lines.to_vec();
+    drop_repeated_laps(&mut lines);
     while lines.len() >= 4 {
         let n = lines.len();
         let Some(i) = (0..n).find(|&i| {
@@ -382,6 +413,47 @@ pub fn polygon_from_lines(lines: &[AxisLine]) -> Result<RectilinearPolygon, MapE
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A corridor (y 4–6, x 0–10) with a room below it (x 3–7, y 0–3.8)
+    /// whose doorway (x 4–5) the robot passed on its first lap round the
+    /// room and left by on the second: the outline is the one traced once.
+    #[test]
+    fn a_room_lapped_twice_is_outlined_once() {
+        let h = |y: f64| AxisLine {
+            orientation: Orientation::Horizontal,
+            offset: y,
+            from: 0.0,
+            to: 0.0,
+        };
+        let v = |x: f64| AxisLine {
+            orientation: Orientation::Vertical,
+            offset: x,
+            from: 0.0,
+            to: 0.0,
+        };
+        let room = [h(3.8), v(3.0), h(0.0), v(7.0)];
+        let mut once = vec![h(6.0), v(0.0), h(4.0), v(4.0)];
+        once.extend(room);
+        once.extend([h(3.8), v(5.0), h(4.0), v(10.0)]);
+        let mut twice = vec![h(6.0), v(0.0), h(4.0), v(4.0)];
+        twice.extend(room);
+        twice.extend(room);
+        twice.extend([h(3.8), v(5.0), h(4.0), v(10.0)]);
+
+        let mut dropped = twice.clone();
+        assert_eq!(drop_repeated_laps(&mut dropped), 4);
+        assert_eq!(dropped, once);
+        let polygon = polygon_from_lines(&twice).unwrap();
+        assert_eq!(polygon, polygon_from_lines(&once).unwrap());
+        // The room and the corridor are inside, the doorway's jambs not.
+        assert!(polygon.contains(5.0, 2.0) && polygon.contains(8.0, 5.0));
+        assert!(!polygon.contains(3.5, 3.9) && !polygon.contains(6.0, 3.9));
+        // Nothing repeated: nothing dropped (a room's top wall met twice
+        // apart, either side of its doorway, is two edges).
+        let mut kept = once.clone();
+        assert_eq!(drop_repeated_laps(&mut kept), 0);
+        assert_eq!(kept, once);
+    }
 
     #[test]
     fn fit_matches_hand_computed_values() {
