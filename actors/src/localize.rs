@@ -56,7 +56,7 @@ pub fn wall_faces(p: &Partitioning) -> Vec<AxisSegment> {
             }
         }
     }
-    if let (true, Some(u)) = (p.is_enclosed(), p.universe()) {
+    if let Some(u) = p.walls() {
         for q in p.free_partitions() {
             let r = q.rect;
             let sides = [

@@ -296,9 +296,7 @@ impl IncoherencyDetector {
                     .filter(|q| q.label == Label::Occupied)
                     .any(|q| q.rect.distance_to(pt.0, pt.1) <= m);
                 let near_line = lines.iter().any(|l| line_distance(l, pt) <= m);
-                let near_edge_of_universe = map
-                    .universe()
-                    .is_some_and(|u| map.is_enclosed() && edge_distance(&u, pt) <= m);
+                let near_edge_of_universe = map.walls().is_some_and(|w| edge_distance(&w, pt) <= m);
                 (!near_occupied && !near_line && !near_edge_of_universe).then_some(Some(p.id))
             }
             Some(_) => None,
@@ -633,7 +631,7 @@ impl MapUpdater {
         outline: &crate::map::RectilinearPolygon,
     ) -> Option<crate::map::RectilinearPolygon> {
         let [left, bottom, right, top] = self.sides_inside_the_walls(outline)?;
-        let u = self.map.universe()?;
+        let u = self.map.walls()?;
         // A side inside the walls by `d` says the belief is `-d` (left,
         // bottom) or `+d` (right, top) off along that axis.
         let axis = |low: f64, high: f64| self.shift_both_sides_agree_on(Some(-low), Some(high));
@@ -662,9 +660,7 @@ impl MapUpdater {
     /// inside the modelled walls (negative: beyond them); `None` until the
     /// walls are modelled.
     fn sides_inside_the_walls(&self, outline: &crate::map::RectilinearPolygon) -> Option<[f64; 4]> {
-        let (true, Some(u)) = (self.map.is_enclosed(), self.map.universe()) else {
-            return None;
-        };
+        let u = self.map.walls()?;
         let b = outline.bounds();
         Some([b.x0 - u.x0, b.y0 - u.y0, u.x1 - b.x1, u.y1 - b.y1])
     }
@@ -887,7 +883,7 @@ impl MapUpdater {
         }
         let clear_of_known = self.detector.margin();
         // Once the walls are modelled, the universe's edge is a wall too.
-        let walls = self.map.universe().filter(|_| self.map.is_enclosed());
+        let walls = self.map.walls();
         points
             .iter()
             .filter_map(|&pt| {

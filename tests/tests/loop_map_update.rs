@@ -95,7 +95,16 @@ fn outcomes_are_classified_inserted_and_published_with_new_revisions() {
     u.on_frame(&frame(0.0, Pose::new(0.1, 0.1, 0.0), [FLOOR; 8]), false);
     u.on_modelled(&modelled(ROOM)).expect("inserts");
     assert!(u.map().is_enclosed(), "the room's outline is an enclosure");
-    assert_eq!(u.map().universe(), Some(Rect::from(ROOM)));
+    assert_eq!(u.map().walls(), Some(Rect::from(ROOM)));
+    // The universe takes in the walls' thickness (the universe margin), occupied.
+    let margin = u.map().params().universe_margin;
+    assert!(margin > 0.0);
+    let u0 = u.map().universe().expect("a universe");
+    assert!((u0.x0 + margin).abs() < 1e-12 && (u0.y1 - 0.6 - margin).abs() < 1e-12);
+    assert_eq!(
+        u.map().partition_at(-margin / 2.0, 0.3).map(|p| p.label),
+        Some(Label::Occupied)
+    );
     let free_area: f64 = u.map().free_partitions().map(|p| p.rect.area()).sum();
     assert!((free_area - 0.6).abs() < 1e-12, "the whole room is free");
     let r1 = u.revision();
@@ -703,7 +712,7 @@ fn the_walls_of_a_refused_retrace_explain_readings_near_them() {
         ..retraced
     });
     assert!(refused.is_err(), "{refused:?}");
-    assert_eq!(u.map().universe(), Some(Rect::from(ROOM)));
+    assert_eq!(u.map().walls(), Some(Rect::from(ROOM)));
     assert_eq!(u.lines().len(), 2, "the map's lines are the room's");
     assert_eq!((0..20).find_map(|_| feed(&mut u, 1000.0)), None);
 }
@@ -822,7 +831,7 @@ fn the_walls_traced_again_register_the_belief_and_keep_to_the_known_walls() {
         "{dx} {dy}"
     );
     assert_eq!(u.take_pose_shift(), None, "handed out once");
-    assert_eq!(u.map().universe(), Some(Rect::from(ROOM)));
+    assert_eq!(u.map().walls(), Some(Rect::from(ROOM)));
     let label = |x, y| u.map().partition_at(x, y).map(|p| p.label);
     for (x, y) in [(0.01, 0.3), (0.5, 0.595), (0.99, 0.3), (0.7, 0.005)] {
         assert_eq!(label(x, y), Some(Label::Free), "no strip at ({x}, {y})");

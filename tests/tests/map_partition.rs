@@ -16,10 +16,12 @@ fn rect(r: [f64; 4]) -> RectilinearPolygon {
     RectilinearPolygon::from_rect(&Rect::from(r))
 }
 
+/// A room with no margin of wall beyond its walls: the counts below are
+/// the room's own partitions.
 fn room(r: [f64; 4]) -> Partitioning {
     let mut p = Partitioning::new(PartitionParams {
         strategy: PartitionStrategy::Paper,
-        universe_margin: 0.5,
+        universe_margin: 0.0,
     });
     p.insert_obstacle(&rect(r), BoundaryKind::Enclosure)
         .unwrap();
@@ -141,16 +143,21 @@ fn universe_grows_for_obstacles_then_an_enclosure_fixes_it() {
     );
     p.insert_obstacle(&walls, BoundaryKind::Enclosure).unwrap();
     assert!(p.is_enclosed());
-    assert_eq!(p.universe(), Some(Rect::from([0.0, 0.0, 6.0, 3.0])));
+    // The walls' bounding box, and beyond it the margin of wall, occupied.
+    assert_eq!(p.walls(), Some(Rect::from([0.0, 0.0, 6.0, 3.0])));
+    assert_eq!(p.universe(), Some(Rect::from([-0.5, -0.5, 6.5, 3.5])));
     assert_eq!(p.partition_at(4.5, 2.5).unwrap().label, Label::Occupied);
     assert_eq!(p.partition_at(1.5, 1.5).unwrap().label, Label::Occupied);
     assert_eq!(p.partition_at(0.25, 0.25).unwrap().label, Label::Free);
+    for (x, y) in [(-0.25, 1.0), (6.25, 1.0), (3.0, -0.25), (1.0, 3.25)] {
+        assert_eq!(p.partition_at(x, y).unwrap().label, Label::Occupied);
+    }
     let area: f64 = p.partitions().map(|q| q.rect.area()).sum();
-    assert!((area - 18.0).abs() < 1e-12);
+    assert!((area - 28.0).abs() < 1e-12);
     // A later obstacle outside the room does not grow the universe again.
     p.insert_obstacle(&rect([7.0, 0.0, 8.0, 1.0]), BoundaryKind::Obstacle)
         .unwrap();
-    assert_eq!(p.universe(), Some(Rect::from([0.0, 0.0, 6.0, 3.0])));
+    assert_eq!(p.universe(), Some(Rect::from([-0.5, -0.5, 6.5, 3.5])));
 }
 
 #[test]
@@ -191,9 +198,10 @@ fn bad_requests_are_errors() {
 
 #[test]
 fn minimal_strategy_carries_identities_counters_and_d() {
+    // No margin of wall: the counts are the room's.
     let mut p = Partitioning::new(PartitionParams {
         strategy: PartitionStrategy::Minimal,
-        universe_margin: 0.5,
+        universe_margin: 0.0,
     });
     p.insert_obstacle(&rect([0.0, 0.0, 4.0, 3.0]), BoundaryKind::Enclosure)
         .unwrap();

@@ -513,10 +513,12 @@ fn carry_case(world: &World, seed: u64, crossings: bool) -> Result<(), TestCaseE
     prop_assert_eq!(e.error, 0.0);
     if spots.is_empty() {
         // Failed crossings are walls the minimum does not know about.
+        // Counted inside the world's bounds, as p_min is: the margin of
+        // wall around the enclosure lies beyond them.
         prop_assert!(
-            e.partitions as f64 <= 1.1 * e.p_min as f64,
-            "P = {} for p_min {}",
-            e.partitions,
+            e.partitions_in_bounds as f64 <= 1.1 * e.p_min as f64,
+            "P = {} inside the bounds for p_min {}",
+            e.partitions_in_bounds,
             e.p_min
         );
     }

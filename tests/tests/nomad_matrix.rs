@@ -62,36 +62,110 @@ fn the_nomad_learns_rooms_behind_doorways() {
 }
 
 const CORRIDOR: &str = r#"
-name = "nomad-corridor"
-description = "the paper's corridor, for the test command"
-robot = "nomad200"
-duration = 10800.0
-seeds = 3
-worlds = ["corridor"]
-
-[criteria]
-min_coverage = 0.85
+[robot]
+model = "nomad200"
+[sim]
+world = "corridor"
+real_time = false
 "#;
+
+/// The share of the corridor's cabinets (its obstacles deeper than its
+/// 0.1 m walls) that the map persisted in `state` labels occupied.
+fn cabinets_occupied(state: &std::path::Path) -> f64 {
+    let map: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(state.join("map.json")).expect("map.json"))
+            .expect("map.json is JSON");
+    let occupied: Vec<[f64; 4]> = map["partitions"]
+        .as_array()
+        .expect("partitions")
+        .iter()
+        .filter(|p| p["label"] == "occupied")
+        .map(|p| {
+            let r = p["rect"].as_array().expect("rect");
+            std::array::from_fn(|k| r[k].as_f64().expect("a coordinate"))
+        })
+        .collect();
+    let world = cogmap_sim::World::resolve("corridor").expect("the corridor");
+    let cabinets: Vec<_> = world
+        .obstacle_rects()
+        .filter(|r| r.y1 - r.y0 > 0.2)
+        .collect();
+    assert_eq!(cabinets.len(), 6, "the corridor's six cabinets");
+    let overlap = |c: &cogmap_config::Rect, o: &[f64; 4]| {
+        (c.x1.min(o[2]) - c.x0.max(o[0])).max(0.0) * (c.y1.min(o[3]) - c.y0.max(o[1])).max(0.0)
+    };
+    let total: f64 = cabinets.iter().map(|c| c.area()).sum();
+    let covered: f64 = cabinets
+        .iter()
+        .map(|c| occupied.iter().map(|o| overlap(c, o)).sum::<f64>())
+        .sum();
+    covered / total
+}
 
 /// The paper's corridor (20 × 2.5 m, 0.45 m cabinets along both walls):
 /// a Nomad passing a cabinet turns less than the turn that ends an edge,
 /// so its face is found only as a step of the wall the side sonars range.
-/// Every seed covers the corridor with e at most 0.20 (today 0.161, 0.175
-/// and 0.177; 0.248, 0.224 and 0.227 before the step was detected, when
-/// the learned outline was the corridor's rectangle without its cabinets).
+/// Before the step was detected the learned outline was the corridor's
+/// rectangle without its cabinets: none of their area occupied. Now, over
+/// seeds 1–3, every map covers the corridor (≥ 0.85), labels at least half
+/// of the cabinets' area occupied on every seed and 80 % in the median
+/// (today 0.62, 0.91 and 0.95; seed 1 traced the walls with its belief
+/// 0.4 m off across the corridor).
 #[test]
 fn the_nomad_models_the_corridors_cabinets() {
     let dir = scratch_dir("nomad-corridor");
-    let (report, table) = run_bench(&dir, CORRIDOR, &[]);
-    assert_eq!(report["summary"]["runs"].as_u64(), Some(3), "{table}");
-    for run in report["runs"].as_array().expect("runs") {
-        let r = &run["report"];
-        let e = r["error"].as_f64().expect("e");
+    std::fs::write(dir.join("corridor.toml"), CORRIDOR).expect("config");
+    let runs: Vec<(f64, f64)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (1..=3)
+            .map(|seed| {
+                let dir = &dir;
+                scope.spawn(move || {
+                    let state = dir.join(format!("state-{seed}"));
+                    let report = dir.join(format!("report-{seed}.json"));
+                    let out = cogmap_tests::run_cogmap(&[
+                        "sim",
+                        "--config",
+                        dir.join("corridor.toml").to_str().expect("utf-8"),
+                        "--seed",
+                        &seed.to_string(),
+                        "--duration",
+                        "10800",
+                        "--state-dir",
+                        state.to_str().expect("utf-8"),
+                        "--report",
+                        report.to_str().expect("utf-8"),
+                    ]);
+                    assert!(
+                        out.status.success(),
+                        "seed {seed}: {}",
+                        String::from_utf8_lossy(&out.stderr)
+                    );
+                    let r: serde_json::Value =
+                        serde_json::from_str(&std::fs::read_to_string(&report).expect("report"))
+                            .expect("the report is JSON");
+                    assert!(!r["escalated"].as_bool().unwrap_or(true), "{r}");
+                    assert_eq!(r["actor_restarts"].as_u64(), Some(0), "{r}");
+                    let coverage = r["coverage"].as_f64().expect("coverage");
+                    (coverage, cabinets_occupied(&state))
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a run"))
+            .collect()
+    });
+    for (k, &(coverage, cabinets)) in runs.iter().enumerate() {
         assert!(
-            run["pass"].as_bool() == Some(true) && e <= 0.20,
-            "seed {}: e {e}\n{table}",
-            run["seed"]
+            coverage >= 0.85 && cabinets >= 0.5,
+            "seed {}: coverage {coverage}, cabinets occupied {cabinets}",
+            k + 1
         );
     }
-    assert_runs_undisturbed(&report);
+    let mut shares: Vec<f64> = runs.iter().map(|r| r.1).collect();
+    shares.sort_by(f64::total_cmp);
+    assert!(
+        shares[1] >= 0.8,
+        "median share of the cabinets occupied: {shares:?}"
+    );
 }

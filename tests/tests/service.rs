@@ -164,6 +164,16 @@ fn ready_after_the_first_frame_then_status_watchdog_and_stopping() {
         "{}",
         String::from_utf8_lossy(&sim.stderr)
     );
+    // What the sim persisted, before the daemon may change it.
+    let persisted: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(state.join("map.json")).expect("the sim's map.json"),
+    )
+    .expect("map.json is JSON");
+    let count = persisted["partitions"]
+        .as_array()
+        .expect("partitions")
+        .len();
+    assert!(count > 0, "the sim learned a map");
     let service = Service::start(&dir, &state, &[]);
     let ready = service.ready();
     // (The resumed map may be published a moment after the first frame.)
@@ -179,8 +189,8 @@ fn ready_after_the_first_frame_then_status_watchdog_and_stopping() {
     // READY=1 only after the state was checked and the first frame came.
     let resumed = position(&lines, "resuming the map of the state directory");
     assert!(
-        lines[resumed].contains("partitions=12"),
-        "{}",
+        lines[resumed].contains(&format!("partitions={count}")),
+        "{} (the sim persisted {count})",
         lines[resumed]
     );
     let starting = position(&lines, "daemon starting");

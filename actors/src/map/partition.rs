@@ -142,7 +142,9 @@ pub const ENCLOSED_FREE_FRACTION: f64 = 0.9;
 pub struct PartitionParams {
     /// The paper's rule or the `minimal` re-partitioning.
     pub strategy: PartitionStrategy,
-    /// Margin around an obstacle when the universe grows to take it in, metres.
+    /// Margin around an obstacle when the universe grows to take it in
+    /// (free), and around the walls once they are modelled (occupied: the
+    /// walls' thickness), metres.
     pub universe_margin: f64,
 }
 
@@ -222,6 +224,13 @@ pub struct Partitioning {
     universe: Option<Rect>,
     /// Set once an enclosure fixed the universe: it no longer grows.
     enclosed: bool,
+    /// The enclosure's bounding box (the walls' inner faces) once enclosed.
+    /// The universe extends `universe_margin` beyond it, occupied: the
+    /// walls' own thickness, which the robot cannot see but which is
+    /// obstacle, as in the paper's maps (Fig. 8: walls drawn as
+    /// rectangles); without it the corridor's 0.1 m walls were 8 % of its
+    /// area covered by no partition, all of it counted in e.
+    walls: Option<Rect>,
     parts: BTreeMap<PartitionId, Partition>,
     next_id: u64,
     negative: NegativeExperiences,
@@ -249,6 +258,7 @@ impl Partitioning {
             params,
             universe: None,
             enclosed: false,
+            walls: None,
             parts: BTreeMap::new(),
             next_id: 0,
             negative: NegativeExperiences::new(),
@@ -266,6 +276,7 @@ impl Partitioning {
         params: PartitionParams,
         universe: Option<Rect>,
         enclosed: bool,
+        walls: Option<Rect>,
         partitions: Vec<Partition>,
         next_id: u64,
         negative: NegativeExperiences,
@@ -294,6 +305,16 @@ impl Partitioning {
         let mut p = Partitioning::new(params);
         p.universe = universe;
         p.enclosed = enclosed;
+        // A state written before the walls were kept apart: its universe
+        // was the enclosure's bounding box.
+        p.walls = if enclosed { walls.or(universe) } else { None };
+        if let (Some(w), Some(u)) = (p.walls, universe) {
+            if !u.contains_rect(&w) {
+                return Err(MapError::State(format!(
+                    "walls {w:?} are not inside the universe {u:?}"
+                )));
+            }
+        }
         p.next_id = next_id;
         for part in partitions {
             let r = part.rect;
@@ -371,6 +392,13 @@ impl Partitioning {
     /// Whether an enclosure fixed the universe.
     pub fn is_enclosed(&self) -> bool {
         self.enclosed
+    }
+
+    /// The modelled walls' inner faces (the enclosure's bounding box), once
+    /// enclosed: the universe is this rectangle grown by the universe
+    /// margin, the ring between them occupied.
+    pub fn walls(&self) -> Option<Rect> {
+        self.walls.filter(|_| self.enclosed)
     }
 
     /// The next id to be given out.
@@ -689,17 +717,25 @@ impl Partitioning {
                 }
             }
             BoundaryKind::Enclosure => {
+                let m = self.params.universe_margin;
+                let frame = Rect {
+                    x0: bbox.x0 - m,
+                    y0: bbox.y0 - m,
+                    x1: bbox.x1 + m,
+                    y1: bbox.y1 + m,
+                };
                 match self.universe {
-                    None => self.grow_universe(bbox, &mut changed),
-                    Some(u) if !u.contains_rect(&bbox) => {
-                        self.grow_universe(u.union_bounds(&bbox), &mut changed)
+                    None => self.grow_universe(frame, &mut changed),
+                    Some(u) if !u.contains_rect(&frame) => {
+                        self.grow_universe(u.union_bounds(&frame), &mut changed)
                     }
                     _ => {}
                 }
-                if self.universe != Some(bbox) {
-                    self.clip_universe(bbox, &mut changed);
+                if self.universe != Some(frame) {
+                    self.clip_universe(frame, &mut changed);
                 }
                 self.enclosed = true;
+                self.walls = Some(bbox);
             }
         }
 

@@ -297,7 +297,7 @@ impl Obstacles {
                 .filter(|q| q.label == Label::Occupied)
                 .map(|q| q.rect)
                 .collect(),
-            walls: p.universe().filter(|_| p.is_enclosed()),
+            walls: p.walls(),
         }
     }
 
@@ -460,14 +460,12 @@ mod tests {
         );
         let wps = waypoints(&p, (0.5, 1.8), &plan, 0.1).unwrap();
         // The obstacle's corner (1, 0.8) blocks the boundary's top 0.05
-        // (half the minimum passage), so the crossing is the middle of
-        // [0, 0.75]: down to y = 0.375, across to x = 1.1, on to the
-        // target's centre (2, 0.4).
-        assert_eq!(
-            wps,
-            vec![(0.5, 0.375), (1.1, 0.375), (2.0, 0.375), (2.0, 0.4)]
-        );
-        assert!((plan.cost - (0.5 + 1.425 + 1.025)).abs() < 1e-12);
+        // (half the minimum passage) and the wall below y = 0 (the
+        // enclosure's occupied margin) its bottom 0.05, so the crossing is
+        // the middle of [0.05, 0.75]: down to y = 0.4, across to x = 1.1,
+        // on to the target's centre (2, 0.4).
+        assert_eq!(wps, vec![(0.5, 0.4), (1.1, 0.4), (2.0, 0.4)]);
+        assert!((plan.cost - (0.5 + 1.4 + 1.0)).abs() < 1e-12);
     }
 
     #[test]

@@ -30,6 +30,11 @@ pub struct MapState {
     pub universe: Option<Rect>,
     /// Whether an enclosure fixed the universe.
     pub enclosed: bool,
+    /// The modelled walls' inner faces once enclosed (the universe extends
+    /// the universe margin beyond them). Absent in states written before
+    /// it was kept: their universe is the walls.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub walls: Option<Rect>,
     /// Every partition with its id, label and visit counter.
     pub partitions: Vec<Partition>,
     /// The boundary lines, for aligning new lines (d_ε).
@@ -50,6 +55,7 @@ impl MapState {
             universe_margin: params.universe_margin,
             universe: map.universe(),
             enclosed: map.is_enclosed(),
+            walls: map.walls(),
             partitions: map.partitions().copied().collect(),
             lines: lines.to_vec(),
             negative: map.negative().iter().collect(),
@@ -74,6 +80,7 @@ impl MapState {
             params,
             self.universe,
             self.enclosed,
+            self.walls,
             self.partitions.clone(),
             self.next_id,
             negative,

@@ -56,7 +56,10 @@ pub struct MapSection {
     /// wider than the robot is a passage (an arc of the graph), metres.
     pub door_margin: f64,
     /// When an obstacle is modelled outside the known universe, the universe
-    /// grows to its bounding box plus this margin, metres (free until proven otherwise).
+    /// grows to its bounding box plus this margin, metres (free until proven
+    /// otherwise). Once the walls are modelled, the universe is their
+    /// bounding box plus this margin, occupied: the walls' thickness, which
+    /// the robot cannot see.
     pub universe_margin: f64,
     /// `paper`, `minimal` or `local`.
     pub strategy: PartitionStrategy,

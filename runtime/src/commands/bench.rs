@@ -1175,6 +1175,7 @@ mod tests {
                     .collect(),
             },
             p_min: 19,
+            partitions_in_bounds: 20,
             partitions_over_p_min: 20.0 / 19.0,
             speedup: 3600.0,
         }

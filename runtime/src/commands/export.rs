@@ -344,6 +344,7 @@ mod tests {
             PartitionParams::from_config(&MapSection::default()),
             Some([0.0, 0.0, 1.0, 0.5].into()),
             true,
+            None,
             vec![
                 part(0, [0.0, 0.0, 0.5, 0.5], Label::Free),
                 part(1, [0.5, 0.0, 1.0, 0.5], Label::Occupied),

@@ -186,7 +186,10 @@ pub struct SimReport {
     pub modelling: ModellingCounts,
     /// The world's lower bound on P (fewest rectangles tiling free and occupied space).
     pub p_min: u32,
-    /// P / P_min of the learned map.
+    /// Partitions whose centre lies within the world's bounds (P_min is
+    /// counted inside them; the walls' margin beyond them is not).
+    pub partitions_in_bounds: u32,
+    /// `partitions_in_bounds` / P_min of the learned map.
     pub partitions_over_p_min: f64,
     /// Simulated time over wall time.
     pub speedup: f64,
@@ -429,6 +432,7 @@ pub async fn run_batch_until(
             &summary.learning.modelling,
         ),
         p_min: figures.p_min as u32,
+        partitions_in_bounds: figures.partitions_in_bounds as u32,
         partitions_over_p_min: figures.p_over_p_min,
         speedup: sim_time_s / wall_time_s.max(1e-9),
         recording: None,

@@ -33,7 +33,12 @@ pub struct Evaluation {
     pub free_partitions: usize,
     /// The world's lower bound on P.
     pub p_min: usize,
-    /// P / p_min.
+    /// Partitions whose centre lies within the world's bounds: the P that
+    /// P_min (counted inside the bounds) is compared with. The margin of
+    /// wall the map keeps beyond the walls it modelled lies outside the
+    /// bounds of a world whose bounds are its walls' faces.
+    pub partitions_in_bounds: usize,
+    /// `partitions_in_bounds` / p_min.
     pub p_over_p_min: f64,
 }
 
@@ -66,6 +71,13 @@ pub fn evaluate(map: &Partitioning, world: &World) -> Evaluation {
     };
     let covered = total - uncovered;
     let pm = wg.min_rectangles();
+    let in_bounds = map
+        .partitions()
+        .filter(|p| {
+            let (x, y) = p.rect.center();
+            (b.x0..=b.x1).contains(&x) && (b.y0..=b.y1).contains(&y)
+        })
+        .count();
     Evaluation {
         error: if total > 0.0 {
             (false_free + false_occ + uncovered) / total
@@ -79,8 +91,9 @@ pub fn evaluate(map: &Partitioning, world: &World) -> Evaluation {
         partitions: map.len(),
         free_partitions: map.free_partitions().count(),
         p_min: pm,
+        partitions_in_bounds: in_bounds,
         p_over_p_min: if pm > 0 {
-            map.len() as f64 / pm as f64
+            in_bounds as f64 / pm as f64
         } else {
             0.0
         },
@@ -119,12 +132,13 @@ mod tests {
         let w = world(&[[1.0, 0.0, 2.0, 1.0], [1.5, 0.5, 2.5, 1.5]]);
         // Only the room, no obstacle modelled: the free map misses the
         // obstacles' union (1 + 1 − 0.25 = 1.75 m²).
-        let mut p = Partitioning::new(PartitionParams::default());
-        p.insert_obstacle(
-            &RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 3.0, 2.0])),
-            BoundaryKind::Enclosure,
-        )
-        .unwrap();
+        let bare = PartitionParams {
+            universe_margin: 0.0,
+            ..PartitionParams::default()
+        };
+        let room = RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 3.0, 2.0]));
+        let mut p = Partitioning::new(bare);
+        p.insert_obstacle(&room, BoundaryKind::Enclosure).unwrap();
         let e = evaluate(&p, &w);
         assert!((e.false_free_area - 1.75).abs() < 1e-12);
         assert_eq!(e.false_occupied_area, 0.0);
@@ -132,6 +146,24 @@ mod tests {
         assert!((e.coverage - 0.75).abs() < 1e-12);
         assert!((e.error - 3.75 / 8.0).abs() < 1e-12);
         assert_eq!(e.partitions, 1);
+
+        // With the walls' 0.25 m margin (occupied): the margin inside the
+        // world, x 3–3.25, is free there (0.5 m² false occupied) and no
+        // longer uncovered; what lies beyond the world's bounds counts for
+        // nothing.
+        let mut p = Partitioning::new(PartitionParams {
+            universe_margin: 0.25,
+            ..bare
+        });
+        p.insert_obstacle(&room, BoundaryKind::Enclosure).unwrap();
+        let e = evaluate(&p, &w);
+        assert!((e.false_free_area - 1.75).abs() < 1e-12);
+        assert!((e.false_occupied_area - 0.5).abs() < 1e-12);
+        assert!((e.uncovered_area - 1.5).abs() < 1e-12);
+        assert!((e.coverage - 6.5 / 8.0).abs() < 1e-12);
+        assert!((e.error - 3.75 / 8.0).abs() < 1e-12);
+        assert_eq!(e.partitions, p.len());
+        assert!(p.len() > 1);
     }
 
     #[test]

@@ -101,7 +101,13 @@ pub fn ideal_map(
             items.swap(k, m);
         }
     }
-    let mut map = Partitioning::new(params);
+    // Perfect perception knows where the world ends: the walls are its
+    // bounds, no margin of unseen wall thickness around the enclosure
+    // (which the learner's maps carry, see `Partitioning::walls`).
+    let mut map = Partitioning::new(PartitionParams {
+        universe_margin: 0.0,
+        ..params
+    });
     for (poly, kind) in items {
         map.insert_obstacle(poly, kind)?;
     }

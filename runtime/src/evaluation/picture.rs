@@ -194,7 +194,13 @@ mod tests {
         );
         assert!(text.starts_with("<svg"));
         assert_eq!(text.matches("data-id=").count(), p.len());
-        assert_eq!(text.matches("#b0b0b0").count(), 1);
+        // The block and the walls' margin round the room.
+        let occupied = p
+            .partitions()
+            .filter(|q| q.label == Label::Occupied)
+            .count();
+        assert!(occupied > 1);
+        assert_eq!(text.matches("#b0b0b0").count(), occupied);
         assert_eq!(text.matches("<circle").count(), g.nodes().len());
     }
 }
