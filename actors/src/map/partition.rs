@@ -699,40 +699,33 @@ impl Partitioning {
             });
         }
         let mut changed = BTreeSet::new();
+        // The bounding box and the universe margin round it: free round an
+        // obstacle, occupied round the walls.
+        let m = self.params.universe_margin;
+        let grown = Rect {
+            x0: bbox.x0 - m,
+            y0: bbox.y0 - m,
+            x1: bbox.x1 + m,
+            y1: bbox.y1 + m,
+        };
         match kind {
-            BoundaryKind::Obstacle => {
-                let m = self.params.universe_margin;
-                let grown = Rect {
-                    x0: bbox.x0 - m,
-                    y0: bbox.y0 - m,
-                    x1: bbox.x1 + m,
-                    y1: bbox.y1 + m,
-                };
+            BoundaryKind::Obstacle => match self.universe {
+                None => self.grow_universe(grown, &mut changed),
+                Some(u) if !self.enclosed && !u.contains_rect(&bbox) => {
+                    self.grow_universe(u.union_bounds(&grown), &mut changed)
+                }
+                _ => {}
+            },
+            BoundaryKind::Enclosure => {
                 match self.universe {
                     None => self.grow_universe(grown, &mut changed),
-                    Some(u) if !self.enclosed && !u.contains_rect(&bbox) => {
+                    Some(u) if !u.contains_rect(&grown) => {
                         self.grow_universe(u.union_bounds(&grown), &mut changed)
                     }
                     _ => {}
                 }
-            }
-            BoundaryKind::Enclosure => {
-                let m = self.params.universe_margin;
-                let frame = Rect {
-                    x0: bbox.x0 - m,
-                    y0: bbox.y0 - m,
-                    x1: bbox.x1 + m,
-                    y1: bbox.y1 + m,
-                };
-                match self.universe {
-                    None => self.grow_universe(frame, &mut changed),
-                    Some(u) if !u.contains_rect(&frame) => {
-                        self.grow_universe(u.union_bounds(&frame), &mut changed)
-                    }
-                    _ => {}
-                }
-                if self.universe != Some(frame) {
-                    self.clip_universe(frame, &mut changed);
+                if self.universe != Some(grown) {
+                    self.clip_universe(grown, &mut changed);
                 }
                 self.enclosed = true;
                 self.walls = Some(bbox);
