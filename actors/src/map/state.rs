@@ -143,6 +143,42 @@ mod tests {
         assert_eq!(q.neighbours(first), p.neighbours(first));
     }
 
+    /// The walls travel with the state; a state written before they were
+    /// kept (no `walls` key) reads its universe as the walls, and walls
+    /// outside the universe are refused.
+    #[test]
+    fn the_walls_are_kept_and_older_states_read_their_universe_as_the_walls() {
+        let p = crate::map::fixtures::room();
+        assert_eq!(p.walls(), Some(Rect::from([0.0, 0.0, 3.0, 3.0])));
+        let s = MapState::capture(&p, &[]);
+        assert!(s.to_json().contains("\"walls\""));
+        let (q, _) = MapState::from_json(&s.to_json(), "t")
+            .unwrap()
+            .restore()
+            .unwrap();
+        assert_eq!(q.walls(), p.walls());
+        assert_ne!(
+            q.universe(),
+            q.walls(),
+            "the margin of wall lies beyond them"
+        );
+
+        // An older file: no `walls` key, its universe the walls' faces.
+        let mut old = s.clone();
+        old.walls = None;
+        let text = old.to_json();
+        assert!(!text.contains("\"walls\""));
+        let (q, _) = MapState::from_json(&text, "old.json")
+            .unwrap()
+            .restore()
+            .unwrap();
+        assert_eq!(q.walls(), q.universe());
+
+        let mut outside = s.clone();
+        outside.walls = Some(Rect::from([-1.0, 0.0, 3.0, 3.0]));
+        assert!(matches!(outside.restore(), Err(MapError::State(m)) if m.contains("walls")));
+    }
+
     #[test]
     fn bad_states_are_refused() {
         let mut s = MapState::capture(&Partitioning::new(PartitionParams::default()), &[]);
