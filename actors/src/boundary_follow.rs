@@ -1481,9 +1481,12 @@ impl ObstacleModeller {
                             side,
                         })),
                         Err(why) => {
+                            // The corners say where the outline went wrong;
+                            // the path (thousands of points on a building's
+                            // trace) only how long it was.
                             tracing::debug!(
                                 corners = ?polygon.vertices(),
-                                path = ?self.path.get(self.trace_path_start..).unwrap_or_default(),
+                                path_points = self.path.len().saturating_sub(self.trace_path_start),
                                 "outline refused"
                             );
                             Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(why)))
