@@ -84,6 +84,15 @@ pub struct ExploreParams {
     /// escape for the whole progress timeout (a hundred contacts in one
     /// run); a few escapes tell as much.
     pub contact_patience: Duration,
+    /// Inside the target, no progress towards a coverage waypoint for this
+    /// long: that waypoint is skipped. Coverage is best effort and nothing
+    /// goes to D from inside a target, so the long `progress_timeout` (the
+    /// evidence a crossing cannot be made) is not needed there. A corner
+    /// of the inset rectangle often lies nearer a wall than the reactive
+    /// module lets the robot go; waiting the full timeout at each such
+    /// corner cost a Khepera a sixth of its exploring time and pressed it
+    /// against the wall over and over.
+    pub coverage_patience: Duration,
     /// No progress for this long: the straight run is blocked, wander on.
     pub straight_timeout: Duration,
     /// How far ahead the straight run's goal lies, metres.
@@ -121,6 +130,7 @@ impl ExploreParams {
             min_progress: 0.2 * body_radius,
             progress_timeout: Duration::from_secs(20),
             contact_patience: Duration::from_secs(4),
+            coverage_patience: Duration::from_secs(6),
             straight_timeout: Duration::from_secs(4),
             straight_distance: 1000.0 * body_radius,
             min_selection_interval: Duration::from_secs(2),
@@ -413,6 +423,9 @@ impl Explorer {
                             *pressed_since = None;
                         } else if pressed_too_long
                             || t.saturating_sub(*last_progress) > self.params.progress_timeout
+                            || (*reached
+                                && t.saturating_sub(*last_progress)
+                                    > self.params.coverage_patience)
                         {
                             // Only the full timeout is evidence that the
                             // crossing cannot be made: a robot pressed

@@ -83,6 +83,18 @@ pub const ACTORS: &[&str] = &[SENSOR_POLL, MOTION, MAP_UPDATE, EXPLORE, BOUNDARY
 /// up ([`ExploreParams::contact_patience`]).
 const CONTACT_ESCAPES: f64 = 5.0;
 
+/// How long explore waits for progress towards a coverage waypoint inside
+/// the target ([`ExploreParams::coverage_patience`]): two of the manoeuvres
+/// by which the reactive module gets round what holds the robot off, each a
+/// half turn at the avoidance turn rate and a diameter's drive at cruise
+/// speed (Khepera about 6 s, Nomad 200 about 14 s).
+fn coverage_patience(model: &RobotModel, motion: &cogmap_config::sections::motion::MotionSection) -> Duration {
+    let turn_rate = model.drive.max_turn_rate * motion.turn_rate_fraction;
+    let speed = model.drive.max_speed * motion.cruise_speed_fraction;
+    let manoeuvre = std::f64::consts::PI / turn_rate + 2.0 * model.body_radius / speed;
+    Duration::from_secs_f64(2.0 * manoeuvre)
+}
+
 /// A modelling episode without an outcome this long after boundary-follow's
 /// own budget is aborted by map-update (so a boundary-follow generation that
 /// died mid-episode cannot hold the robot in modelling mode for ever).
@@ -714,6 +726,7 @@ async fn supervise_in(
         let contact = ContactSense::new(model, &config.motion);
         let contact_patience =
             Duration::from_secs_f64(CONTACT_ESCAPES * config.motion.escape_duration_s);
+        let coverage_patience = coverage_patience(model, &config.motion);
         let explore_factory: ActorFactory = {
             let frames = frames_tx.clone();
             let mode = supervisor.mode();
@@ -736,6 +749,7 @@ async fn supervise_in(
                 );
                 // A few of motion's escapes: pressed against something that long, the trip is given up.
                 params.contact_patience = contact_patience;
+                params.coverage_patience = coverage_patience;
                 let contact = contact.clone();
                 Box::pin(async move {
                     explore::run(params, contact, endpoints, ctx.cancel)

@@ -505,9 +505,18 @@ fn a_robot_held_inside_its_target_skips_that_waypoint_then_selects_again() {
     let after = reselected_at.expect("a new selection once every waypoint was skipped");
     let skips = sent.len();
     assert!(skips >= 2, "at least one waypoint skipped: {sent:?}");
+    // Inside the target the coverage patience applies, not the crossing's
+    // progress timeout: held off a corner, the robot is not kept there for
+    // the time it takes to prove a passage blocked.
+    let p = params(Strategy::Active, 1);
+    let (patience, timeout) = (
+        p.coverage_patience.as_secs_f64(),
+        p.progress_timeout.as_secs_f64(),
+    );
+    assert!(patience < timeout);
     assert!(
-        after > 20.0 * skips as f64,
-        "one progress timeout per skipped waypoint: {after} s for {skips} skips"
+        after > patience * skips as f64 && after < (patience + 1.0) * skips as f64,
+        "one coverage patience ({patience} s) per skipped waypoint: {after} s for {skips} skips"
     );
 }
 
