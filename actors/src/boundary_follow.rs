@@ -39,7 +39,9 @@
 //!    drift, followed with the time constant of map-matching (without it a
 //!    lap of the lab's walls ended 4° off). The grid is reset and a new
 //!    line is sought. Each line is aligned (d_ε) with the map's lines and
-//!    this obstacle's; the corner is where consecutive lines meet, and a
+//!    this obstacle's — but not with a thin wall's other face (the line
+//!    before the last, parallel and facing the other way; kept at least a
+//!    cell off); the corner is where consecutive lines meet, and a
 //!    corner far from where the robot ended the previous edge is refused
 //!    (the robot drifted to another obstacle: abort rather than a wrong
 //!    outline). A new line parallel to the previous one continues it when
@@ -52,7 +54,9 @@
 //! 4. **Closing test.** A line that aligns with the *first* line passes the
 //!    first test; the next line must then align with the *second* one, and
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
-//!    trace goes on. The closed outline is accepted only if the robot's own
+//!    trace goes on. A candidate that only came within reach of the first
+//!    line (a wall beside it) gives way to the first line itself met after
+//!    it, the edge between them bridged. The closed outline is accepted only if the robot's own
 //!    odometry path lies on one side of it (but for a swing across shorter
 //!    than a line) and near its boundary (it was following that boundary;
 //!    an outline chained across several obstacles fails this). Budgets on
@@ -138,6 +142,11 @@ const BUDGET_EDGES: f64 = 64.0;
 /// Stand-off samples kept (frames of `Following`): enough for a stable
 /// median over a few edges.
 const STAND_OFF_SAMPLES: usize = 256;
+
+/// Path points (frames) over which the way the robot travels along a line
+/// is taken, for which way the line's face looks: about a second, a few
+/// centimetres along a Khepera's wall, past the wobble of a turn.
+const FACE_FRAMES: usize = 10;
 
 /// March step across the sampling window, as a fraction of a grid cell:
 /// finer than a cell so the first boundary cell is found at its near edge.
@@ -376,6 +385,19 @@ pub struct ObstacleModeller {
     phase: Phase,
     /// This obstacle's lines in tracing order.
     lines: Vec<AxisLine>,
+    /// For each of `lines`, the side of it the robot was on (±1 across
+    /// the line, 0 unknown): which way the face looks. The two faces of a
+    /// thin wall lie within d_ε, but look opposite ways; aligned onto one
+    /// another they made a wall of no thickness, whose end the outline then
+    /// dropped (a 2 cm wall between two rooms: every trace refused, the map
+    /// empty for an hour).
+    faces: Vec<f64>,
+    /// The face of the line about to be added when it is a bridge (the
+    /// robot's travel across the step tells it; the path now runs along
+    /// the next line).
+    next_face: Option<f64>,
+    /// The face of `closing`.
+    closing_face: f64,
     /// A line that aligned with the first one: the first closing test passed
     /// and the next line decides.
     closing: Option<AxisLine>,
@@ -472,6 +494,9 @@ impl ObstacleModeller {
             side: None,
             phase: Phase::Settling(0),
             lines: Vec::new(),
+            faces: Vec::new(),
+            next_face: None,
+            closing_face: 0.0,
             closing: None,
             windows: Vec::new(),
             seen_boundary: false,
@@ -1176,13 +1201,14 @@ impl ObstacleModeller {
     /// one, and the bridge between them takes the second closing test.
     fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
         self.phase = Phase::Following { axis };
+        self.next_face = None;
         self.follow_path_start = self.path.len();
         self.edge_registrations = 0;
         self.step_run = None;
         let stepped = self.stepped.take();
         self.edge_residuals = (0, 0.0, 0.0);
         self.windows.clear();
-        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
+        let known = self.alignable(&line);
         let (aligned, with) = align(line, &known, self.params.d_epsilon);
         self.fitted.push(aligned);
         let previous = match self.closing {
@@ -1225,7 +1251,18 @@ impl ObstacleModeller {
                     now = ?self.path.last().map(|&(x, y)| ((x * 1000.0).round(), (y * 1000.0).round())),
                     "parallel line"
                 );
-                if !reversed && (with == last_index || step <= self.params.max_jog) {
+                // A closing candidate that only lay within reach of the
+                // first line (the wall a stub juts from, beside the stub's
+                // end the trace began on) is not the first line: the first
+                // line itself, met again after it, is a new edge, and the
+                // one between them is bridged — taken for the candidate
+                // re-fitted, it was ignored, and the trace circled the stub
+                // until its budget ran out.
+                let same_edge = with == last_index
+                    && self
+                        .closing
+                        .is_none_or(|candidate| candidate.offset == aligned.offset);
+                if !reversed && (same_edge || step <= self.params.max_jog) {
                     // The same edge again (the heading wobbled back), or one
                     // with a step too small to model: keep following it.
                     return Step::NOTHING;
@@ -1246,7 +1283,11 @@ impl ObstacleModeller {
                 // first closing candidate the bridge is the second line met
                 // again — the end of a thin wall the trace began beside —
                 // or shows the candidate was a coincidence.
-                if let done @ Step::Done(_) = self.add_line(bridge) {
+                self.next_face =
+                    Some(self.face(bridge.orientation, (next.offset - last.offset).signum()));
+                let added = self.add_line(bridge);
+                self.next_face = None;
+                if let done @ Step::Done(_) = added {
                     return done;
                 }
                 // The next corner is at the far end of the bridge, where the
@@ -1430,9 +1471,114 @@ impl ObstacleModeller {
     /// Aligns a line (d_ε), checks it against the previous one, applies the
     /// closing test and appends it.
     fn add_line(&mut self, line: AxisLine) -> Step {
-        let known: Vec<AxisLine> = self.lines.iter().chain(&self.existing).copied().collect();
+        let known = self.alignable(&line);
         let (line, with) = align(line, &known, self.params.d_epsilon);
+        let line = if with.is_none() {
+            self.off_the_far_face(line)
+        } else {
+            line
+        };
         self.push_line(line, with)
+    }
+
+    /// Which way a face looks (±1 across its line: the side the robot is
+    /// on) when the robot travels along it in direction `travel` (±1 along
+    /// the axis) with the wall on its side.
+    fn face(&self, orientation: Orientation, travel: f64) -> f64 {
+        let right = match self.side.unwrap_or(self.params.default_side) {
+            WallSide::Right => 1.0,
+            WallSide::Left => -1.0,
+        };
+        match orientation {
+            // Heading +x the right hand is −y: a wall on the right lies
+            // below the robot.
+            Orientation::Horizontal => travel * right,
+            // Heading +y the right hand is +x: a wall on the right lies
+            // beyond the robot.
+            Orientation::Vertical => -travel * right,
+        }
+    }
+
+    /// The face of `line` as the robot follows it now: a bridge's, set by
+    /// [`Self::on_line`]; otherwise from the way the path ran along the
+    /// line over the last frames (0 if it did not run along it).
+    fn face_now(&self, line: &AxisLine) -> f64 {
+        if let Some(face) = self.next_face {
+            return face;
+        }
+        let n = self.path.len();
+        let (Some(&(x0, y0)), Some(&(x1, y1))) = (
+            self.path.get(n.saturating_sub(FACE_FRAMES)),
+            self.path.last(),
+        ) else {
+            return 0.0;
+        };
+        let along = match line.orientation {
+            Orientation::Horizontal => x1 - x0,
+            Orientation::Vertical => y1 - y0,
+        };
+        if along.abs() < 1e-9 {
+            return 0.0;
+        }
+        self.face(line.orientation, along.signum())
+    }
+
+    /// The lines `line` may be aligned with: this trace's lines, then the
+    /// map's, by index as [`align`] reports it. The line before the last
+    /// one, if parallel to `line` with its face looking the other way (the
+    /// robot was on its other side), is the near face of a thin wall whose
+    /// end the last line is, not this line fitted again: it is kept in
+    /// place (for the indices) but can match nothing.
+    fn alignable(&self, line: &AxisLine) -> Vec<AxisLine> {
+        let near = self.near_face(line, self.face_now(line));
+        self.lines
+            .iter()
+            .enumerate()
+            .map(|(k, l)| {
+                if Some(k) == near {
+                    AxisLine {
+                        offset: f64::NAN,
+                        ..*l
+                    }
+                } else {
+                    *l
+                }
+            })
+            .chain(self.existing.iter().copied())
+            .collect()
+    }
+
+    /// The index of the near face of a thin wall `line` (whose face looks
+    /// `side`) is the far face of: the line before the last, parallel to
+    /// `line`, its face the other way.
+    fn near_face(&self, line: &AxisLine, side: f64) -> Option<usize> {
+        let k = self.lines.len().checked_sub(2)?;
+        let l = self.lines.get(k)?;
+        let face = self.faces.get(k).copied().unwrap_or(0.0);
+        (l.orientation == line.orientation && face * side < 0.0).then_some(k)
+    }
+
+    /// A face of a thin wall is at least a cell (the grid's resolution)
+    /// beyond the wall's other face, towards the robot: fitted within that
+    /// of it, or behind it (the fit's noise is a few millimetres, a
+    /// Khepera world's thin walls 2 cm), the outline would fold over itself.
+    fn off_the_far_face(&self, line: AxisLine) -> AxisLine {
+        let side = self.face_now(&line);
+        let thin = self.params.cell_size;
+        let near = self
+            .near_face(&line, side)
+            .and_then(|k| self.lines.get(k))
+            .filter(|l| {
+                (line.offset - l.offset) * side < thin
+                    && (line.offset - l.offset).abs() < self.params.d_epsilon
+            });
+        match near {
+            Some(l) => AxisLine {
+                offset: l.offset + side * thin,
+                ..line
+            },
+            None => line,
+        }
     }
 
     /// [`Self::add_line`] for a line already aligned: `with` is the index
@@ -1498,6 +1644,7 @@ impl ObstacleModeller {
                 };
             }
             // The first test passed by coincidence (a collinear edge): trace on.
+            self.faces.push(self.closing_face);
             self.lines.push(first_again);
         }
         let back_at_start = self.path.get(self.trace_path_start).is_some_and(|&(x, y)| {
@@ -1510,6 +1657,8 @@ impl ObstacleModeller {
                 || (back_at_start && self.meets_trace_line(&line, 0))
                 || self.meets_after_a_lap(&line, 0))
         {
+            self.closing_face = self.face_now(&line);
+            self.next_face = None;
             self.closing = Some(line);
             return Step::NOTHING;
         }
@@ -1524,6 +1673,8 @@ impl ObstacleModeller {
             self.trace_path_start = self.path.len();
             self.ground = NewGround::new(self.params.reach);
         }
+        self.faces.push(self.face_now(&line));
+        self.next_face = None;
         self.lines.push(line);
         if self.lines.len() > self.params.max_lines {
             return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
@@ -2696,6 +2847,103 @@ mod tests {
         let lines = m.lines();
         assert_eq!(lines.len(), 3, "{lines:?}");
         assert!((lines[1].offset - 0.65).abs() < 1e-9, "{lines:?}");
+    }
+
+    #[test]
+    fn the_far_face_of_a_thin_wall_is_not_aligned_onto_the_near_one() {
+        // A wall 1.2 cm thick (x 0.500–0.512) followed up its left face
+        // (the robot at x 0.47), round its end, fitted as a line (y 0.60,
+        // the robot above it), and down its right face (the robot at
+        // x 0.542). The far face lies within d_ε of the near one but faces
+        // the other way: it is not snapped onto it (a wall of no thickness,
+        // whose end the outline drops), and is kept at least a cell beyond it.
+        let p = params();
+        assert!(p.d_epsilon > 0.012 && p.cell_size < 0.012);
+        let cell = p.cell_size;
+        // Ten frames along each leg (the way the robot travels along a
+        // line, with the wall on its right, tells which way its face looks).
+        let leg = |from: Point, to: Point| {
+            (0..10).map(move |k| {
+                let f = f64::from(k) / 9.0;
+                (from.0 + f * (to.0 - from.0), from.1 + f * (to.1 - from.1))
+            })
+        };
+        let thin_wall = |far_face: f64| {
+            let mut m = ObstacleModeller::new(params(), vec![]);
+            m.side = Some(WallSide::Right);
+            m.path.extend(leg((0.47, 0.40), (0.47, 0.55)));
+            m.add_line(vertical(0.50));
+            m.path.extend(leg((0.48, 0.63), (0.53, 0.63)));
+            m.add_line(horizontal(0.60));
+            m.path.extend(leg((0.542, 0.58), (0.542, 0.45)));
+            m.add_line(vertical(far_face));
+            m.lines().to_vec()
+        };
+        let lines = thin_wall(0.512);
+        assert_eq!(lines.len(), 3, "{lines:?}");
+        assert_eq!(lines[2], vertical(0.512), "kept where it was seen");
+        // Fitted within a cell of the near face, or behind it: a cell beyond.
+        for seen in [0.503, 0.497] {
+            let lines = thin_wall(seen);
+            assert!((lines[2].offset - (0.50 + cell)).abs() < 1e-12, "{lines:?}");
+        }
+        // The same face met again from the same side still aligns.
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Right);
+        m.path.extend(leg((0.47, 0.40), (0.47, 0.55)));
+        m.add_line(vertical(0.50));
+        m.path.extend(leg((0.47, 0.62), (0.47, 0.70)));
+        assert_eq!(m.alignable(&vertical(0.505))[0], vertical(0.50));
+        let (aligned, with) = align(
+            vertical(0.505),
+            &m.alignable(&vertical(0.505)),
+            m.params.d_epsilon,
+        );
+        assert_eq!((aligned.offset, with), (0.50, Some(0)));
+    }
+
+    #[test]
+    fn the_first_line_met_after_a_candidate_beside_it_is_the_candidate() {
+        // A stub (x 0.50–0.55, y 0.30–0.60) juts from a wall at x 0.55;
+        // the trace began on the stub's end (line 0, x 0.50), its top
+        // (line 1) and the wall above it (line 2). Coming back up the wall
+        // below the stub (the robot at x 0.52, the wall on its right), that
+        // wall passed the first closing test, being within reach of line 0.
+        // Round the stub's bottom (y 0.30) the robot meets its end, line 0
+        // itself: that is the closing candidate now, and the wall below the
+        // stub and the stub's bottom are edges of the outline.
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Right);
+        m.stand_off = vec![0.03; 8];
+        m.lines = vec![
+            vertical(0.50),
+            horizontal(0.60),
+            vertical(0.55),
+            horizontal(0.90),
+            vertical(0.10),
+            horizontal(0.05),
+        ];
+        let candidate = vertical(0.55);
+        m.closing = Some(candidate);
+        m.path = vec![(0.52, 0.20), (0.52, 0.27)];
+        m.edge_end = Some((0.52, 0.27));
+        m.edge_end_path = m.path.len();
+        m.path.extend(
+            [0.51, 0.50, 0.49, 0.48, 0.47]
+                .map(|x| (x, 0.27))
+                .into_iter()
+                .chain([(0.47, 0.29)]),
+        );
+        assert_eq!(
+            m.on_line(vertical(0.50), std::f64::consts::FRAC_PI_2),
+            Step::NOTHING
+        );
+        assert_eq!(m.closing.map(|c| c.offset), Some(0.50));
+        let lines = m.lines();
+        assert_eq!(lines.len(), 8, "{lines:?}");
+        assert_eq!(lines[6], candidate);
+        assert_eq!(lines[7].orientation, Orientation::Horizontal);
+        assert!((lines[7].offset - 0.30).abs() < 1e-9, "{lines:?}");
     }
 
     #[test]

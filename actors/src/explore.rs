@@ -424,8 +424,7 @@ impl Explorer {
                         } else if pressed_too_long
                             || t.saturating_sub(*last_progress) > self.params.progress_timeout
                             || (*reached
-                                && t.saturating_sub(*last_progress)
-                                    > self.params.coverage_patience)
+                                && t.saturating_sub(*last_progress) > self.params.coverage_patience)
                         {
                             // Only the full timeout is evidence that the
                             // crossing cannot be made: a robot pressed

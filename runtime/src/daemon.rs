@@ -88,7 +88,10 @@ const CONTACT_ESCAPES: f64 = 5.0;
 /// by which the reactive module gets round what holds the robot off, each a
 /// half turn at the avoidance turn rate and a diameter's drive at cruise
 /// speed (Khepera about 6 s, Nomad 200 about 14 s).
-fn coverage_patience(model: &RobotModel, motion: &cogmap_config::sections::motion::MotionSection) -> Duration {
+fn coverage_patience(
+    model: &RobotModel,
+    motion: &cogmap_config::sections::motion::MotionSection,
+) -> Duration {
     let turn_rate = model.drive.max_turn_rate * motion.turn_rate_fraction;
     let speed = model.drive.max_speed * motion.cruise_speed_fraction;
     let manoeuvre = std::f64::consts::PI / turn_rate + 2.0 * model.body_radius / speed;
