@@ -56,9 +56,9 @@
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
 //!    trace goes on. A candidate that only came within reach of the first
 //!    line (a wall beside it) gives way to the first line itself met after
-//!    it, the edge between them bridged. The closed outline is accepted only if the robot's own
-//!    odometry path lies on one side of it (but for a swing across shorter
-//!    than a line) and near its boundary (it was following that boundary;
+//!    it, the edge between them bridged. The closed outline is accepted
+//!    only if the robot's own odometry path lies on one side of it (but
+//!    for a swing across shorter than a line) and near its boundary (it was following that boundary;
 //!    an outline chained across several obstacles fails this). Budgets on
 //!    time, lines, travel, travel without a line, travel without any
 //!    boundary in the window and travel over ground the trace has covered

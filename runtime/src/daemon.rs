@@ -934,3 +934,32 @@ fn cause_tap(
     });
     (tx, task)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cogmap_config::sections::motion::MotionSection;
+
+    /// The coverage patience follows the robot's speed, turn rate and
+    /// size: about 6 s for the Khepera, about 14 s for the slower-turning,
+    /// ten times larger Nomad 200 — both well under the 20 s crossing
+    /// timeout they replace inside a target.
+    #[test]
+    fn the_coverage_patience_is_two_avoidance_manoeuvres_of_the_robot() {
+        let motion = MotionSection::default();
+        let patience = |name: &str| {
+            let model = RobotModel::resolve(name).expect("preset");
+            coverage_patience(&model, &motion).as_secs_f64()
+        };
+        let (khepera, nomad) = (patience("khepera"), patience("nomad200"));
+        assert!((5.0..7.0).contains(&khepera), "khepera {khepera} s");
+        assert!((12.0..16.0).contains(&nomad), "nomad200 {nomad} s");
+        // Slower motion, more patience.
+        let slow = MotionSection {
+            cruise_speed_fraction: motion.cruise_speed_fraction / 2.0,
+            ..motion.clone()
+        };
+        let model = RobotModel::resolve("khepera").expect("preset");
+        assert!(coverage_patience(&model, &slow).as_secs_f64() > khepera);
+    }
+}
