@@ -74,6 +74,7 @@
 //! that module for why interpret is not a separate actor), and sends goals to
 //! motion and the outcome to the supervisor/map-update.
 
+use std::collections::VecDeque;
 use std::time::Duration;
 
 use cogmap_config::geom::normalize_angle;
@@ -90,7 +91,7 @@ use crate::msg::{
     PoseCorrection, SensorFrame, VelocityCmd, WallSide,
 };
 use crate::neural::grid::OccupancyGrid;
-use crate::wall_tracker::WallTracker;
+use crate::wall_tracker::{fit_wall_run, WallFrame, WallTracker};
 
 /// Boundary points are only taken while the heading is within this angle of
 /// an axis (radians): the world is orthogonal, so a robot following an edge
@@ -113,6 +114,15 @@ pub const MAX_WALL_HEADING_RESIDUAL: f64 = 10.0 * std::f64::consts::PI / 180.0;
 /// a centimetre) fit walls too poorly to tell drift from noise, and the
 /// edge's path measures it instead.
 pub const MIN_WALL_HEADING_SAMPLES: usize = 10;
+
+/// The wall points that measure the heading are the last this many body
+/// radii of the edge's travel: long enough that a range quantum tilts the
+/// line by a fraction of a degree, short against the drift's growth.
+pub const HEADING_WINDOW_BODY_RADII: f64 = 16.0;
+
+/// ... and they measure it once they span this many body radii (a
+/// diameter on either side of the robot's sensors).
+pub const HEADING_MIN_BASELINE_BODY_RADII: f64 = 4.0;
 
 /// See [`MIN_WALL_HEADING_SAMPLES`]: half the gate (5°; residuals spread evenly over the gate, pure noise, scatter by 5.8°).
 pub const MAX_WALL_HEADING_SPREAD: f64 = MAX_WALL_HEADING_RESIDUAL / 2.0;
@@ -217,6 +227,16 @@ pub struct ModellerParams {
     /// reliably, less than its stand-off and a step together: with steps
     /// detected, the `khepera` suite went from 376 to 370 of 380.
     pub detect_steps: bool,
+    /// Whether the heading is registered on the run of wall points the
+    /// edge saw ([`fit_wall_run`]) rather than on each frame's wall fit:
+    /// with `[motion] wall_tracking`, on by default for robots with
+    /// sonars. A sonar ranges a wall across the whole reach, so the run
+    /// spans metres, and its echoes are quantized (25 mm), so one frame's
+    /// fit is biased for as long as the robot holds its distance (by up to
+    /// 0.09 rad on the Nomad 200); a Khepera's IR ranges the first
+    /// centimetres, a run spans little more than a frame, and with runs
+    /// the `khepera` suite went from 377 to 373 of 380.
+    pub heading_from_wall_runs: bool,
     /// How fast that drift is followed, seconds (`[map]
     /// localization_time_constant_s`, as map-matching while exploring);
     /// `None` with `[map] localization = false`.
@@ -270,6 +290,7 @@ impl ModellerParams {
             max_unseen_travel: (4.0 * extent).min(20.0 * model.body_radius),
             wall_tracker: WallTracker::new(model),
             detect_steps: motion.wall_tracking_for(model),
+            heading_from_wall_runs: motion.wall_tracking_for(model),
             heading_time_constant: map.localization.then_some(map.localization_time_constant_s),
         }
     }
@@ -456,8 +477,22 @@ pub struct ObstacleModeller {
     /// distance then; `Ended` once the point is within reach or the
     /// drive's patience ran out.
     target_drive: TargetDrive,
-    /// The heading residuals of the current edge's wall fits (count, mean,
-    /// sum of squared deviations): how precise the side sensors range.
+    /// The wall beside the robot along the current edge: every point the
+    /// side sensors ranged on it (map frame), with the edge's travel when
+    /// it was seen. One line fitted to metres of them measures the
+    /// heading; one frame's few points tilt by degrees at a door's recess
+    /// or a range quantum.
+    edge_wall: VecDeque<WallFrame>,
+    /// How far the robot has travelled along the current edge, metres.
+    edge_travel: f64,
+    /// Frames of the current edge whose wall fit lay along its axis.
+    edge_wall_frames: usize,
+    /// Time since the heading was last registered on the edge's wall,
+    /// seconds: the filter's step.
+    edge_wall_dt: f64,
+    /// Without wall runs: the heading residuals of the current edge's
+    /// per-frame wall fits (count, mean, sum of squared deviations), how
+    /// precise the side sensors range.
     edge_residuals: (usize, f64, f64),
     /// A position correction (metres, x and y, to add to the belief)
     /// measured when a fitted line snapped onto a known one, for the shell
@@ -515,6 +550,10 @@ impl ObstacleModeller {
             trace_path_start: 0,
             heading_correction: None,
             edge_registrations: 0,
+            edge_wall: VecDeque::new(),
+            edge_travel: 0.0,
+            edge_wall_frames: 0,
+            edge_wall_dt: 0.0,
             edge_residuals: (0, 0.0, 0.0),
             position_correction: None,
             stand_off: Vec::new(),
@@ -546,23 +585,26 @@ impl ObstacleModeller {
         self.position_correction.take()
     }
 
-    /// Odometry's heading drift measured on the edge just followed along
-    /// `axis`: the direction of the robot's path from the line's acceptance
-    /// to the edge's end (an orthogonal regression; the robot kept its
-    /// stand-off from a wall the world makes axis-parallel), leaving out a
-    /// reach at each end where it was still settling or already turning.
-    /// `None` on an edge too short (under six body radii of clean path) to
-    /// tell drift from the follower's weave, or a direction off the axis by
-    /// more than [`STEADY_HEADING`] (not a straight run along the wall).
-    /// Half the measured angle is corrected: one edge's estimate is noisy.
     /// Along an accepted line the wall beside the robot is that line,
-    /// parallel to `axis` (the world is orthogonal): the direction of the
-    /// wall the side sensors fit, in the odometry frame, is off the axis by
-    /// odometry's heading drift. A fraction `dt / τ` of it is added to the
-    /// heading correction (a first-order filter, as map-matching while
-    /// exploring: one frame's fit is noisy, the drift is slow). Not while a
-    /// bump switch is pressed, nor for a fit more than
+    /// parallel to `axis` (the world is orthogonal): the wall the side
+    /// sensors range, in the odometry frame, is off the axis by odometry's
+    /// heading drift. A fraction `dt / τ` of the drift measured is added
+    /// to the heading correction (a first-order filter, as map-matching
+    /// while exploring: the drift is slow). Not while a bump switch is
+    /// pressed, nor from a frame whose own fit is more than
     /// [`MAX_WALL_HEADING_RESIDUAL`] off (a corner, another wall).
+    ///
+    /// - Per frame (IR robots): each frame's fit measures it, once the
+    ///   edge has [`MIN_WALL_HEADING_SAMPLES`] fits scattering by at most
+    ///   [`MAX_WALL_HEADING_SPREAD`].
+    /// - On wall runs ([`ModellerParams::heading_from_wall_runs`], sonar
+    ///   robots): every half cell of travel a frame's points join the
+    ///   edge's ([`HEADING_WINDOW_BODY_RADII`] of travel, the most recent);
+    ///   the line of the wall beside the robot now, what lies off it left
+    ///   out ([`fit_wall_run`]), measures it once it spans
+    ///   [`HEADING_MIN_BASELINE_BODY_RADII`] and its angle is known to the
+    ///   precision of [`MIN_WALL_HEADING_SAMPLES`] frames within the
+    ///   spread. The points turn with each correction.
     fn register_heading(&mut self, frame: &SensorFrame, axis: f64, dt: Duration) {
         let (Some(side), Some(tau)) = (self.side, self.params.heading_time_constant) else {
             return;
@@ -570,34 +612,100 @@ impl ObstacleModeller {
         if frame.bumps.iter().any(|&b| b) || tau <= 0.0 || dt.is_zero() {
             return;
         }
-        let Some(wall) = self.params.wall_tracker.estimate(frame, side) else {
+        let tracker = &self.params.wall_tracker;
+        let Some(wall) = tracker.estimate(frame, side) else {
             return;
         };
-        if wall.points < 2 {
+        let off = off_axis(frame.odometry.theta + wall.angle, axis);
+        if wall.points < 2 || off.abs() > MAX_WALL_HEADING_RESIDUAL {
             return;
         }
-        let mut off = normalize_angle(frame.odometry.theta + wall.angle - axis);
-        if off > std::f64::consts::FRAC_PI_2 {
-            off -= std::f64::consts::PI;
-        } else if off < -std::f64::consts::FRAC_PI_2 {
-            off += std::f64::consts::PI;
-        }
-        if off.abs() > MAX_WALL_HEADING_RESIDUAL {
+        if !self.params.heading_from_wall_runs {
+            // Welford's running variance of this edge's residuals.
+            let (n, mean, m2) = &mut self.edge_residuals;
+            *n += 1;
+            let delta = off - *mean;
+            *mean += delta / *n as f64;
+            *m2 += delta * (off - *mean);
+            if *n < MIN_WALL_HEADING_SAMPLES
+                || (*m2 / (*n - 1) as f64).sqrt() > MAX_WALL_HEADING_SPREAD
+            {
+                return;
+            }
+            let gain = (dt.as_secs_f64() / tau).min(1.0);
+            self.edge_registrations += 1;
+            self.heading_correction = Some(self.heading_correction.unwrap_or(0.0) - gain * off);
             return;
         }
-        // Welford's running variance of this edge's residuals.
-        let (n, mean, m2) = &mut self.edge_residuals;
-        *n += 1;
-        let delta = off - *mean;
-        *mean += delta / *n as f64;
-        *m2 += delta * (off - *mean);
-        if *n < MIN_WALL_HEADING_SAMPLES || (*m2 / (*n - 1) as f64).sqrt() > MAX_WALL_HEADING_SPREAD
+        let square = match side {
+            WallSide::Left => std::f64::consts::FRAC_PI_2,
+            WallSide::Right => -std::f64::consts::FRAC_PI_2,
+        };
+        self.edge_wall_frames += 1;
+        self.edge_wall_dt += dt.as_secs_f64();
+        // A frame joins every half cell of travel: more of them, standing
+        // still, add no baseline (and cost the fit).
+        let cell = self.params.cell_size;
+        if self
+            .edge_wall
+            .back()
+            .is_some_and(|seen| self.edge_travel - seen.travel < cell / 2.0)
         {
             return;
         }
-        let gain = (dt.as_secs_f64() / tau).min(1.0);
+        let pose = frame.odometry;
+        let (sin, cos) = pose.theta.sin_cos();
+        let points = tracker
+            .side_points(frame, side, square + wall.angle)
+            .into_iter()
+            .map(|(bx, by)| (pose.x + cos * bx - sin * by, pose.y + sin * bx + cos * by))
+            .collect();
+        self.edge_wall.push_back(WallFrame {
+            travel: self.edge_travel,
+            points,
+        });
+        let body = tracker.body_radius();
+        let window = HEADING_WINDOW_BODY_RADII * body;
+        while self
+            .edge_wall
+            .front()
+            .is_some_and(|seen| seen.travel < self.edge_travel - window)
+        {
+            self.edge_wall.pop_front();
+        }
+        // The filter's step: the time since the last frame that joined.
+        let step = std::mem::take(&mut self.edge_wall_dt);
+        if self.edge_wall_frames < MIN_WALL_HEADING_SAMPLES {
+            return;
+        }
+        let frames = self.edge_wall.make_contiguous();
+        let Some((fit, first)) = fit_wall_run(frames, cell / 2.0, body) else {
+            return;
+        };
+        // What the robot saw before the run was another surface.
+        self.edge_wall.drain(..first);
+        // As precise as the mean of the minimum of frames each within the
+        // spread gate, over a baseline of a body diameter and more.
+        let precise = MAX_WALL_HEADING_SPREAD / (MIN_WALL_HEADING_SAMPLES as f64).sqrt();
+        let off = off_axis(fit.angle, axis);
+        if fit.baseline < HEADING_MIN_BASELINE_BODY_RADII * body
+            || fit.angle_se > precise
+            || off.abs() > MAX_WALL_HEADING_RESIDUAL
+        {
+            return;
+        }
+        let gain = (step / tau).min(1.0);
+        let delta = -gain * off;
         self.edge_registrations += 1;
-        self.heading_correction = Some(self.heading_correction.unwrap_or(0.0) - gain * off);
+        self.heading_correction = Some(self.heading_correction.unwrap_or(0.0) + delta);
+        // The belief turns by `delta` about the robot: so do the points
+        // gathered in it.
+        let (sin, cos) = delta.sin_cos();
+        for (x, y) in self.edge_wall.iter_mut().flat_map(|f| f.points.iter_mut()) {
+            let (dx, dy) = (*x - pose.x, *y - pose.y);
+            *x = pose.x + cos * dx - sin * dy;
+            *y = pose.y + sin * dx + cos * dy;
+        }
     }
 
     /// The axis-parallel wall the side sensors range on this frame
@@ -674,6 +782,15 @@ impl ObstacleModeller {
         self.step_run.take()
     }
 
+    /// Odometry's heading drift measured on the edge just followed along
+    /// `axis`: the direction of the robot's path from the line's acceptance
+    /// to the edge's end (an orthogonal regression; the robot kept its
+    /// stand-off from a wall the world makes axis-parallel), leaving out a
+    /// reach at each end where it was still settling or already turning.
+    /// `None` on an edge too short (under six body radii of clean path) to
+    /// tell drift from the follower's weave, or a direction off the axis by
+    /// more than [`STEADY_HEADING`] (not a straight run along the wall).
+    /// Half the measured angle is corrected: one edge's estimate is noisy.
     fn measure_heading_drift(&self, axis: f64) -> Option<f64> {
         let run = self.path.get(self.follow_path_start..)?;
         let (&first, &last) = (run.first()?, run.last()?);
@@ -808,6 +925,7 @@ impl ObstacleModeller {
                 self.seek(grid, pose)
             }
             Phase::Following { axis } => {
+                self.edge_travel += moved;
                 let off = normalize_angle(pose.theta - axis).abs();
                 // The line followed: the closing candidate while one is
                 // pending (the trace's last line is then the edge before).
@@ -1206,6 +1324,10 @@ impl ObstacleModeller {
         self.edge_registrations = 0;
         self.step_run = None;
         let stepped = self.stepped.take();
+        self.edge_wall.clear();
+        self.edge_travel = 0.0;
+        self.edge_wall_frames = 0;
+        self.edge_wall_dt = 0.0;
         self.edge_residuals = (0, 0.0, 0.0);
         self.windows.clear();
         let known = self.alignable(&line);
@@ -1934,6 +2056,18 @@ pub async fn run(
     }
 }
 
+/// How far direction `angle` is off `axis`, as undirected lines: in
+/// (−π/2, π/2].
+fn off_axis(angle: f64, axis: f64) -> f64 {
+    let mut off = normalize_angle(angle - axis);
+    if off > std::f64::consts::FRAC_PI_2 {
+        off -= std::f64::consts::PI;
+    } else if off <= -std::f64::consts::FRAC_PI_2 {
+        off += std::f64::consts::PI;
+    }
+    off
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -2654,11 +2788,16 @@ mod tests {
             model.local_grid.cell_size,
             4.6,
         );
-        let frame = |k: u64, wall_angle: f64, bumped: bool| {
+        // The robot runs truly parallel to the wall 4 cm to its left, 1.5 cm
+        // a frame; odometry believes it heads 0.05 rad left of the axis, so
+        // its believed track (and the wall seen from it) climbs at 0.05.
+        let drift: f64 = 0.05;
+        let frame = |k: u64, step: f64, wall_angle: f64, bumped: bool| {
             let at = (-0.04 * wall_angle.sin(), 0.04 * wall_angle.cos());
+            let s = step * k as f64;
             SensorFrame {
                 t: Duration::from_millis(100 * k),
-                odometry: Pose::new(0.5, 0.3, 0.05),
+                odometry: Pose::new(0.5 + s * drift.cos(), 0.3 + s * drift.sin(), drift),
                 readings: crate::wall_tracker::readings_for_wall(&model, at, wall_angle),
                 bumps: vec![bumped; 1],
             }
@@ -2670,31 +2809,67 @@ mod tests {
             m.phase = Phase::Following { axis: 0.0 };
             m
         };
-        let mut m = following(params());
-        // The first frame has no time step; then one fit per frame.
-        for k in 0..MIN_WALL_HEADING_SAMPLES as u64 {
-            m.on_frame(&frame(k, 0.0, false), &grid);
-            assert_eq!(m.take_heading_correction(), None, "frame {k}: too few fits");
+        let runs = || ModellerParams {
+            heading_from_wall_runs: true,
+            ..params()
+        };
+        assert!(
+            !params().heading_from_wall_runs,
+            "the Khepera's default: per frame"
+        );
+        for (name, params) in [("per frame", params()), ("wall runs", runs())] {
+            let mut m = following(params);
+            // The first frame has no time step; then one fit per frame.
+            for k in 0..MIN_WALL_HEADING_SAMPLES as u64 {
+                m.on_frame(&frame(k, 0.015, 0.0, false), &grid);
+                assert_eq!(
+                    m.take_heading_correction(),
+                    None,
+                    "{name}, frame {k}: too few fits"
+                );
+            }
+            m.on_frame(
+                &frame(MIN_WALL_HEADING_SAMPLES as u64, 0.015, 0.0, false),
+                &grid,
+            );
+            let tau = MapSection::default().localization_time_constant_s;
+            let delta = m.take_heading_correction().expect("registered");
+            let expected = -drift * 0.1 / tau;
+            assert!(
+                (delta - expected).abs() < 0.2 * expected.abs(),
+                "{name}: {delta} vs {expected}"
+            );
+            m.on_frame(&frame(20, 0.015, 0.0, true), &grid);
+            assert_eq!(m.take_heading_correction(), None, "{name}: bumped");
+            m.on_frame(&frame(21, 0.015, -0.40, false), &grid);
+            assert_eq!(
+                m.take_heading_correction(),
+                None,
+                "{name}: 20° off: not the line"
+            );
         }
-        m.on_frame(&frame(MIN_WALL_HEADING_SAMPLES as u64, 0.0, false), &grid);
-        let tau = MapSection::default().localization_time_constant_s;
-        let delta = m.take_heading_correction().expect("registered");
-        let expected = -0.05 * 0.1 / tau;
-        assert!((delta - expected).abs() < 0.1 * expected.abs(), "{delta}");
-        m.on_frame(&frame(20, 0.0, true), &grid);
-        assert_eq!(m.take_heading_correction(), None, "bumped");
-        m.on_frame(&frame(21, -0.40, false), &grid);
-        assert_eq!(m.take_heading_correction(), None, "20° off: not the line");
 
+        // Per frame, fits that scatter tell nothing.
         let mut noisy = following(params());
         for k in 0..40 {
             // Residuals of +0.12 and −0.12 rad in turn (belief 0.05 left).
             let wobble = if k % 2 == 0 { 0.07 } else { -0.17 };
-            noisy.on_frame(&frame(k, wobble, false), &grid);
+            noisy.on_frame(&frame(k, 0.015, wobble, false), &grid);
             assert_eq!(
                 noisy.take_heading_correction(),
                 None,
                 "frame {k}: scattered fits"
+            );
+        }
+        // On wall runs, standing still, the points span no baseline: one
+        // frame's sensors cannot tell a drift from a range error.
+        let mut still = following(runs());
+        for k in 0..40 {
+            still.on_frame(&frame(k, 0.0, 0.0, false), &grid);
+            assert_eq!(
+                still.take_heading_correction(),
+                None,
+                "frame {k}: no baseline"
             );
         }
 
@@ -2703,7 +2878,7 @@ mod tests {
             ..params()
         });
         for k in 0..20 {
-            off.on_frame(&frame(k, 0.0, false), &grid);
+            off.on_frame(&frame(k, 0.015, 0.0, false), &grid);
         }
         assert_eq!(off.take_heading_correction(), None, "localization off");
     }

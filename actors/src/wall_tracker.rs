@@ -323,6 +323,175 @@ fn fit_wall(points: &[(f64, f64)]) -> Option<WallEstimate> {
     }
 }
 
+/// A straight wall fitted to points gathered over many frames (map frame):
+/// see [`fit_wall_run`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineFit {
+    /// The line's direction, radians in (−π/2, π/2].
+    pub angle: f64,
+    /// The standard error of `angle`, radians: the residuals' scatter over
+    /// the spread of the points along the line.
+    pub angle_se: f64,
+    /// How far the kept points extend along the line, metres.
+    pub baseline: f64,
+    /// How many points were kept.
+    pub points: usize,
+}
+
+/// Candidate lines [`fit_wall_run`] scores, at most.
+const CONSENSUS_CANDIDATES: usize = 32;
+
+/// One frame's points on the wall beside the robot (map frame), and how
+/// far the robot had travelled along the edge when it saw them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WallFrame {
+    /// The edge's travel, metres.
+    pub travel: f64,
+    /// The points, map frame.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// The straight wall beside the robot now, as `frames` (oldest first) saw
+/// it: of the lines through a point of the newest frame and one of an
+/// older frame, the one with the most points within `tolerance` over the
+/// frames it runs through without a break, refitted (total least squares)
+/// to those points, twice. A frame is on the line when half its points
+/// are; the run back from the newest frame ends where the frames have
+/// been off it for more than `max_gap` of travel. Returns the fit and the
+/// index of the run's oldest frame: frames before it saw another surface.
+///
+/// A wall seen over metres of travel is one line; what lies off it — a
+/// door's recess, the face a step back, the next wall ahead — is another
+/// surface. One such surface among a frame's points tilted the frame's
+/// fit by degrees, and a least-squares fit through two faces tilts by
+/// their step over the baseline. `tolerance` is what the sensors cannot
+/// resolve. `None` without three points on the best line.
+pub fn fit_wall_run(
+    frames: &[WallFrame],
+    tolerance: f64,
+    max_gap: f64,
+) -> Option<(LineFit, usize)> {
+    let (newest, older) = frames.split_last()?;
+    let run_of = |line: &Tls| -> (Vec<(f64, f64)>, usize) {
+        let mut kept = Vec::new();
+        let mut first = frames.len() - 1;
+        let mut last_on = newest.travel;
+        for (k, frame) in frames.iter().enumerate().rev() {
+            let on: Vec<(f64, f64)> = frame
+                .points
+                .iter()
+                .copied()
+                .filter(|&p| line.residual(p).abs() <= tolerance)
+                .collect();
+            if !frame.points.is_empty() && 2 * on.len() >= frame.points.len() {
+                kept.extend(on);
+                first = k;
+                last_on = frame.travel;
+            } else if last_on - frame.travel > max_gap {
+                break;
+            }
+        }
+        (kept, first)
+    };
+    let anchors: Vec<(f64, f64)> = match newest.points.as_slice() {
+        [] => return None,
+        [only] => vec![*only],
+        [a, .., b] => vec![*a, *b],
+    };
+    let others: Vec<(f64, f64)> = older
+        .iter()
+        .flat_map(|f| f.points.iter().copied())
+        .collect();
+    let per_anchor = CONSENSUS_CANDIDATES / anchors.len();
+    let stride = others.len().div_ceil(per_anchor).max(1);
+    let mut best: Option<(Vec<(f64, f64)>, usize)> = None;
+    for a in &anchors {
+        for b in others.iter().step_by(stride) {
+            if (b.0 - a.0).hypot(b.1 - a.1) <= f64::EPSILON {
+                continue;
+            }
+            let candidate = Tls {
+                mx: a.0,
+                my: a.1,
+                angle: (b.1 - a.1).atan2(b.0 - a.0),
+            };
+            let run = run_of(&candidate);
+            if best.as_ref().is_none_or(|b| run.0.len() > b.0.len()) {
+                best = Some(run);
+            }
+        }
+    }
+    let (mut kept, mut first) = best?;
+    let mut fit = tls(&kept)?;
+    for _ in 0..2 {
+        (kept, first) = run_of(&fit);
+        fit = tls(&kept)?;
+    }
+    let (dx, dy) = (fit.angle.cos(), fit.angle.sin());
+    let (mut lo, mut hi, mut spread, mut squares) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0.0);
+    for &(x, y) in &kept {
+        let along = (x - fit.mx) * dx + (y - fit.my) * dy;
+        lo = lo.min(along);
+        hi = hi.max(along);
+        spread += along * along;
+        squares += fit.residual((x, y)).powi(2);
+    }
+    let n = kept.len() as f64;
+    let scatter = (squares / (n - 2.0)).sqrt();
+    Some((
+        LineFit {
+            angle: fit.angle,
+            angle_se: if spread > 0.0 {
+                scatter / spread.sqrt()
+            } else {
+                f64::INFINITY
+            },
+            baseline: hi - lo,
+            points: kept.len(),
+        },
+        first,
+    ))
+}
+
+/// A total-least-squares line: its centroid and direction.
+struct Tls {
+    mx: f64,
+    my: f64,
+    angle: f64,
+}
+
+impl Tls {
+    /// Signed distance of `p` from the line.
+    fn residual(&self, (x, y): (f64, f64)) -> f64 {
+        -(x - self.mx) * self.angle.sin() + (y - self.my) * self.angle.cos()
+    }
+}
+
+/// The total-least-squares line of three or more points.
+fn tls(points: &[(f64, f64)]) -> Option<Tls> {
+    if points.len() < 3 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let (mx, my) = points
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for (x, y) in points {
+        let (dx, dy) = (x - mx, y - my);
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+    }
+    let mut angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    if angle > std::f64::consts::FRAC_PI_2 {
+        angle -= std::f64::consts::PI;
+    } else if angle <= -std::f64::consts::FRAC_PI_2 {
+        angle += std::f64::consts::PI;
+    }
+    Some(Tls { mx, my, angle })
+}
+
 /// The raw readings `model`'s proximity sensors give for a straight wall
 /// alone: the line through body-frame point `at` with direction `angle`.
 /// IR along each sensor's axis (through its calibration); sonar the
@@ -389,6 +558,75 @@ pub(crate) fn readings_for_wall(model: &RobotModel, at: (f64, f64), angle: f64) 
 
 #[cfg(test)]
 mod tests {
+    use super::{fit_wall_run, tls, WallFrame};
+
+    /// Frames of ten points each along x from `points`, the travel their x.
+    fn frames_of(points: &[(f64, f64)]) -> Vec<WallFrame> {
+        points
+            .chunks(10)
+            .map(|c| WallFrame {
+                travel: c[0].0,
+                points: c.to_vec(),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_recess_a_step_and_a_range_quantum_do_not_tilt_the_wall_run() {
+        // A wall along x at 0.5 m seen over 3 m, ranges quantized to 25 mm
+        // (a sonar), with a 0.6 m door recess 10 cm deep and an echo off
+        // the next wall ahead.
+        let quantum = 0.025;
+        let wall = |k: usize, depth_at: &dyn Fn(f64) -> f64| {
+            let x = k as f64 * 0.01;
+            let noisy = depth_at(x) + 0.004 * ((k * 7919) % 13) as f64 / 13.0;
+            (x, (noisy / quantum).round() * quantum)
+        };
+        let recess = |x: f64| if (1.8..2.4).contains(&x) { 0.6 } else { 0.5 };
+        let mut points: Vec<(f64, f64)> = (0..300).map(|k| wall(k, &recess)).collect();
+        points[295] = (3.2, 1.4);
+        let frames = frames_of(&points);
+        let plain = tls(&points).expect("a fit");
+        assert!(
+            plain.angle.abs() > 0.01,
+            "least squares tilts: {}",
+            plain.angle
+        );
+        let (fit, first) = fit_wall_run(&frames, quantum, 1.0).expect("a fit");
+        assert!(fit.angle.abs() < 2e-3, "{fit:?}");
+        assert_eq!(first, 0, "the run spans the recess");
+        assert!(fit.baseline > 2.5, "{fit:?}");
+        assert!(
+            fit.points <= 240,
+            "the recess's points are left out: {fit:?}"
+        );
+        assert!(fit.angle_se < 1e-3, "{fit:?}");
+        // A gap shorter than the recess ends the run there.
+        let (fit, first) = fit_wall_run(&frames, quantum, 0.3).expect("a fit");
+        assert_eq!(first, 24, "{fit:?}");
+        assert!(fit.angle.abs() < 1e-9, "{fit:?}");
+
+        // A face a step back: the older half of the travel 0.25 m farther.
+        // The run is the newer face alone, and the older frames are told.
+        let step = |x: f64| if x < 1.5 { 0.75 } else { 0.5 };
+        let points: Vec<(f64, f64)> = (0..300).map(|k| wall(k, &step)).collect();
+        assert!(tls(&points).expect("a fit").angle.abs() > 0.1);
+        let (fit, first) = fit_wall_run(&frames_of(&points), quantum, 0.3).expect("a fit");
+        assert!(fit.angle.abs() < 2e-3, "{fit:?}");
+        assert_eq!(first, 15, "{fit:?}");
+
+        // A tilted wall is measured as tilted.
+        let tilted: Vec<(f64, f64)> = (0..100)
+            .map(|k| {
+                let x = k as f64 * 0.02;
+                (x, 0.5 + 0.03 * x)
+            })
+            .collect();
+        let (fit, _) = fit_wall_run(&frames_of(&tilted), quantum, 0.3).expect("a fit");
+        assert!((fit.angle - 0.03f64.atan()).abs() < 1e-9, "{fit:?}");
+        assert!(fit_wall_run(&frames_of(&tilted[..2]), 0.01, 0.3).is_none());
+    }
+
     use super::*;
     use cogmap_config::Pose;
     use std::time::Duration;
