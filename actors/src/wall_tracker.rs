@@ -372,26 +372,43 @@ pub fn fit_wall_run(
     max_gap: f64,
 ) -> Option<(LineFit, usize)> {
     let (newest, older) = frames.split_last()?;
-    let run_of = |line: &Tls| -> (Vec<(f64, f64)>, usize) {
-        let mut kept = Vec::new();
+    // The run back from the newest frame: its frames' indices, oldest
+    // first, and how many points on the line they hold.
+    let run_of = |line: &Tls| -> (usize, usize) {
+        let mut count = 0;
         let mut first = frames.len() - 1;
         let mut last_on = newest.travel;
         for (k, frame) in frames.iter().enumerate().rev() {
-            let on: Vec<(f64, f64)> = frame
+            let on = frame
                 .points
                 .iter()
-                .copied()
-                .filter(|&p| line.residual(p).abs() <= tolerance)
-                .collect();
-            if !frame.points.is_empty() && 2 * on.len() >= frame.points.len() {
-                kept.extend(on);
+                .filter(|&&p| line.residual(p).abs() <= tolerance)
+                .count();
+            if !frame.points.is_empty() && 2 * on >= frame.points.len() {
+                count += on;
                 first = k;
                 last_on = frame.travel;
             } else if last_on - frame.travel > max_gap {
                 break;
             }
         }
-        (kept, first)
+        (count, first)
+    };
+    // The points of the run's frames on the line.
+    let kept_of = |line: &Tls, first: usize| -> Vec<(f64, f64)> {
+        frames[first..]
+            .iter()
+            .filter(|f| {
+                let on = f
+                    .points
+                    .iter()
+                    .filter(|&&p| line.residual(p).abs() <= tolerance)
+                    .count();
+                !f.points.is_empty() && 2 * on >= f.points.len()
+            })
+            .flat_map(|f| f.points.iter().copied())
+            .filter(|&p| line.residual(p).abs() <= tolerance)
+            .collect()
     };
     let anchors: Vec<(f64, f64)> = match newest.points.as_slice() {
         [] => return None,
@@ -404,7 +421,7 @@ pub fn fit_wall_run(
         .collect();
     let per_anchor = CONSENSUS_CANDIDATES / anchors.len();
     let stride = others.len().div_ceil(per_anchor).max(1);
-    let mut best: Option<(Vec<(f64, f64)>, usize)> = None;
+    let mut best: Option<(Tls, usize, usize)> = None;
     for a in &anchors {
         for b in others.iter().step_by(stride) {
             if (b.0 - a.0).hypot(b.1 - a.1) <= f64::EPSILON {
@@ -415,16 +432,18 @@ pub fn fit_wall_run(
                 my: a.1,
                 angle: (b.1 - a.1).atan2(b.0 - a.0),
             };
-            let run = run_of(&candidate);
-            if best.as_ref().is_none_or(|b| run.0.len() > b.0.len()) {
-                best = Some(run);
+            let (count, first) = run_of(&candidate);
+            if best.as_ref().is_none_or(|b| count > b.1) {
+                best = Some((candidate, count, first));
             }
         }
     }
-    let (mut kept, mut first) = best?;
+    let (line, _, mut first) = best?;
+    let mut kept = kept_of(&line, first);
     let mut fit = tls(&kept)?;
     for _ in 0..2 {
-        (kept, first) = run_of(&fit);
+        first = run_of(&fit).1;
+        kept = kept_of(&fit, first);
         fit = tls(&kept)?;
     }
     let (dx, dy) = (fit.angle.cos(), fit.angle.sin());
