@@ -272,6 +272,54 @@ fn malformed_arguments_exit_2() {
 }
 
 #[test]
+fn the_world_on_the_command_line_is_the_one_the_robot_must_fit() {
+    let dir = temp_dir("world-override");
+    // A Nomad 200 config without `sim.world`: the default (the lab) has no
+    // room for its body, but it is not the world run.
+    let cfg = config(&dir, "[robot]\nmodel = \"nomad200\"\n");
+    let out = sim(&dir, &cfg, &["--world", "corridor", "--duration", "5"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The lab on the command line is still refused, naming the lab.
+    let out = sim(&dir, &cfg, &["--world", "lab", "--duration", "5"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("world lab") && stderr.contains("body radius 0.265"),
+        "{stderr}"
+    );
+    // Without `--world` the file's own world is checked, at its key.
+    let out = sim(&dir, &cfg, &["--duration", "5"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("cogmap.toml:"), "{stderr}");
+    // `cogmap bench` runs its suite's worlds: the same file is fine there.
+    let suite = dir.join("suite.toml");
+    std::fs::write(
+        &suite,
+        "name = \"c\"\ndescription = \"corridor\"\nrobot = \"nomad200\"\nduration = 5.0\nworlds = [\"corridor\"]\n",
+    )
+    .expect("suite written");
+    let out = Command::new(cogmap())
+        .current_dir(&dir)
+        .args(["bench", "--seeds", "1", "--config"])
+        .arg(&cfg)
+        .arg("--suite")
+        .arg(&suite)
+        .output()
+        .expect("cogmap runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn the_log_filter_comes_from_the_config_unless_rust_log_is_set() {
     let dir = temp_dir("filter");
     let run = |config_filter: &str, rust_log: Option<&str>| {

@@ -27,7 +27,7 @@ use cogmap_sim::World;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
-use crate::commands::run::{build_runtime, load_config};
+use crate::commands::run::build_runtime;
 use crate::commands::sim::{run_batch, BatchOptions, BatchRun, ExploreStrategy, SimReport};
 use crate::error::CommandError;
 use crate::logging;
@@ -1075,7 +1075,12 @@ fn write_file(path: &Path, text: &str) -> Result<(), CommandError> {
 
 /// Runs `cogmap bench`.
 pub fn execute(args: &BenchArgs) -> Result<(), CommandError> {
-    let config = load_config(args.config.as_deref())?;
+    // The suite names the robot and the worlds: the file's own `sim.world`
+    // is not run, and each run's start is checked against its robot below.
+    let config = match &args.config {
+        Some(path) => Config::load(path)?,
+        None => Config::embedded_default(),
+    };
     // Many runs log at once: errors only, unless RUST_LOG asks for more.
     let mut log = config.log.clone();
     log.filter = "error".into();

@@ -628,7 +628,12 @@ impl Drop for TempStateDir {
 /// The configuration of a `cogmap sim` run: the file (or default) with the
 /// command line's overrides.
 pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError> {
-    let mut config = load_config(args.config.as_deref())?;
+    let mut config = match (&args.config, &args.world) {
+        // The file's own world is not run: the robot need not fit it
+        // (a Nomad 200's config with `--world corridor` and no `sim.world`).
+        (Some(path), Some(_)) => Config::load(path)?,
+        (path, _) => load_config(path.as_deref())?,
+    };
     if let Some(world) = &args.world {
         // Checked here so that a bad name blames the flag, not `sim.world`.
         cogmap_sim::World::resolve(world).map_err(|e| super::from_flag(e, "--world"))?;
@@ -642,6 +647,13 @@ pub fn configure(args: &SimArgs) -> Result<(Config, BatchOptions), CommandError>
                 .map(|p| p.display().to_string())
                 .unwrap_or_else(|_| world.clone()),
         };
+    }
+    if args.world.is_some() {
+        let robot = config.robot_model()?;
+        cogmap_sim::check_world(&config, &robot).map_err(|fault| match fault {
+            cogmap_config::load::WorldFault::World(e)
+            | cogmap_config::load::WorldFault::Start(e) => super::from_flag(e, "--world"),
+        })?;
     }
     if let Some(seed) = args.seed {
         config.sim.seed = seed;
