@@ -294,24 +294,7 @@ fn fit_wall(points: &[(f64, f64)]) -> Option<WallEstimate> {
             points: 1,
         }),
         _ => {
-            let n = points.len() as f64;
-            let (mx, my) = points
-                .iter()
-                .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
-            let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
-            for (x, y) in points {
-                let (dx, dy) = (x - mx, y - my);
-                sxx += dx * dx;
-                syy += dy * dy;
-                sxy += dx * dy;
-            }
-            // Principal direction of the scatter.
-            let mut angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-            if angle > std::f64::consts::FRAC_PI_2 {
-                angle -= std::f64::consts::PI;
-            } else if angle <= -std::f64::consts::FRAC_PI_2 {
-                angle += std::f64::consts::PI;
-            }
+            let Tls { mx, my, angle } = principal_line(points);
             // Distance from the origin (the robot's centre) to the line.
             let distance = (mx * angle.sin() - my * angle.cos()).abs();
             Some(WallEstimate {
@@ -488,9 +471,13 @@ impl Tls {
 
 /// The total-least-squares line of three or more points.
 fn tls(points: &[(f64, f64)]) -> Option<Tls> {
-    if points.len() < 3 {
-        return None;
-    }
+    (points.len() >= 3).then(|| principal_line(points))
+}
+
+/// The line through the centroid of two or more `points` along the
+/// principal direction of their scatter (total least squares), its
+/// direction in (−π/2, π/2].
+fn principal_line(points: &[(f64, f64)]) -> Tls {
     let n = points.len() as f64;
     let (mx, my) = points
         .iter()
@@ -508,7 +495,7 @@ fn tls(points: &[(f64, f64)]) -> Option<Tls> {
     } else if angle <= -std::f64::consts::FRAC_PI_2 {
         angle += std::f64::consts::PI;
     }
-    Some(Tls { mx, my, angle })
+    Tls { mx, my, angle }
 }
 
 /// The raw readings `model`'s proximity sensors give for a straight wall

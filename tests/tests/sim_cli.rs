@@ -64,6 +64,15 @@ fn sim(dir: &Path, config: &Path, args: &[&str]) -> Output {
         .expect("cogmap runs")
 }
 
+/// Asserts that a `cogmap` run exited 0, showing its errors if not.
+fn assert_succeeded(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn report(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).expect("report written")).expect("JSON")
 }
@@ -228,11 +237,7 @@ fn two_restarts_within_the_limit_do_not_escalate() {
             "sensor-poll@4",
         ],
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let r = report(&dir.join("r.json"));
     assert_eq!(r["escalated"], false);
     assert_eq!(r["actor_restarts"], 2);
@@ -278,11 +283,7 @@ fn the_world_on_the_command_line_is_the_one_the_robot_must_fit() {
     // room for its body, but it is not the world run.
     let cfg = config(&dir, "[robot]\nmodel = \"nomad200\"\n");
     let out = sim(&dir, &cfg, &["--world", "corridor", "--duration", "5"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     // The lab on the command line is still refused, naming the lab.
     let out = sim(&dir, &cfg, &["--world", "lab", "--duration", "5"]);
     assert_eq!(out.status.code(), Some(2));
@@ -311,11 +312,7 @@ fn the_world_on_the_command_line_is_the_one_the_robot_must_fit() {
         .arg(&suite)
         .output()
         .expect("cogmap runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -363,11 +360,7 @@ fn runs_through_obstacle_episodes_repeat_exactly() {
                 .env_remove("RUST_LOG")
                 .output()
                 .expect("cogmap runs");
-            assert!(
-                out.status.success(),
-                "{}",
-                String::from_utf8_lossy(&out.stderr)
-            );
+            assert_succeeded(&out);
             let mut r = report(&dir.join(&name));
             let obj = r.as_object_mut().expect("object");
             obj.remove("wall_time_s");
