@@ -816,12 +816,7 @@ impl ObstacleModeller {
         });
         let direction = 0.5 * (2.0 * sxy).atan2(sxx - syy);
         // The path's direction is an undirected line: compare modulo π.
-        let mut drift = normalize_angle(direction - axis);
-        if drift > std::f64::consts::FRAC_PI_2 {
-            drift -= std::f64::consts::PI;
-        } else if drift < -std::f64::consts::FRAC_PI_2 {
-            drift += std::f64::consts::PI;
-        }
+        let drift = off_axis(direction, axis);
         (drift.abs() <= STEADY_HEADING).then_some(-0.5 * drift)
     }
 
