@@ -50,7 +50,10 @@
 //!    wall between two corners) the robot ran along without a steady
 //!    heading, located on the robot's transit path moved by its measured
 //!    stand-off towards the wall. With no transit between the two lines the
-//!    episode aborts (the robot jumped to another boundary).
+//!    episode aborts (the robot jumped to another boundary), as it does
+//!    when two lines face each other across the robot and it got between
+//!    them by a half turn towards the wall side with no wall ahead — not
+//!    a dead end's end but a passage it turned round in.
 //! 4. **Closing test.** A line that aligns with the *first* line passes the
 //!    first test; the next line must then align with the *second* one, and
 //!    the outline is closed: [`polygon_from_lines`] builds it. Otherwise the
@@ -131,6 +134,12 @@ pub const MAX_WALL_HEADING_SPREAD: f64 = MAX_WALL_HEADING_RESIDUAL / 2.0;
 /// alone holds `sampling_window` points; a few frames of motion spread them
 /// along the edge and outvote one badly integrated frame.
 pub const FIT_FRAMES: usize = 4;
+
+/// A sensor whose cone lies within this of the heading looks ahead: the
+/// steady heading, so the Khepera's and the Nomad's forward sensors do,
+/// and not the Nomad's IR at 22.5°, which a follower yawed towards its
+/// wall has range that wall.
+pub const AHEAD_CONE: f64 = STEADY_HEADING;
 
 /// Frames standing still at the start, for the grid to integrate before the
 /// wall side is chosen.
@@ -509,6 +518,19 @@ pub struct ObstacleModeller {
     last_frame_t: Option<Duration>,
     /// Pose of the previous frame, for travel.
     last_pose: Option<Pose>,
+    /// The direction the robot travelled along the last accepted line.
+    edge_axis: Option<f64>,
+    /// Whether, heading along `edge_axis` since that line was accepted, the
+    /// robot ranged a wall ahead of it within the reach: the end wall
+    /// of a dead end (see [`ObstacleModeller::turned_round_in_the_open`]).
+    wall_ahead_seen: bool,
+    /// The robot's heading change since the episode began, unwrapped
+    /// (radians, positive = left): which way it turned between two edges,
+    /// which a heading alone cannot tell after a half turn.
+    turned: f64,
+    /// The unwrapped direction (on `turned`'s scale) of the axis the last
+    /// accepted line was followed along.
+    edge_heading: Option<f64>,
 }
 
 /// The axis direction (multiple of π/2) nearest to `theta`, and how far off it is.
@@ -560,6 +582,10 @@ impl ObstacleModeller {
             started: None,
             last_frame_t: None,
             last_pose: None,
+            edge_axis: None,
+            wall_ahead_seen: false,
+            turned: 0.0,
+            edge_heading: None,
         }
     }
 
@@ -889,7 +915,15 @@ impl ObstacleModeller {
         let moved = self
             .last_pose
             .map_or(0.0, |p| (pose.x - p.x).hypot(pose.y - p.y));
+        if let Some(p) = self.last_pose {
+            self.turned += normalize_angle(pose.theta - p.theta);
+        }
         self.last_pose = Some(pose);
+        if let Some(axis) = self.edge_axis {
+            if !self.wall_ahead_seen && normalize_angle(pose.theta - axis).abs() <= STEADY_HEADING {
+                self.wall_ahead_seen = self.ranges_a_wall_ahead(frame);
+            }
+        }
         self.travel += moved;
         if self.travel > self.params.max_travel {
             return Step::Done(ModellingOutcome::Aborted(AbortReason::Budget));
@@ -1325,6 +1359,14 @@ impl ObstacleModeller {
         self.edge_wall_dt = 0.0;
         self.edge_residuals = (0, 0.0, 0.0);
         self.windows.clear();
+        let wall_ahead_seen = std::mem::replace(&mut self.wall_ahead_seen, false);
+        self.edge_axis = Some(axis);
+        // The turn from the last edge's axis to this one's.
+        let heading = self.turned
+            - self
+                .last_pose
+                .map_or(0.0, |p| normalize_angle(p.theta - axis));
+        let turn = self.edge_heading.replace(heading).map(|h| heading - h);
         let known = self.alignable(&line);
         let (aligned, with) = align(line, &known, self.params.d_epsilon);
         self.fitted.push(aligned);
@@ -1362,12 +1404,22 @@ impl ObstacleModeller {
                     next_mm = (next.offset * 1000.0).round(),
                     step_mm = (step * 1000.0).round(),
                     reversed,
+                    turn_deg = turn.map(|t| t.to_degrees().round()),
+                    wall_ahead_seen,
                     bridged = bridge.is_some(),
                     closing = self.closing.is_some(),
                     before = ?self.edge_end.map(|(x, y)| ((x * 1000.0).round(), (y * 1000.0).round())),
                     now = ?self.path.last().map(|&(x, y)| ((x * 1000.0).round(), (y * 1000.0).round())),
                     "parallel line"
                 );
+                if !reversed && self.turned_round_in_the_open(&last, &next, turn, wall_ahead_seen) {
+                    return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(
+                        format!(
+                            "the robot turned round towards the wall side between two facing walls at {:.3} and {:.3} m with no wall ahead: it left the boundary across a passage",
+                            last.offset, next.offset
+                        ),
+                    )));
+                }
                 // A closing candidate that only lay within reach of the
                 // first line (the wall a stub juts from, beside the stub's
                 // end the trace began on) is not the first line: the first
@@ -1445,6 +1497,59 @@ impl ObstacleModeller {
                 from: last.offset.min(next.offset),
                 to: last.offset.max(next.offset),
             },
+        })
+    }
+
+    /// Whether the robot, now between `last` and a parallel `next` that
+    /// face each other, got there by a half turn towards the wall side
+    /// (`turn`, radians, from `last`'s axis to `next`'s) with no wall ahead
+    /// of it along `last` (`wall_ahead_seen`). Between two facing walls a
+    /// trace turns round only at the end of a dead end: it meets the end
+    /// wall ahead, and rounds it away from the wall side (two concave
+    /// corners) or on the spot. A half turn towards the wall side with
+    /// nothing ahead is no corner of any boundary: the follower lost its
+    /// wall in the open (a sonar's echo lost at a yaw, taken for a convex
+    /// corner), turned and took the far side of a passage for its wall.
+    /// Every line after that chains another boundary: `generated:nomad200:10`
+    /// traced the free-standing wall beyond for 5,000 s, until its budget
+    /// ran out.
+    fn turned_round_in_the_open(
+        &self,
+        last: &AxisLine,
+        next: &AxisLine,
+        turn: Option<f64>,
+        wall_ahead_seen: bool,
+    ) -> bool {
+        let (Some(turn), Some(&(x, y))) = (turn, self.path.last()) else {
+            return false;
+        };
+        let across = match last.orientation {
+            Orientation::Horizontal => y,
+            Orientation::Vertical => x,
+        };
+        let between = (across - last.offset) * (across - next.offset) < 0.0;
+        let toward = match self.side.unwrap_or(self.params.default_side) {
+            WallSide::Left => 1.0,
+            WallSide::Right => -1.0,
+        };
+        // One half turn (a spin on the spot may add whole turns, which say
+        // nothing of the way round).
+        let half_turn = toward * turn;
+        between
+            && !wall_ahead_seen
+            && half_turn > std::f64::consts::FRAC_PI_2
+            && half_turn < 1.5 * std::f64::consts::PI
+    }
+
+    /// Whether `frame` ranges a wall ahead of the robot (heading along the
+    /// edge) within the reach of its centre, by a sensor whose whole cone lies within [`AHEAD_CONE`] of
+    /// the heading (a sonar's echo may come from anywhere in its cone: a
+    /// forward-side sonar ranges the wall followed, a stand-off aside).
+    fn ranges_a_wall_ahead(&self, frame: &SensorFrame) -> bool {
+        let near = self.params.reach;
+        self.params.wall_tracker.beams(frame).iter().any(|b| {
+            b.facing.abs() + b.half_cone <= AHEAD_CONE
+                && (b.x + b.range * b.facing.cos()).hypot(b.y + b.range * b.facing.sin()) <= near
         })
     }
 
@@ -3144,6 +3249,86 @@ mod tests {
         assert_eq!(modelled.lines.len(), 4);
         let b = modelled.polygon.bounds();
         assert_eq!((b.x0, b.x1, b.y0, b.y1), (0.50, 0.512, 0.30, 0.60));
+    }
+
+    /// A left-wall trace west along the top face (y 0.20) of a block, the
+    /// robot at y 0.23 having turned `turned` since; it meets the face at
+    /// y 0.40 of what lies across the passage, heading east.
+    fn across_a_passage(turned: f64, wall_ahead_seen: bool) -> Step {
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Left);
+        m.stand_off = vec![0.03; 8];
+        let west = std::f64::consts::PI;
+        m.lines = vec![vertical(0.90), horizontal(0.20)];
+        m.faces = vec![-1.0, 1.0];
+        m.edge_axis = Some(west);
+        m.edge_heading = Some(west);
+        m.turned = west + turned;
+        m.wall_ahead_seen = wall_ahead_seen;
+        m.last_pose = Some(pose(0.62, 0.37, 0.0));
+        m.path = vec![(0.80, 0.23), (0.62, 0.23)];
+        m.edge_end = Some((0.62, 0.23));
+        m.edge_end_path = m.path.len();
+        m.path.extend([(0.60, 0.30), (0.62, 0.37)]);
+        m.on_line(horizontal(0.40), 0.0)
+    }
+
+    #[test]
+    fn a_half_turn_towards_the_wall_side_between_facing_walls_with_nothing_ahead_aborts() {
+        let pi = std::f64::consts::PI;
+        // Lost the wall in the open: a half turn left, towards a left wall,
+        // with nothing ranged ahead. The far side of the passage is
+        // another boundary.
+        match across_a_passage(pi, false) {
+            Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(why))) => {
+                assert!(why.contains("across a passage"), "{why}");
+            }
+            other => panic!("traced on across the passage: {other:?}"),
+        }
+        // A dead end: its end wall was ranged ahead; or the robot turned
+        // round away from the wall side (two concave corners); or it spun
+        // whole turns on the spot besides, which say nothing of the way
+        // round: the trace goes on, the end bridged.
+        for (turned, ahead) in [(pi, true), (-pi, false), (3.0 * pi, false)] {
+            let step = across_a_passage(turned, ahead);
+            assert!(
+                !matches!(step, Step::Done(_)),
+                "turned {turned:.2}, wall ahead {ahead}: {step:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn only_a_forward_sensor_within_the_reach_ranges_a_wall_ahead() {
+        for name in ["khepera", "nomad200"] {
+            let model = RobotModel::resolve(name).expect("preset");
+            let m = ObstacleModeller::new(
+                ModellerParams::new(&model, &MapSection::default(), &MotionSection::default()),
+                vec![],
+            );
+            let reach = m.params.reach;
+            let r = model.body_radius;
+            let frame = |at: (f64, f64), angle: f64| SensorFrame {
+                t: Duration::ZERO,
+                odometry: Pose::default(),
+                readings: crate::wall_tracker::readings_for_wall(&model, at, angle),
+                bumps: vec![],
+            };
+            let square = std::f64::consts::FRAC_PI_2;
+            let near = r + 0.5 * (reach - r);
+            assert!(
+                m.ranges_a_wall_ahead(&frame((near, 0.0), square)),
+                "{name}: a wall square ahead at {near:.3} m"
+            );
+            assert!(
+                !m.ranges_a_wall_ahead(&frame((0.0, near), 0.0)),
+                "{name}: the wall beside at {near:.3} m is not ahead"
+            );
+            assert!(
+                !m.ranges_a_wall_ahead(&frame((2.0 * reach, 0.0), square)),
+                "{name}: a wall ahead beyond the reach"
+            );
+        }
     }
 
     #[test]
