@@ -33,8 +33,16 @@ impl RayHit {
     /// `[0, π/2]`: 0 at normal incidence, π/2 at grazing incidence.
     pub fn incidence(&self, ray_angle: f64) -> f64 {
         let (s, c) = ray_angle.sin_cos();
-        let cos = (c * self.normal.0 + s * self.normal.1).abs().min(1.0);
-        cos.acos()
+        self.incidence_cos((c, s)).acos()
+    }
+
+    /// The cosine of [`RayHit::incidence`] for a ray along the unit vector
+    /// `direction`: what the sensor models need, without the angle (an
+    /// `acos` per ray was 4 % of a Nomad's run).
+    pub fn incidence_cos(&self, direction: (f64, f64)) -> f64 {
+        (direction.0 * self.normal.0 + direction.1 * self.normal.1)
+            .abs()
+            .min(1.0)
     }
 }
 
@@ -376,11 +384,28 @@ impl Scene {
     /// outside the bounds or inside an obstacle hits at distance 0; a
     /// non-finite angle or a NaN range hits nothing.
     pub fn cast(&self, origin: (f64, f64), angle: f64, max_range: f64) -> Option<RayHit> {
-        if !angle.is_finite() || max_range.is_nan() {
+        if !angle.is_finite() {
+            return None;
+        }
+        let (dy, dx) = angle.sin_cos();
+        self.cast_along(origin, (dx, dy), max_range)
+    }
+
+    /// [`Scene::cast`] for a ray along the unit vector `direction`: a
+    /// sensor whose rays are fixed on the body turns them with the pose
+    /// instead of taking a sine and cosine per ray (those were 18 % of a
+    /// Nomad's run). A non-finite direction or a NaN range hits nothing.
+    pub fn cast_along(
+        &self,
+        origin: (f64, f64),
+        direction: (f64, f64),
+        max_range: f64,
+    ) -> Option<RayHit> {
+        let (dx, dy) = direction;
+        if !dx.is_finite() || !dy.is_finite() || max_range.is_nan() {
             return None;
         }
         let (ox, oy) = origin;
-        let (dy, dx) = angle.sin_cos();
         if !self.bounds.contains(ox, oy) {
             return Some(Self::make_hit(ox, oy, dx, dy, 0.0, (-dx, -dy)));
         }
@@ -615,9 +640,9 @@ impl Scene {
         }
         candidates.sort_by(|p, q| p.0.total_cmp(&q.0));
         candidates.into_iter().find_map(|(d, cx, cy)| {
-            let a = (cy - oy).atan2(cx - ox);
+            let towards = ((cx - ox) / d, (cy - oy) / d);
             let tolerance = 1e-9 * (1.0 + d);
-            match self.cast(origin, a, d + tolerance) {
+            match self.cast_along(origin, towards, d + tolerance) {
                 Some(hit) if hit.distance < d - tolerance * 1e3 => None,
                 _ => Some(d),
             }

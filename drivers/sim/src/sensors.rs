@@ -59,6 +59,9 @@ pub const CORNER_REACH_MARGIN: f64 = 0.05;
 struct BeamRay {
     offset: f64,
     weight: f64,
+    /// The ray's direction in the body frame (cosine, sine of the sensor's
+    /// heading plus `offset`): turned by the pose, not recomputed per read.
+    body_direction: (f64, f64),
 }
 
 /// A ranging sensor (IR or sonar) prepared for reading.
@@ -96,6 +99,12 @@ pub struct SensorSuite {
     physics: SensorPhysics,
     body_radius: f64,
     contact_tolerance: f64,
+}
+
+/// A body-frame direction (cosine, sine) turned into the world frame by a
+/// pose whose heading has sine and cosine `turn`.
+fn world_direction((c, s): (f64, f64), (sin_t, cos_t): (f64, f64)) -> (f64, f64) {
+    (cos_t * c - sin_t * s, sin_t * c + cos_t * s)
 }
 
 /// `n` directions evenly spread over `±half` (one ray on the axis when `n` is 1).
@@ -138,6 +147,10 @@ impl SensorSuite {
                                 (-0.5 * (offset / sigma).powi(2)).exp()
                             } else {
                                 1.0
+                            },
+                            body_direction: {
+                                let (s, c) = (heading + offset).sin_cos();
+                                (c, s)
                             },
                         })
                         .collect::<Vec<_>>();
@@ -238,14 +251,14 @@ impl SensorSuite {
 
     fn read_ir(&self, s: &RangeSensor, scene: &Scene, pose: Pose, rng: &mut impl Rng) -> f64 {
         let origin = pose.transform_point(s.x, s.y);
-        let axis = pose.theta + s.heading;
+        let turn = pose.theta.sin_cos();
         let floor = self.ir.noise_floor;
         let mut excess: f64 = 0.0;
         for ray in &s.rays {
-            let angle = axis + ray.offset;
-            if let Some(hit) = scene.cast(origin, angle, self.ir.range_max) {
+            let direction = world_direction(ray.body_direction, turn);
+            if let Some(hit) = scene.cast_along(origin, direction, self.ir.range_max) {
                 let e = (self.ir.response_at(hit.distance) - floor).max(0.0);
-                excess = excess.max(e * ray.weight * hit.incidence(angle).cos());
+                excess = excess.max(e * ray.weight * hit.incidence_cos(direction));
             }
         }
         let clean = s.gain * (floor + excess) + s.offset;
@@ -261,17 +274,21 @@ impl SensorSuite {
         let p = &self.physics.sonar;
         let origin = pose.transform_point(s.x, s.y);
         let axis = pose.theta + s.heading;
-        let critical = p.critical_angle_deg.to_radians();
+        let turn = pose.theta.sin_cos();
+        // Within the critical angle: its cosine or more.
+        let critical_cos = p.critical_angle_deg.to_radians().cos();
         let mut echo: Option<f64> = None;
         // How far the beam's rays reach before meeting anything: corners
         // farther than every ray are out of the sampled beam.
         let mut beam_reach: f64 = 0.0;
         for ray in &s.rays {
-            let angle = axis + ray.offset;
-            match scene.cast(origin, angle, m.range_max) {
+            let direction = world_direction(ray.body_direction, turn);
+            match scene.cast_along(origin, direction, m.range_max) {
                 Some(hit) => {
                     beam_reach = beam_reach.max(hit.distance);
-                    if hit.incidence(angle) <= critical && echo.is_none_or(|e| hit.distance < e) {
+                    if hit.incidence_cos(direction) >= critical_cos
+                        && echo.is_none_or(|e| hit.distance < e)
+                    {
                         echo = Some(hit.distance);
                     }
                 }

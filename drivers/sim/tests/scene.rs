@@ -183,3 +183,31 @@ fn visible_corner_in_a_cone() {
         .nearest_visible_corner((0.5, 0.5), -3.0 * FRAC_PI_4, 0.2, 0.3)
         .is_none());
 }
+
+#[test]
+fn a_ray_along_a_direction_turned_by_the_pose_hits_as_the_ray_at_its_angle() {
+    // The sensors turn each ray's body-frame direction by the pose rather
+    // than taking the sine and cosine of the sum of angles: the two differ
+    // by rounding only, and the incidence's cosine is the cosine of the
+    // incidence.
+    let s = Scene::new(&random_world(200, 7));
+    let mut rng = Pcg64::seed_from_u64(11);
+    for _ in 0..2_000 {
+        let origin = (rng.random_range(0.0..14.5), rng.random_range(0.0..10.5));
+        let (theta, body): (f64, f64) = (rng.random_range(-PI..PI), rng.random_range(-PI..PI));
+        let (st, ct) = theta.sin_cos();
+        let (sb, cb) = body.sin_cos();
+        let turned = (ct * cb - st * sb, st * cb + ct * sb);
+        let by_angle = s.cast(origin, theta + body, 5.0);
+        let along = s.cast_along(origin, turned, 5.0);
+        match (by_angle, along) {
+            (Some(a), Some(b)) => {
+                assert!((a.distance - b.distance).abs() < 1e-9, "{a:?} vs {b:?}");
+                let cos = b.incidence_cos(turned);
+                assert!((cos - a.incidence(theta + body).cos()).abs() < 1e-9);
+            }
+            (None, None) => {}
+            (a, b) => panic!("from {origin:?}: {a:?} vs {b:?}"),
+        }
+    }
+}
