@@ -137,8 +137,8 @@ pub const FIT_FRAMES: usize = 4;
 
 /// A sensor whose cone lies within this of the heading looks ahead: the
 /// steady heading, so the Khepera's and the Nomad's forward sensors do,
-/// and not the Nomad's IR at 22.5°, which a follower yawed towards its
-/// wall has range that wall.
+/// and not the Nomad's IR at 22.5°, which ranges the followed wall itself
+/// once the follower yaws towards it.
 pub const AHEAD_CONE: f64 = STEADY_HEADING;
 
 /// Frames standing still at the start, for the grid to integrate before the
