@@ -53,14 +53,13 @@ pub const CONTACT_TOLERANCE_FRACTION: f64 = 0.02;
 /// ray hits, so it lies a little beyond that hit.
 pub const CORNER_REACH_MARGIN: f64 = 0.05;
 
-/// One ray of a beam: its direction relative to the sensor's axis and its
-/// weight in the beam profile.
+/// One ray of a beam: its weight in the beam profile and its direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct BeamRay {
-    offset: f64,
     weight: f64,
     /// The ray's direction in the body frame (cosine, sine of the sensor's
-    /// heading plus `offset`): turned by the pose, not recomputed per read.
+    /// heading plus the ray's offset from it): turned by the pose, not
+    /// recomputed per read.
     body_direction: (f64, f64),
 }
 
@@ -142,7 +141,6 @@ impl SensorSuite {
                     let rays = spread(n, half)
                         .into_iter()
                         .map(|offset| BeamRay {
-                            offset,
                             weight: if sigma > 0.0 {
                                 (-0.5 * (offset / sigma).powi(2)).exp()
                             } else {
