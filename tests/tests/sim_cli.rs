@@ -129,6 +129,9 @@ fn the_report_has_the_design_fields_and_the_same_seed_gives_the_same_report() {
         ("distance_to_coverage", Value::is_object),
         ("modelling", Value::is_object),
         ("p_min", Value::is_u64),
+        ("false_free_area_m2", Value::is_f64),
+        ("false_occupied_area_m2", Value::is_f64),
+        ("uncovered_area_m2", Value::is_f64),
         ("partitions_over_p_min", Value::is_f64),
         ("speedup", Value::is_f64),
     ] {
@@ -163,6 +166,20 @@ fn the_report_has_the_design_fields_and_the_same_seed_gives_the_same_report() {
     let lab = cogmap_sim::World::resolve("lab").expect("built-in");
     assert!(svg.contains("id=\"world\""), "{svg}");
     assert!(svg.matches("<rect").count() > lab.obstacles.len(), "{svg}");
+    // e's parts add up to A_e over the bounds' area.
+    let parts: f64 = [
+        "false_free_area_m2",
+        "false_occupied_area_m2",
+        "uncovered_area_m2",
+    ]
+    .iter()
+    .map(|k| a[*k].as_f64().unwrap_or(f64::NAN))
+    .sum();
+    assert!(
+        (parts / lab.bounds.area() - error).abs() < 1e-9,
+        "parts {parts} m² over {} m² is not e {error}",
+        lab.bounds.area()
+    );
 
     let mut b = run("b.json", "3");
     let mut a_same = a.clone();

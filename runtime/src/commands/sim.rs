@@ -153,6 +153,17 @@ pub struct SimReport {
     pub error: f64,
     /// Fraction of the bounds covered by partitions.
     pub coverage: f64,
+    /// Area the map calls free that is solid, m²: obstacles it missed or
+    /// drew too small. With the two below, the parts of e's A_e.
+    #[serde(default)]
+    pub false_free_area_m2: f64,
+    /// Area the map calls occupied that is free, m²: walls drawn too far
+    /// into the room, passages bridged.
+    #[serde(default)]
+    pub false_occupied_area_m2: f64,
+    /// Area of the bounds that no partition covers, m².
+    #[serde(default)]
+    pub uncovered_area_m2: f64,
     /// Simulated seconds run.
     pub sim_time_s: f64,
     /// Wall-clock seconds the run took.
@@ -411,6 +422,9 @@ pub async fn run_batch_until(
         free_partitions: figures.free_partitions as u32,
         error: figures.error,
         coverage: figures.coverage,
+        false_free_area_m2: figures.false_free_area,
+        false_occupied_area_m2: figures.false_occupied_area,
+        uncovered_area_m2: figures.uncovered_area,
         sim_time_s,
         wall_time_s,
         distance_m: truth.distance,
