@@ -246,6 +246,13 @@ pub struct ModellerParams {
     /// centimetres, a run spans little more than a frame, and with runs
     /// the `khepera` suite went from 377 to 373 of 380.
     pub heading_from_wall_runs: bool,
+    /// Whether an accepted line is placed where the side sensors' raw
+    /// ranges put the wall rather than where the grid's first boundary
+    /// cell lies (see `ObstacleModeller::at_ranged_offset`): with `[motion]
+    /// wall_tracking`, on by default for robots with sonars. A Khepera's
+    /// IR ranges only the first centimetres reliably, less than its
+    /// stand-off.
+    pub range_lines: bool,
     /// How fast that drift is followed, seconds (`[map]
     /// localization_time_constant_s`, as map-matching while exploring);
     /// `None` with `[map] localization = false`.
@@ -300,6 +307,7 @@ impl ModellerParams {
             wall_tracker: WallTracker::new(model),
             detect_steps: motion.wall_tracking_for(model),
             heading_from_wall_runs: motion.wall_tracking_for(model),
+            range_lines: motion.wall_tracking_for(model),
             heading_time_constant: map.localization.then_some(map.localization_time_constant_s),
         }
     }
@@ -431,9 +439,8 @@ pub struct ObstacleModeller {
     /// A line that aligned with the first one: the first closing test passed
     /// and the next line decides.
     closing: Option<AxisLine>,
-    /// Boundary points of the last frames while seeking, with the axis they
-    /// were taken along (odometry frame).
-    windows: Vec<(f64, Vec<Point>)>,
+    /// The last frames while seeking: what a line is fitted to.
+    windows: Vec<SeekFrame>,
     /// Whether any boundary point was seen since seeking started.
     seen_boundary: bool,
     /// Travel since the episode started, metres (the travel budget).
@@ -951,7 +958,7 @@ impl ObstacleModeller {
             Phase::Seeking => {
                 self.seek_travel += moved;
                 self.unseen_travel += moved;
-                self.seek(grid, pose)
+                self.seek(frame, grid)
             }
             Phase::Following { axis } => {
                 self.edge_travel += moved;
@@ -1180,7 +1187,39 @@ impl ObstacleModeller {
         self.edge_end = None;
     }
 
-    fn seek(&mut self, grid: &OccupancyGrid, pose: Pose) -> Step {
+    /// `line`, fitted to the grid, at the offset the raw ranges of the fit's
+    /// frames put it, when at least half of them ranged a wall parallel
+    /// to it within `max_jog` (their median); otherwise `line` as fitted.
+    /// The grid's first boundary cell lies on the robot's side of a wall
+    /// the sensors range exactly (the interpretation blurs an echo across
+    /// cells): by 3–13 cm on the Nomad 200's corridor walls, where its
+    /// sonars range them within a centimetre.
+    fn at_ranged_offset(&self, line: AxisLine) -> AxisLine {
+        let mut ranged: Vec<f64> = self
+            .windows
+            .iter()
+            .filter_map(|w| w.ranged)
+            .filter(|(o, offset)| {
+                *o == line.orientation && (offset - line.offset).abs() <= self.params.max_jog
+            })
+            .map(|(_, offset)| offset)
+            .collect();
+        if 2 * ranged.len() < self.windows.len().max(1) {
+            return line;
+        }
+        ranged.sort_by(f64::total_cmp);
+        let offset = ranged[ranged.len() / 2];
+        tracing::debug!(
+            fit_mm = (line.offset * 1000.0).round(),
+            ranged_mm = (offset * 1000.0).round(),
+            frames = ranged.len(),
+            "line placed on the raw ranges"
+        );
+        AxisLine { offset, ..line }
+    }
+
+    fn seek(&mut self, frame: &SensorFrame, grid: &OccupancyGrid) -> Step {
+        let pose = frame.odometry;
         if self.unseen_travel > self.params.max_unseen_travel {
             return Step::Done(ModellingOutcome::Aborted(AbortReason::LostContact));
         }
@@ -1198,7 +1237,7 @@ impl ObstacleModeller {
             self.windows.clear();
             return Step::NOTHING;
         }
-        if self.windows.last().is_some_and(|(a, _)| *a != axis) {
+        if self.windows.last().is_some_and(|w| w.axis != axis) {
             self.windows.clear();
         }
         let side = self.side.unwrap_or(self.params.default_side);
@@ -1207,7 +1246,16 @@ impl ObstacleModeller {
             self.seen_boundary = true;
             self.unseen_travel = 0.0;
         }
-        self.windows.push((axis, points));
+        let ranged = if self.params.range_lines {
+            self.ranged_wall(frame)
+        } else {
+            None
+        };
+        self.windows.push(SeekFrame {
+            axis,
+            points,
+            ranged,
+        });
         if self.windows.len() > FIT_FRAMES {
             self.windows.remove(0);
         }
@@ -1221,7 +1269,7 @@ impl ObstacleModeller {
         let points: Vec<Point> = self
             .windows
             .iter()
-            .flat_map(|(_, p)| p.iter().copied())
+            .flat_map(|w| w.points.iter().copied())
             .collect();
         let Ok(fit) = fit_boundary(&points, self.params.point_sigma) else {
             return Step::NOTHING;
@@ -1236,6 +1284,11 @@ impl ObstacleModeller {
         }
         let Ok(line) = self.params.acceptance.accept(&fit) else {
             return Step::NOTHING;
+        };
+        let line = if self.params.range_lines {
+            self.at_ranged_offset(line)
+        } else {
+            line
         };
         self.on_line(line, axis)
     }
@@ -1903,6 +1956,18 @@ impl ObstacleModeller {
         }
         Step::NOTHING
     }
+}
+
+/// One frame of a seek ([`ObstacleModeller::seek`]).
+#[derive(Debug, Clone)]
+struct SeekFrame {
+    /// The axis the robot ran along.
+    axis: f64,
+    /// The grid's boundary points across the sampling window (odometry frame).
+    points: Vec<Point>,
+    /// Where the side sensors' raw ranges put the wall beside
+    /// ([`ObstacleModeller::ranged_wall`]), with `ModellerParams::range_lines`.
+    ranged: Option<(Orientation, f64)>,
 }
 
 /// A run of consecutive path points on one side of a closed outline
@@ -3329,6 +3394,60 @@ mod tests {
                 "{name}: a wall ahead beyond the reach"
             );
         }
+    }
+
+    #[test]
+    fn a_sonar_robots_line_lies_where_its_sonars_range_the_wall() {
+        // A Nomad 200 runs along +x with a wall on its left 0.6 m off; the
+        // grid's first boundary cell put the line 8 cm nearer.
+        let model = RobotModel::resolve("nomad200").expect("preset");
+        let params = ModellerParams::new(&model, &MapSection::default(), &MotionSection::default());
+        assert!(params.range_lines, "on by default for a robot with sonars");
+        let mut m = ObstacleModeller::new(params, vec![]);
+        m.side = Some(WallSide::Left);
+        let wall = 0.6;
+        let fitted = AxisLine {
+            orientation: Orientation::Horizontal,
+            offset: wall - 0.08,
+            from: 0.0,
+            to: 1.0,
+        };
+        let seek_frame = |m: &ObstacleModeller, x: f64| {
+            let frame = SensorFrame {
+                t: Duration::ZERO,
+                odometry: Pose::new(x, 0.0, 0.0),
+                readings: crate::wall_tracker::readings_for_wall(&model, (0.0, wall), 0.0),
+                bumps: vec![],
+            };
+            SeekFrame {
+                axis: 0.0,
+                points: vec![],
+                ranged: m.ranged_wall(&frame),
+            }
+        };
+        for k in 0..FIT_FRAMES {
+            let f = seek_frame(&m, 0.1 * k as f64);
+            m.windows.push(f);
+        }
+        let placed = m.at_ranged_offset(fitted);
+        assert!(
+            (placed.offset - wall).abs() < 0.02,
+            "placed at {:.3} m, the wall is at {wall} m",
+            placed.offset
+        );
+        assert_eq!((placed.from, placed.to), (fitted.from, fitted.to));
+        // A wall ranged farther from the fit than a detail the map keeps
+        // (`max_jog`) is another surface: the fit stays.
+        let far = AxisLine {
+            offset: wall - 2.0 * m.params.max_jog,
+            ..fitted
+        };
+        assert_eq!(m.at_ranged_offset(far), far);
+        // So it does when fewer than half the fit's frames ranged the wall.
+        for w in m.windows.iter_mut().skip(1) {
+            w.ranged = None;
+        }
+        assert_eq!(m.at_ranged_offset(fitted), fitted);
     }
 
     #[test]
