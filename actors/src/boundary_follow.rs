@@ -249,9 +249,12 @@ pub struct ModellerParams {
     /// Whether an accepted line is placed where the side sensors' raw
     /// ranges put the wall rather than where the grid's first boundary
     /// cell lies (see `ObstacleModeller::at_ranged_offset`): with `[motion]
-    /// wall_tracking`, on by default for robots with sonars. A Khepera's
-    /// IR ranges only the first centimetres reliably, less than its
-    /// stand-off.
+    /// wall_tracking`, on by default for robots with sonars. On for the
+    /// Khepera too, the `khepera` suite's maps over 1.5 P_min went 2 → 0,
+    /// but the low-sensitivity calibration's e median 0.060 → 0.071
+    /// (`khepera-test-a` 9 → 8 of 10): its flat response ranges a wall
+    /// worse than the grid places it, and gating on the scatter of the
+    /// fit's ranges (at most a grid point's σ) did not tell it apart.
     pub range_lines: bool,
     /// How fast that drift is followed, seconds (`[map]
     /// localization_time_constant_s`, as map-matching while exploring);
