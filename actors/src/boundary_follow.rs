@@ -246,16 +246,6 @@ pub struct ModellerParams {
     /// centimetres, a run spans little more than a frame, and with runs
     /// the `khepera` suite went from 377 to 373 of 380.
     pub heading_from_wall_runs: bool,
-    /// Whether an accepted line is placed where the side sensors' raw
-    /// ranges put the wall rather than where the grid's first boundary
-    /// cell lies (see `ObstacleModeller::at_ranged_offset`): with `[motion]
-    /// wall_tracking`, on by default for robots with sonars. On for the
-    /// Khepera too, the `khepera` suite's maps over 1.5 P_min went 2 → 0,
-    /// but the low-sensitivity calibration's e median 0.060 → 0.071
-    /// (`khepera-test-a` 9 → 8 of 10): its flat response ranges a wall
-    /// worse than the grid places it, and gating on the scatter of the
-    /// fit's ranges (at most a grid point's σ) did not tell it apart.
-    pub range_lines: bool,
     /// How fast that drift is followed, seconds (`[map]
     /// localization_time_constant_s`, as map-matching while exploring);
     /// `None` with `[map] localization = false`.
@@ -310,7 +300,6 @@ impl ModellerParams {
             wall_tracker: WallTracker::new(model),
             detect_steps: motion.wall_tracking_for(model),
             heading_from_wall_runs: motion.wall_tracking_for(model),
-            range_lines: motion.wall_tracking_for(model),
             heading_time_constant: map.localization.then_some(map.localization_time_constant_s),
         }
     }
@@ -513,6 +502,12 @@ pub struct ObstacleModeller {
     /// per-frame wall fits (count, mean, sum of squared deviations), how
     /// precise the side sensors range.
     edge_residuals: (usize, f64, f64),
+    /// Without wall runs: whether the last edge whose wall fits were
+    /// judged ([`MIN_WALL_HEADING_SAMPLES`] of them) found them within
+    /// [`MAX_WALL_HEADING_SPREAD`] — side sensors that range a wall well
+    /// enough to register the heading range it well enough to place a
+    /// line ([`ObstacleModeller::places_lines_on_ranges`]). `None` until an edge is judged.
+    ranges_precise: Option<bool>,
     /// A position correction (metres, x and y, to add to the belief)
     /// measured when a fitted line snapped onto a known one, for the shell
     /// to apply (see [`ObstacleModeller::take_position_correction`]).
@@ -587,6 +582,7 @@ impl ObstacleModeller {
             edge_wall_frames: 0,
             edge_wall_dt: 0.0,
             edge_residuals: (0, 0.0, 0.0),
+            ranges_precise: None,
             position_correction: None,
             stand_off: Vec::new(),
             started: None,
@@ -597,6 +593,20 @@ impl ObstacleModeller {
             turned: 0.0,
             edge_heading: None,
         }
+    }
+
+    /// The modeller, knowing what earlier episodes found of the side
+    /// sensors' precision (see `ranges_precise`), so the first line of
+    /// this one is placed as well as the rest.
+    pub fn with_ranges_precise(mut self, precise: Option<bool>) -> ObstacleModeller {
+        self.ranges_precise = precise;
+        self
+    }
+
+    /// What this episode found of the side sensors' precision so far:
+    /// `Some(true)` if the last judged edge's wall fits agreed.
+    pub fn ranges_precise(&self) -> Option<bool> {
+        self.ranges_precise
     }
 
     /// The episode models the obstacle seen at `target` (the incoherency's
@@ -663,9 +673,12 @@ impl ObstacleModeller {
             let delta = off - *mean;
             *mean += delta / *n as f64;
             *m2 += delta * (off - *mean);
-            if *n < MIN_WALL_HEADING_SAMPLES
-                || (*m2 / (*n - 1) as f64).sqrt() > MAX_WALL_HEADING_SPREAD
-            {
+            if *n < MIN_WALL_HEADING_SAMPLES {
+                return;
+            }
+            let precise = (*m2 / (*n - 1) as f64).sqrt() <= MAX_WALL_HEADING_SPREAD;
+            self.ranges_precise = Some(precise);
+            if !precise {
                 return;
             }
             let gain = (dt.as_secs_f64() / tau).min(1.0);
@@ -1190,6 +1203,20 @@ impl ObstacleModeller {
         self.edge_end = None;
     }
 
+    /// Whether an accepted line goes where the raw ranges put it
+    /// ([`ObstacleModeller::at_ranged_offset`]): for a robot whose heading
+    /// registers on wall runs (sonar: they range a wall across the whole
+    /// reach), and otherwise once an edge has shown the side sensors
+    /// precise (`ranges_precise`). For every IR robot alike, the `khepera`
+    /// suite's maps over 1.5 P_min went 2 → 0 but the low-sensitivity
+    /// calibration's e median 0.060 → 0.071 (`khepera-test-a` 9 → 8 of
+    /// 10): its flat response ranges a wall worse than the grid places
+    /// it. Gated as the heading's registration is, the suite went
+    /// 377 → 379 of 380 and the low calibration kept its e.
+    fn places_lines_on_ranges(&self) -> bool {
+        self.params.heading_from_wall_runs || self.ranges_precise == Some(true)
+    }
+
     /// `line`, fitted to the grid, at the offset the raw ranges of the fit's
     /// frames put it, when at least half of them ranged a wall parallel
     /// to it within `max_jog` (their median); otherwise `line` as fitted.
@@ -1249,11 +1276,7 @@ impl ObstacleModeller {
             self.seen_boundary = true;
             self.unseen_travel = 0.0;
         }
-        let ranged = if self.params.range_lines {
-            self.ranged_wall(frame)
-        } else {
-            None
-        };
+        let ranged = self.ranged_wall(frame);
         self.windows.push(SeekFrame {
             axis,
             points,
@@ -1288,7 +1311,7 @@ impl ObstacleModeller {
         let Ok(line) = self.params.acceptance.accept(&fit) else {
             return Step::NOTHING;
         };
-        let line = if self.params.range_lines {
+        let line = if self.places_lines_on_ranges() {
             self.at_ranged_offset(line)
         } else {
             line
@@ -1969,7 +1992,7 @@ struct SeekFrame {
     /// The grid's boundary points across the sampling window (odometry frame).
     points: Vec<Point>,
     /// Where the side sensors' raw ranges put the wall beside
-    /// ([`ObstacleModeller::ranged_wall`]), with `ModellerParams::range_lines`.
+    /// ([`ObstacleModeller::ranged_wall`]).
     ranged: Option<(Orientation, f64)>,
 }
 
@@ -2123,6 +2146,8 @@ pub async fn run(
     let mut frames = frames.resubscribe();
     tracing::info!("boundary-follow started");
     let mut landmarks = Landmarks::default();
+    // What the episodes found of the side sensors' precision.
+    let mut ranges_precise = None;
     loop {
         // Idle until the supervisor asks for modelling.
         tokio::select! {
@@ -2144,7 +2169,9 @@ pub async fn run(
             "modelling an obstacle"
         );
         interpreter.reset();
-        let mut modeller = ObstacleModeller::new(params.clone(), existing).with_target(target);
+        let mut modeller = ObstacleModeller::new(params.clone(), existing)
+            .with_target(target)
+            .with_ranges_precise(ranges_precise);
         // Frames from before the switch are not this episode's.
         frames = frames.resubscribe();
         let mut finished = false;
@@ -2199,6 +2226,7 @@ pub async fn run(
                             Step::Done(outcome) => {
                                 tracing::info!(%outcome, lines = modeller.lines().len(), "modelling finished");
                                 landmarks.record(&outcome, modeller.fitted_lines());
+                                ranges_precise = modeller.ranges_precise();
                                 outcomes.send(outcome).await.map_err(|_| BoundaryFollowError::OutcomesClosed)?;
                                 finished = true;
                             }
@@ -3405,7 +3433,6 @@ mod tests {
         // grid's first boundary cell put the line 8 cm nearer.
         let model = RobotModel::resolve("nomad200").expect("preset");
         let params = ModellerParams::new(&model, &MapSection::default(), &MotionSection::default());
-        assert!(params.range_lines, "on by default for a robot with sonars");
         let mut m = ObstacleModeller::new(params, vec![]);
         m.side = Some(WallSide::Left);
         let wall = 0.6;
@@ -3451,6 +3478,49 @@ mod tests {
             w.ranged = None;
         }
         assert_eq!(m.at_ranged_offset(fitted), fitted);
+    }
+
+    #[test]
+    fn an_ir_robot_places_lines_on_its_ranges_once_its_wall_fits_prove_precise() {
+        // A Khepera (no wall runs) beside a wall 4 cm to its left.
+        let model = RobotModel::resolve("khepera").expect("preset");
+        let params = ModellerParams::new(&model, &MapSection::default(), &MotionSection::default());
+        assert!(!params.heading_from_wall_runs);
+        let judge = |angles: &[f64]| {
+            let mut m = ObstacleModeller::new(params.clone(), vec![]);
+            m.side = Some(WallSide::Left);
+            let before = m.places_lines_on_ranges();
+            for (k, &angle) in angles.iter().enumerate() {
+                let frame = SensorFrame {
+                    t: Duration::from_millis(100 * k as u64),
+                    odometry: Pose::default(),
+                    readings: crate::wall_tracker::readings_for_wall(&model, (0.0, 0.04), angle),
+                    bumps: vec![],
+                };
+                m.register_heading(&frame, 0.0, Duration::from_millis(100));
+            }
+            (before, m.places_lines_on_ranges())
+        };
+        let steady = vec![0.0; MIN_WALL_HEADING_SAMPLES];
+        assert_eq!(judge(&steady), (false, true), "fits that agree");
+        // Fits 8° either way of the axis scatter past the 5° gate.
+        let scattered: Vec<f64> = (0..MIN_WALL_HEADING_SAMPLES)
+            .map(|k| {
+                if k % 2 == 0 {
+                    8f64.to_radians()
+                } else {
+                    -8f64.to_radians()
+                }
+            })
+            .collect();
+        assert_eq!(judge(&scattered), (false, false), "fits that scatter");
+        // A sonar robot ranges a wall across its reach: from the start.
+        let nomad = RobotModel::resolve("nomad200").expect("preset");
+        let m = ObstacleModeller::new(
+            ModellerParams::new(&nomad, &MapSection::default(), &MotionSection::default()),
+            vec![],
+        );
+        assert!(m.places_lines_on_ranges());
     }
 
     #[test]
