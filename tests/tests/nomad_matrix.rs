@@ -34,26 +34,27 @@ fn the_nomad_learns_rooms_behind_doorways() {
     let summary = &report["summary"];
     assert_eq!(summary["runs"].as_u64(), Some(3 * 3), "{table}");
 
-    // The office's rooms are entered and covered on at least one seed of
-    // three (today 2: coverage 0.97 and 0.98); the other worlds on at
-    // least two (today 3 of 3 each).
+    // The office's rooms are entered and covered on at least two seeds of
+    // three (today 3: coverage 0.99, 0.99 and 1.00); the other worlds
+    // too (today 3 of 3 each).
     let groups = summary["groups"].as_array().expect("groups");
     assert_eq!(groups.len(), 3, "{table}");
     for g in groups {
         let passed = g["passed"].as_u64().expect("passed");
-        let least = if g["world"] == "office" { 1 } else { 2 };
+        let least = 2;
         assert!(
             passed >= least,
             "{}: {passed} of 3 passed\n{table}",
             g["world"]
         );
     }
-    // The whole matrix: at least 7 of the 9 runs pass (today 8), with a
-    // median e of at most 0.15 (today 0.112).
+    // The whole matrix: at least 8 of the 9 runs pass (today 9), with a
+    // median e of at most 0.08 (today 0.042; 0.068 before lines were
+    // placed on the sonars' ranges).
     let passed = summary["passed"].as_u64().expect("passed");
-    assert!(passed >= 7, "{passed} of 9 passed\n{table}");
+    assert!(passed >= 8, "{passed} of 9 passed\n{table}");
     let median = median_error(&report);
-    assert!(median <= 0.15, "median e {median} over the matrix\n{table}");
+    assert!(median <= 0.08, "median e {median} over the matrix\n{table}");
     assert_runs_undisturbed(&report);
     for run in report["runs"].as_array().expect("runs") {
         let r = &run["report"];
