@@ -60,7 +60,7 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
 
     // Every group learns on at least two of three seeds (today: all 3 of
     // 3); the lab with a median e of at most 0.05, half the goal
-    // (today 0.022; the paper's real Khepera: 0.1275).
+    // (today 0.019; the paper's real Khepera: 0.1275).
     let groups = summary["groups"].as_array().expect("groups");
     assert_eq!(groups.len(), 8, "{table}");
     for g in groups {
@@ -73,7 +73,7 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
         }
     }
     // The whole matrix: at least 22 of the 24 runs pass (today 24), and the
-    // median e over all 24 is under 0.04 (today 0.024).
+    // median e over all 24 is under 0.04 (today 0.021).
     let passed = summary["passed"].as_u64().expect("passed");
     assert!(passed >= 22, "{passed} of 24 passed\n{table}");
     let median = median_error(&report);

@@ -62,7 +62,7 @@ async fn the_loop_learns_a_map_of_the_lab_and_a_seed_repeats_it() {
     );
     assert_eq!(r.partitions as usize, run.map.len());
     // The goals for the lab in 1,800 s: coverage ≥ 0.95 and e ≤
-    // 0.10 (the paper's real Khepera: 0.1275). Seed 1 today: 0.990, 0.026;
+    // 0.10 (the paper's real Khepera: 0.1275). Seed 1 today: 1.000, 0.019;
     // tests/learning_matrix.rs and `cogmap bench` hold the other seeds.
     assert!(r.coverage >= 0.95, "coverage {}", r.coverage);
     assert!(r.error <= 0.10, "error {}", r.error);
