@@ -61,6 +61,32 @@ async fn the_loop_learns_a_map_of_the_lab_and_a_seed_repeats_it() {
         "some partition is occupied"
     );
     assert_eq!(r.partitions as usize, run.map.len());
+    // e's parts in the report are the map's, each in its own field, and
+    // add up to e.
+    let lab = World::resolve("lab").expect("built-in");
+    let figures = cogmap_runtime::evaluation::evaluate(&run.map, &lab);
+    assert_eq!(
+        (
+            r.false_free_area_m2,
+            r.false_occupied_area_m2,
+            r.uncovered_area_m2
+        ),
+        (
+            figures.false_free_area,
+            figures.false_occupied_area,
+            figures.uncovered_area
+        )
+    );
+    let parts = r.false_free_area_m2 + r.false_occupied_area_m2 + r.uncovered_area_m2;
+    assert!(
+        (parts / lab.bounds.area() - r.error).abs() < 1e-9,
+        "{parts} m², e {}",
+        r.error
+    );
+    assert!(
+        r.false_occupied_area_m2 > 0.0 && r.false_free_area_m2 > 0.0,
+        "{r:?}"
+    );
     // The goals for the lab in 1,800 s: coverage ≥ 0.95 and e ≤
     // 0.10 (the paper's real Khepera: 0.1275). Seed 1 today: 1.000, 0.019;
     // tests/learning_matrix.rs and `cogmap bench` hold the other seeds.
