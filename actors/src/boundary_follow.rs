@@ -1276,7 +1276,13 @@ impl ObstacleModeller {
             self.seen_boundary = true;
             self.unseen_travel = 0.0;
         }
-        let ranged = self.ranged_wall(frame);
+        // The verdict only changes while following, so it holds for the
+        // whole seek: a robot that will not use the ranges does not read them.
+        let ranged = if self.places_lines_on_ranges() {
+            self.ranged_wall(frame)
+        } else {
+            None
+        };
         self.windows.push(SeekFrame {
             axis,
             points,
