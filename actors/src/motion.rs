@@ -957,6 +957,25 @@ impl ReactiveController {
                 } else {
                     self.blocked_turn = None;
                 }
+                // Every decision's terms, for tracing why the robot turned
+                // where it did (a doorway it turned back from, a corner it
+                // cut): `cogmap_actors::motion=trace` in `[log] filter`.
+                tracing::trace!(
+                    pose_mm = ?((pose.x * 1000.0).round(), (pose.y * 1000.0).round()),
+                    heading_deg = (pose.theta.to_degrees() * 10.0).round() / 10.0,
+                    seen,
+                    seen_ahead,
+                    tracked_wall = ?wall.map(|w| (w.distance, w.angle.to_degrees(), w.points)),
+                    rounding = ?rounding,
+                    keep,
+                    ahead,
+                    free_side,
+                    wall_ahead,
+                    speed_limit,
+                    blocked_turn = ?self.blocked_turn,
+                    omega,
+                    "wall-following decision"
+                );
                 Decision {
                     cmd: self.clamp(speed_limit, omega),
                     activity: Activity::FollowingWall,

@@ -366,6 +366,23 @@ pub async fn run_batch_until(
                 _ = ticks.tick() => {
                     let now = start.elapsed();
                     bar.set_position(now.as_secs());
+                    // Evaluation only (the learner never sees it): where the
+                    // robot truly is against where it believes it is, once a
+                    // simulated second, to line a log's events up with the
+                    // world (`cogmap_runtime::commands::sim=debug`).
+                    if tracing::enabled!(tracing::Level::DEBUG) {
+                        let truth = sample_probe.pose();
+                        let belief = correction_rx.borrow().apply(sample_probe.odometry());
+                        let mm = |v: f64| (v * 1000.0).round();
+                        let deg = |a: f64| (a.to_degrees() * 10.0).round() / 10.0;
+                        tracing::debug!(
+                            true_mm = ?(mm(truth.x), mm(truth.y)),
+                            true_deg = deg(truth.theta),
+                            belief_mm = ?(mm(belief.x), mm(belief.y)),
+                            belief_deg = deg(belief.theta),
+                            "true pose against the belief"
+                        );
+                    }
                     while next_sample <= now {
                         samples.push(sample(next_sample));
                         next_sample += CURVE_PERIOD;
