@@ -246,6 +246,16 @@ pub struct ModellerParams {
     /// centimetres, a run spans little more than a frame, and with runs
     /// the `khepera` suite went from 377 to 373 of 380.
     pub heading_from_wall_runs: bool,
+    /// Whether any earlier line of the trace that faces the other way is a
+    /// wall's other face ([`ObstacleModeller::alignable`]), not only the
+    /// line before the last: with `[motion] wall_tracking`, on by default
+    /// for robots with sonars. A Nomad's trace of a building goes into
+    /// every room and meets a wall's second face many lines after its
+    /// first (the wall between two rooms, a corridor's wall and the rooms'
+    /// walls behind it); snapped together they had no thickness (`office`
+    /// e median 0.113 → 0.092 with it). On for the Khepera too, the
+    /// `khepera` suite went from 379 to 376 of 380 (`khepera-low` worse).
+    pub far_faces_anywhere: bool,
     /// How fast that drift is followed, seconds (`[map]
     /// localization_time_constant_s`, as map-matching while exploring);
     /// `None` with `[map] localization = false`.
@@ -300,6 +310,7 @@ impl ModellerParams {
             wall_tracker: WallTracker::new(model),
             detect_steps: motion.wall_tracking_for(model),
             heading_from_wall_runs: motion.wall_tracking_for(model),
+            far_faces_anywhere: motion.wall_tracking_for(model),
             heading_time_constant: map.localization.then_some(map.localization_time_constant_s),
         }
     }
@@ -1831,18 +1842,26 @@ impl ObstacleModeller {
     }
 
     /// The lines `line` may be aligned with: this trace's lines, then the
-    /// map's, by index as [`align`] reports it. The line before the last
-    /// one, if parallel to `line` with its face looking the other way (the
-    /// robot was on its other side), is the near face of a thin wall whose
-    /// end the last line is, not this line fitted again: it is kept in
-    /// place (for the indices) but can match nothing.
+    /// map's, by index as [`align`] reports it. A line of this trace
+    /// parallel to `line` with its face looking the other way (the robot
+    /// was on its other side) is a thin wall's other face (the line before
+    /// the last: the near face of a wall whose end the last line is), or
+    /// another wall's, never this line fitted again: it is kept in place
+    /// (for the indices) but can match nothing. A line's extent is only
+    /// its fit's few frames, so no overlap is asked for.
+    /// Snapped onto it, a wall between two rooms had no thickness: `office`
+    /// seed 3's trace through every room put both faces of the 15 cm wall
+    /// between its lower rooms, and the corridor's lower wall and the
+    /// rooms' top walls, on one line each, and its outline dropped that
+    /// wall and half the building with it.
     fn alignable(&self, line: &AxisLine) -> Vec<AxisLine> {
-        let near = self.near_face(line, self.face_now(line));
+        let side = self.face_now(line);
+        let far = self.far_faces(line, side);
         self.lines
             .iter()
             .enumerate()
             .map(|(k, l)| {
-                if Some(k) == near {
+                if far.contains(&k) {
                     AxisLine {
                         offset: f64::NAN,
                         ..*l
@@ -1855,30 +1874,43 @@ impl ObstacleModeller {
             .collect()
     }
 
-    /// The index of the near face of a thin wall `line` (whose face looks
-    /// `side`) is the far face of: the line before the last, parallel to
-    /// `line`, its face the other way.
-    fn near_face(&self, line: &AxisLine, side: f64) -> Option<usize> {
-        let k = self.lines.len().checked_sub(2)?;
-        let l = self.lines.get(k)?;
-        let face = self.faces.get(k).copied().unwrap_or(0.0);
-        (l.orientation == line.orientation && face * side < 0.0).then_some(k)
+    /// The indices of this trace's lines that are the other face of the
+    /// wall `line` (whose face looks `side`) is a face of: see
+    /// [`Self::alignable`].
+    fn far_faces(&self, line: &AxisLine, side: f64) -> Vec<usize> {
+        let before_last = self.lines.len().checked_sub(2);
+        self.lines
+            .iter()
+            .enumerate()
+            .filter(|&(k, l)| {
+                let face = self.faces.get(k).copied().unwrap_or(0.0);
+                l.orientation == line.orientation
+                    && face * side < 0.0
+                    && (self.params.far_faces_anywhere || Some(k) == before_last)
+            })
+            .map(|(k, _)| k)
+            .collect()
     }
 
     /// A face of a thin wall is at least a cell (the grid's resolution)
     /// beyond the wall's other face, towards the robot: fitted within that
     /// of it, or behind it (the fit's noise is a few millimetres, a
     /// Khepera world's thin walls 2 cm), the outline would fold over itself.
+    /// The other face: the nearest of [`Self::far_faces`] within d_ε.
     fn off_the_far_face(&self, line: AxisLine) -> AxisLine {
         let side = self.face_now(&line);
         let thin = self.params.cell_size;
         let near = self
-            .near_face(&line, side)
-            .and_then(|k| self.lines.get(k))
-            .filter(|l| {
-                (line.offset - l.offset) * side < thin
-                    && (line.offset - l.offset).abs() < self.params.d_epsilon
-            });
+            .far_faces(&line, side)
+            .into_iter()
+            .filter_map(|k| self.lines.get(k))
+            .filter(|l| (line.offset - l.offset).abs() < self.params.d_epsilon)
+            .min_by(|a, b| {
+                (line.offset - a.offset)
+                    .abs()
+                    .total_cmp(&(line.offset - b.offset).abs())
+            })
+            .filter(|l| (line.offset - l.offset) * side < thin);
         match near {
             Some(l) => AxisLine {
                 offset: l.offset + side * thin,
@@ -1973,6 +2005,9 @@ impl ObstacleModeller {
             orientation = ?line.orientation,
             offset_mm = (line.offset * 1000.0).round(),
             aligned = with.is_some(),
+            face = self.face_now(&line),
+            from_mm = (line.from * 1000.0).round(),
+            to_mm = (line.to * 1000.0).round(),
             lines = self.lines.len() + 1,
             "boundary line"
         );
@@ -3277,6 +3312,68 @@ mod tests {
             m.params.d_epsilon,
         );
         assert_eq!((aligned.offset, with), (0.50, Some(0)));
+    }
+
+    #[test]
+    fn a_walls_far_face_met_many_lines_later_is_not_aligned_onto_its_near_face() {
+        // Two rooms either side of a wall 1.2 cm thick at x 0.500–0.512:
+        // the trace goes up the wall's right face (the robot at x 0.54, in
+        // the right-hand room), round that room, along the corridor and
+        // into the left-hand room, and meets the wall again from the left
+        // (the robot at x 0.47), its fit at 0.505. Not the line before the
+        // last this time, but still the wall's other face: not snapped
+        // onto 0.512, and kept a cell beyond it.
+        let p = params();
+        let cell = p.cell_size;
+        assert!(p.d_epsilon > 0.012 && p.cell_size < 0.012);
+        let leg = |from: Point, to: Point| {
+            (0..10).map(move |k| {
+                let f = f64::from(k) / 9.0;
+                (from.0 + f * (to.0 - from.0), from.1 + f * (to.1 - from.1))
+            })
+        };
+        let trace = |far_faces_anywhere: bool| {
+            let mut m = ObstacleModeller::new(
+                ModellerParams {
+                    far_faces_anywhere,
+                    ..params()
+                },
+                vec![],
+            );
+            m.side = Some(WallSide::Left);
+            // The right-hand room's floor, far from the wall, then up the
+            // wall's right face, the wall on the robot's left.
+            m.path.extend(leg((0.90, -0.27), (0.70, -0.27)));
+            m.add_line(horizontal(-0.30));
+            m.path.extend(leg((0.54, 0.10), (0.54, 0.30)));
+            m.add_line(vertical(0.512));
+            // The right-hand room's top, its far wall, the corridor beyond.
+            m.path.extend(leg((0.60, 0.57), (0.80, 0.57)));
+            m.add_line(horizontal(0.60));
+            m.path.extend(leg((0.97, 0.60), (0.97, 0.90)));
+            m.add_line(vertical(1.0));
+            m.path.extend(leg((0.90, 0.97), (0.30, 0.97)));
+            m.add_line(horizontal(1.0));
+            // Down the left-hand room's right wall: the same wall's left face.
+            m.path.extend(leg((0.47, 0.55), (0.47, 0.35)));
+            m
+        };
+        let mut m = trace(true);
+        let known = m.alignable(&vertical(0.505));
+        assert!(known[1].offset.is_nan(), "the near face matches nothing");
+        m.add_line(vertical(0.505));
+        let lines = m.lines();
+        assert_eq!(lines.len(), 6, "{lines:?}");
+        assert!(
+            (lines[5].offset - (0.512 - cell)).abs() < 1e-12,
+            "a cell beyond the near face, towards the robot: {lines:?}"
+        );
+        // Off (the Khepera's default), only the line before the last is
+        // a far face: this one is snapped onto the near face.
+        assert!(!params().far_faces_anywhere);
+        let mut m = trace(false);
+        m.add_line(vertical(0.505));
+        assert_eq!(m.lines()[5].offset, 0.512, "{:?}", m.lines());
     }
 
     #[test]

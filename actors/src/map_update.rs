@@ -418,7 +418,17 @@ pub struct MapUpdater {
     /// Boundaries whose failed crossing raised an incoherency instead of
     /// going into D, newest last: a second failure there goes into D.
     blocked_once: Vec<crate::map::AxisSegment>,
+    /// Where the robot has been (odometry poses half the narrowest passage
+    /// apart) while the walls are not modelled yet: the walls enclose all
+    /// of it, so a first enclosure that leaves some out by more than a
+    /// passage is a room traced from inside (see
+    /// [`MapError::EnclosureLeavesPathOut`]). Emptied once they are.
+    travelled: Vec<Point>,
 }
+
+/// Places kept in [`MapUpdater`]'s `travelled`; past it, every other one is
+/// dropped (the spacing doubles), so a long search for the walls stays small.
+const TRAVELLED_KEPT: usize = 4096;
 
 /// Boundaries kept in [`MapUpdater`]'s `blocked_once`; the oldest go first.
 const BLOCKED_ONCE_KEPT: usize = 64;
@@ -465,6 +475,7 @@ impl MapUpdater {
             pose_shift: None,
             seen: None,
             blocked_once: Vec::new(),
+            travelled: Vec::new(),
             explained: lines.clone(),
             lines,
         }
@@ -554,7 +565,9 @@ impl MapUpdater {
             kind = BoundaryKind::Enclosure;
         }
         let checked = match kind {
-            BoundaryKind::Enclosure => self.check_enclosure_keeps_the_walls(&modelled.polygon),
+            BoundaryKind::Enclosure => self
+                .check_enclosure_holds_the_travel(&modelled.polygon)
+                .and_then(|()| self.check_enclosure_keeps_the_walls(&modelled.polygon)),
             BoundaryKind::Obstacle => self
                 .check_obstacle_within_the_walls(&modelled.polygon)
                 .and_then(|()| self.check_obstacle_is_new(&modelled.polygon)),
@@ -574,6 +587,63 @@ impl MapUpdater {
         self.obstacles_modelled += 1;
         self.changed();
         Ok(report)
+    }
+
+    /// Adds where the robot is to `travelled` while the walls are not
+    /// modelled; forgets it all once they are.
+    fn record_travel(&mut self, at: Point) {
+        if self.map.is_enclosed() {
+            if !self.travelled.is_empty() {
+                self.travelled = Vec::new();
+            }
+            return;
+        }
+        let spacing = self.min_passage / 2.0;
+        let far_enough = self
+            .travelled
+            .last()
+            .is_none_or(|&(x, y)| (at.0 - x).hypot(at.1 - y) >= spacing);
+        if far_enough {
+            if self.travelled.len() >= TRAVELLED_KEPT {
+                let mut k = 0;
+                self.travelled.retain(|_| {
+                    k += 1;
+                    k % 2 == 1
+                });
+            }
+            self.travelled.push(at);
+        }
+    }
+
+    /// The first enclosure holds every place the robot has been, within the
+    /// narrowest passage (odometry drifts between a place and the trace):
+    /// see [`MapError::EnclosureLeavesPathOut`]. Once the walls are
+    /// modelled, [`Self::check_enclosure_keeps_the_walls`] judges instead.
+    fn check_enclosure_holds_the_travel(
+        &self,
+        outline: &crate::map::RectilinearPolygon,
+    ) -> Result<(), MapError> {
+        if self.map.is_enclosed() {
+            return Ok(());
+        }
+        let outside = self
+            .travelled
+            .iter()
+            .filter(|&&(x, y)| !outline.contains(x, y))
+            .map(|&p| {
+                let d = outline
+                    .edges()
+                    .map(|e| e.distance_to(p))
+                    .fold(f64::INFINITY, f64::min);
+                (d, p)
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        match outside {
+            Some((d, (x, y))) if d > self.min_passage => {
+                Err(MapError::EnclosureLeavesPathOut { outside_m: d, x, y })
+            }
+            _ => Ok(()),
+        }
     }
 
     /// Keeps the lines of a refused re-trace of the walls as explained (see
@@ -760,6 +830,7 @@ impl MapUpdater {
     /// partition, and runs the incoherency detector.
     pub fn on_frame(&mut self, frame: &SensorFrame, detect: bool) -> FrameEffect {
         self.pose = Some(frame.odometry);
+        self.record_travel((frame.odometry.x, frame.odometry.y));
         let here = self
             .map
             .partition_at(frame.odometry.x, frame.odometry.y)
@@ -1404,6 +1475,55 @@ mod policy_tests {
         // Starting in modelling mode, the budget runs from the start.
         let started = EpisodePolicy::new(&p, Mode::ModellingObstacle);
         assert_eq!(started.deadline(), Some(Duration::from_secs(60)));
+    }
+
+    /// A frame with nothing seen, the robot at `(x, y)`.
+    fn quiet_at(t_s: f64, x: f64, y: f64) -> SensorFrame {
+        SensorFrame {
+            odometry: Pose::new(x, y, 0.0),
+            ..frame(t_s, FLOOR)
+        }
+    }
+
+    /// The first enclosure holds everywhere the robot has been: a room
+    /// traced from inside after the robot drove well beyond it is
+    /// refused, and the walls that hold the whole drive are accepted.
+    #[test]
+    fn a_first_enclosure_that_leaves_out_where_the_robot_drove_is_refused() {
+        let p = params(false);
+        let mut core = updater(&p);
+        // A drive from x 0.1 to 2.0 along y 0.3, then back into the room.
+        let mut t = 0.0;
+        for k in 0..=190 {
+            t += 0.1;
+            core.on_frame(&quiet_at(t, 0.1 + 0.01 * f64::from(k), 0.3), false);
+        }
+        core.on_frame(&quiet_at(t + 0.1, 0.5, 0.3), false);
+        let room = ObstacleModelled {
+            side: Some(BoundaryKind::Enclosure),
+            ..room()
+        };
+        match core.on_modelled(&room) {
+            Err(MapError::EnclosureLeavesPathOut { outside_m, x, y }) => {
+                assert!((outside_m - 1.0).abs() < 0.04, "{outside_m}");
+                assert!(x > 1.9 && (y - 0.3).abs() < 1e-9, "({x}, {y})");
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(!core.map().is_enclosed(), "P unchanged");
+        // Out by less than the narrowest passage is odometry's drift.
+        let mut near = updater(&p);
+        near.on_frame(&quiet_at(0.1, 1.05, 0.3), false);
+        near.on_frame(&quiet_at(0.2, 0.5, 0.3), false);
+        near.on_modelled(&room).expect("drift, not another room");
+        assert!(near.map().is_enclosed());
+        // The walls round the whole drive are accepted.
+        let walls = ObstacleModelled {
+            polygon: RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 2.2, 0.6])),
+            ..room
+        };
+        core.on_modelled(&walls).expect("holds the drive");
+        assert!(core.map().is_enclosed());
     }
 
     /// The side the trace ran on decides the kind, whatever the pose: the

@@ -909,12 +909,29 @@ impl ReactiveController {
                         rounding = Some(omega);
                     }
                 }
+                // Too close turns the robot away only for what its sensors
+                // that do not look backward see: turning away from what it
+                // has passed does not move it off anything ahead. In a 1 m
+                // doorway a Nomad crawls beside the jamb it rounds, its
+                // rear sensors still on the jamb; turned away for it, it
+                // spun round on the spot to the far jamb and out again,
+                // and the room was left out of the walls' outline (`office`
+                // seed 4; see the test
+                // `a_nomad_does_not_turn_away_from_a_wall_only_its_rear_sensors_see`).
+                // Too far (curving towards the wall) still reads every
+                // side sensor.
                 let keep = match tracked {
                     Some(_) => 0.0,
                     None => {
+                        let excess = seen - self.params.wall_follow_activation;
+                        let excess_ahead = seen_ahead - self.params.wall_follow_activation;
                         -sign
                             * self.params.avoid_turn_gain
-                            * (seen - self.params.wall_follow_activation)
+                            * if excess > 0.0 {
+                                excess_ahead.max(0.0)
+                            } else {
+                                excess
+                            }
                     }
                 };
                 // Something ahead → turn away from the wall side. Of the
@@ -1666,6 +1683,91 @@ mod tests {
             far.cmd.omega < 0.0 && far.cmd.omega > -0.3,
             "a slight turn towards the wall on the right, got {}",
             far.cmd.omega
+        );
+    }
+
+    #[test]
+    fn a_nomad_does_not_turn_away_from_a_wall_only_its_rear_sensors_see() {
+        // Rounding a doorway's jamb, the jamb it has passed is seen only by
+        // the Nomad's rear-left sensors (112.5°–157.5°), near. Turning away
+        // from the wall side for it spun the robot on the spot, back out of
+        // the doorway; a wall beside and ahead still turns it away.
+        let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
+        let section = MotionSection {
+            wall_tracking: Some(true),
+            ..MotionSection::default()
+        };
+        let bumps = vec![
+            false;
+            nomad
+                .sensors
+                .iter()
+                .filter(|s| s.kind == SensorKind::Bump)
+                .count()
+        ];
+        let ranged: Vec<_> = nomad
+            .sensors
+            .iter()
+            .filter(|s| s.kind != SensorKind::Bump)
+            .collect();
+        let decide_with = |seen_by: &dyn Fn(f64) -> bool, behind: bool| {
+            let far = crate::wall_tracker::readings_for_wall(&nomad, (0.0, 50.0), 0.0);
+            // Across the robot's path behind it, or beside it: a wall
+            // no two sensors range as a line along the robot.
+            let near = if behind {
+                crate::wall_tracker::readings_for_wall(
+                    &nomad,
+                    (-0.30, 0.0),
+                    std::f64::consts::FRAC_PI_2,
+                )
+            } else {
+                crate::wall_tracker::readings_for_wall(&nomad, (0.0, 0.30), 0.0)
+            };
+            let readings = ranged
+                .iter()
+                .zip(far.iter().zip(&near))
+                .map(|(s, (&f, &n))| if seen_by(s.heading_deg) { n } else { f })
+                .collect();
+            let mut c = ReactiveController::new(&nomad, &section, PERIOD);
+            c.on_goal(
+                at(0),
+                MotionGoal::FollowWall {
+                    side: WallSide::Left,
+                },
+            );
+            c.on_frame(
+                at(0),
+                SensorFrame {
+                    t: Duration::ZERO,
+                    odometry: Pose::default(),
+                    readings,
+                    bumps: bumps.clone(),
+                },
+            );
+            c.decide(at(0))
+        };
+        let rear_left = |h: f64| {
+            let (sin, cos) = h.to_radians().sin_cos();
+            sin > 0.5 && cos < -0.1
+        };
+        let behind = decide_with(&rear_left, true);
+        assert_eq!(behind.activity, Activity::FollowingWall);
+        assert!(
+            behind.cmd.omega > -0.05,
+            "no turn away from what lies behind, got {}",
+            behind.cmd.omega
+        );
+        let beside = decide_with(
+            &|h: f64| {
+                let (sin, cos) = h.to_radians().sin_cos();
+                sin > 0.5 && cos > -0.1 && cos < 0.5
+            },
+            false,
+        );
+        assert!(
+            beside.cmd.omega < -0.1,
+            "too close beside: turns away, got {}",
+            beside.cmd.omega
         );
     }
 

@@ -91,6 +91,21 @@ pub enum MapError {
         /// Whether that side lies inside the universe (else beyond it).
         inward: bool,
     },
+    /// The first enclosure, with a place the robot has been outside it by
+    /// more than the narrowest passage: a room traced from inside, its
+    /// doorway passed, not the walls. Inserted, it would shut the robot in
+    /// that room for good (the map never turns occupied space free).
+    #[error(
+        "an enclosure that leaves out where the robot has been, {outside_m:.3} m outside it at ({x:.3}, {y:.3}): a room traced from inside, not the walls"
+    )]
+    EnclosureLeavesPathOut {
+        /// How far outside the outline the farthest such place lies, metres.
+        outside_m: f64,
+        /// Where that place is, x (odometry frame).
+        x: f64,
+        /// Where that place is, y (odometry frame).
+        y: f64,
+    },
     /// An outline classified as an obstacle (the robot's belief lies
     /// outside it), once the walls are modelled, that reaches beyond them:
     /// the walls traced again while odometry drifted so far that the robot
