@@ -35,8 +35,9 @@ fn the_nomad_learns_rooms_behind_doorways() {
     assert_eq!(summary["runs"].as_u64(), Some(3 * 3), "{table}");
 
     // The office's rooms are entered and covered on at least two seeds of
-    // three (today 3: coverage 0.99, 0.99 and 1.00); the other worlds
-    // too (today 3 of 3 each).
+    // three (today 2: coverage 1.00 and 1.00, e 0.045 and 0.072; seed 3
+    // modelled nothing, its traces of the whole office refused); the other
+    // worlds too (today 3 of 3 each).
     let groups = summary["groups"].as_array().expect("groups");
     assert_eq!(groups.len(), 3, "{table}");
     for g in groups {
@@ -48,9 +49,10 @@ fn the_nomad_learns_rooms_behind_doorways() {
             g["world"]
         );
     }
-    // The whole matrix: at least 8 of the 9 runs pass (today 9), with a
-    // median e of at most 0.08 (today 0.042; 0.068 before lines were
-    // placed on the sonars' ranges).
+    // The whole matrix: at least 8 of the 9 runs pass (today 8), with a
+    // median e of at most 0.08 (today 0.054; 0.042 before the trace went
+    // into the office's rooms, 0.068 before lines were placed on the
+    // sonars' ranges).
     let passed = summary["passed"].as_u64().expect("passed");
     assert!(passed >= 8, "{passed} of 9 passed\n{table}");
     let median = median_error(&report);
@@ -110,8 +112,7 @@ fn cabinets_occupied(state: &std::path::Path) -> f64 {
 /// rectangle without its cabinets: none of their area occupied. Now, over
 /// seeds 1–3, every map covers the corridor (≥ 0.85), labels at least half
 /// of the cabinets' area occupied on every seed and 80 % in the median
-/// (today 0.62, 0.91 and 0.95; seed 1 traced the walls with its belief
-/// 0.4 m off across the corridor).
+/// (today 0.78, 0.92 and 0.89).
 #[test]
 fn the_nomad_models_the_corridors_cabinets() {
     let dir = scratch_dir("nomad-corridor");
