@@ -1626,45 +1626,55 @@ mod tests {
         );
     }
 
+    /// The Nomad 200 with wall tracking on.
+    fn tracking_nomad() -> (RobotModel, MotionSection) {
+        let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
+        let section = MotionSection {
+            wall_tracking: Some(true),
+            ..MotionSection::default()
+        };
+        (nomad, section)
+    }
+
+    /// A fresh controller's first decision following the wall on `side`,
+    /// from one frame of `readings` (no bump pressed).
+    fn first_wall_following_decision(
+        model: &RobotModel,
+        section: &MotionSection,
+        side: WallSide,
+        readings: Vec<f64>,
+    ) -> Decision {
+        let bumps = model
+            .sensors
+            .iter()
+            .filter(|s| s.kind == SensorKind::Bump)
+            .map(|_| false)
+            .collect();
+        let mut c = ReactiveController::new(model, section, PERIOD);
+        c.on_goal(at(0), MotionGoal::FollowWall { side });
+        c.on_frame(
+            at(0),
+            SensorFrame {
+                t: Duration::ZERO,
+                odometry: Pose::default(),
+                readings,
+                bumps,
+            },
+        );
+        c.decide(at(0))
+    }
+
     #[test]
     fn a_nomad_follows_a_wall_its_forward_sonars_see_beside_it() {
         // Sonar cones echo off the side wall: on the Nomad the −45° and
         // −67.5° sonars read it nearly as near as the −90° one. That is the
         // wall beside, not something ahead: keep the heading, do not turn
         // away from it; and a wall slightly too far is approached.
-        let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
-        let section = MotionSection {
-            wall_tracking: Some(true),
-            ..MotionSection::default()
-        };
+        let (nomad, section) = tracking_nomad();
         let keep = stand_off(&nomad, &section, WallSide::Right).expect("a stand-off");
-        let bumps = vec![
-            false;
-            nomad
-                .sensors
-                .iter()
-                .filter(|s| s.kind == SensorKind::Bump)
-                .count()
-        ];
         let decide_at = |distance: f64| {
-            let mut c = ReactiveController::new(&nomad, &section, PERIOD);
-            c.on_goal(
-                at(0),
-                MotionGoal::FollowWall {
-                    side: WallSide::Right,
-                },
-            );
             let readings = crate::wall_tracker::readings_for_wall(&nomad, (0.0, -distance), 0.0);
-            c.on_frame(
-                at(0),
-                SensorFrame {
-                    t: Duration::ZERO,
-                    odometry: Pose::default(),
-                    readings,
-                    bumps: bumps.clone(),
-                },
-            );
-            c.decide(at(0))
+            first_wall_following_decision(&nomad, &section, WallSide::Right, readings)
         };
         let on_line = decide_at(keep);
         assert_eq!(on_line.activity, Activity::FollowingWall);
@@ -1692,19 +1702,7 @@ mod tests {
         // the Nomad's rear-left sensors (112.5°–157.5°), near. Turning away
         // from the wall side for it spun the robot on the spot, back out of
         // the doorway; a wall beside and ahead still turns it away.
-        let nomad = RobotModel::resolve("nomad200").expect("the nomad200 preset loads");
-        let section = MotionSection {
-            wall_tracking: Some(true),
-            ..MotionSection::default()
-        };
-        let bumps = vec![
-            false;
-            nomad
-                .sensors
-                .iter()
-                .filter(|s| s.kind == SensorKind::Bump)
-                .count()
-        ];
+        let (nomad, section) = tracking_nomad();
         let ranged: Vec<_> = nomad
             .sensors
             .iter()
@@ -1728,23 +1726,7 @@ mod tests {
                 .zip(far.iter().zip(&near))
                 .map(|(s, (&f, &n))| if seen_by(s.heading_deg) { n } else { f })
                 .collect();
-            let mut c = ReactiveController::new(&nomad, &section, PERIOD);
-            c.on_goal(
-                at(0),
-                MotionGoal::FollowWall {
-                    side: WallSide::Left,
-                },
-            );
-            c.on_frame(
-                at(0),
-                SensorFrame {
-                    t: Duration::ZERO,
-                    odometry: Pose::default(),
-                    readings,
-                    bumps: bumps.clone(),
-                },
-            );
-            c.decide(at(0))
+            first_wall_following_decision(&nomad, &section, WallSide::Left, readings)
         };
         let rear_left = |h: f64| {
             let (sin, cos) = h.to_radians().sin_cos();
