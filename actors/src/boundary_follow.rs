@@ -1483,6 +1483,24 @@ impl ObstacleModeller {
                 Orientation::Vertical => (drift, 0.0),
             });
         }
+        if let Some(j) = self.inner_lap_back_to(&aligned) {
+            // Back on a wall of this trace after going round a loop of it
+            // (a room whose doorway the follower passed): the lines since
+            // are that loop, which the robot goes round again or leaves by
+            // the doorway. Only the last time round is kept; with every lap,
+            // the outline went round the room two or three times, each a
+            // little different, and was refused (`office` seeds 8–10: a
+            // building's 3,600 s trace thrown away).
+            tracing::debug!(
+                line = j + 1,
+                dropped = self.lines.len() - j - 1,
+                offset_mm = (aligned.offset * 1000.0).round(),
+                "the trace came round a loop of its boundary: its lines since dropped"
+            );
+            self.lines.truncate(j + 1);
+            self.faces.truncate(j + 1);
+            return Step::NOTHING;
+        }
         if let Some((last, last_index)) = previous {
             if last.orientation == aligned.orientation {
                 // Round the end of a thin wall the robot ends up on the
@@ -1774,6 +1792,35 @@ impl ObstacleModeller {
         })
     }
 
+    /// The line of this trace that `line` meets again after going round a
+    /// loop of the boundary (a room whose doorway the follower passed), if
+    /// any: the latest earlier line than the last two, not the first (that
+    /// is the closing test's), of the same orientation and face, within d_ε
+    /// across and fitted along the same stretch of wall (collinear walls of
+    /// one face — a corridor's wall between doorways — lie apart along it).
+    /// A loop that passes the trace's start is no inner loop: the trace is
+    /// coming round to where it began (onto a line after its first, where
+    /// the robot rounded the first corners without a fit).
+    fn inner_lap_back_to(&self, line: &AxisLine) -> Option<usize> {
+        if self.closing.is_some() {
+            return None;
+        }
+        let side = self.face_now(line);
+        let start = self.path.get(self.trace_path_start).copied()?;
+        let j = (1..self.lines.len().saturating_sub(3)).rev().find(|&j| {
+            let earlier = &self.lines[j];
+            earlier.orientation == line.orientation
+                && (earlier.offset - line.offset).abs() < self.params.d_epsilon
+                && self.faces.get(j).is_some_and(|f| f * side > 0.0)
+                && line.from.min(line.to) < earlier.from.max(earlier.to)
+                && earlier.from.min(earlier.to) < line.from.max(line.to)
+        })?;
+        let passes_start = self.lines[j..]
+            .iter()
+            .any(|l| l.distance_to(start) <= self.params.max_corner_distance);
+        (!passes_start).then_some(j)
+    }
+
     /// Whether the robot is within the corner distance of the trace's first
     /// corner (where its first two lines meet): where a lap ends.
     fn back_at_first_corner(&self) -> bool {
@@ -1818,11 +1865,28 @@ impl ObstacleModeller {
     }
 
     /// The face of `line` as the robot follows it now: a bridge's, set by
-    /// [`Self::on_line`]; otherwise from the way the path ran along the
-    /// line over the last frames (0 if it did not run along it).
+    /// [`Self::on_line`]; otherwise the side of the line the robot is on,
+    /// or, within a cell of the line, the way the path ran along it over
+    /// the last frames (0 if it did not run along it).
     fn face_now(&self, line: &AxisLine) -> f64 {
         if let Some(face) = self.next_face {
             return face;
+        }
+        // The robot follows a face from the side it looks to: where it is
+        // says which, once it is a cell off the line. The way it ran says so
+        // only once it has run along the line: a line fitted just after a
+        // corner, ahead of the robot, got the face of the edge before it
+        // (`office` seed 4: the room side of the corridor's wall taken for
+        // the corridor side, both faces snapped together and the wall
+        // dropped from the outline).
+        if let Some(&(x, y)) = self.path.last() {
+            let across = match line.orientation {
+                Orientation::Horizontal => y - line.offset,
+                Orientation::Vertical => x - line.offset,
+            };
+            if across.abs() >= self.params.cell_size {
+                return across.signum();
+            }
         }
         let n = self.path.len();
         let (Some(&(x0, y0)), Some(&(x1, y1))) = (
@@ -2907,6 +2971,99 @@ mod tests {
         m.path = track;
         m.edge_end_path = m.path.len();
         m
+    }
+
+    /// A line fitted just after a concave corner lies ahead of the robot,
+    /// whose last frames ran along the edge before it (up a room's left
+    /// wall, swinging back left as it turned): its face is the side of the
+    /// line the robot is on (below the room's top wall), not the one its
+    /// travel along the new line would give.
+    #[test]
+    fn a_line_fitted_just_after_a_corner_takes_the_face_of_the_side_the_robot_is_on() {
+        let mut m = ObstacleModeller::new(params(), vec![]);
+        m.side = Some(WallSide::Left);
+        m.path = (0..=10)
+            .map(|k| {
+                let f = k as f64 / 10.0;
+                (0.77 - 0.17 * f, 3.3 + 0.72 * f)
+            })
+            .collect();
+        let top_wall = AxisLine {
+            orientation: Orientation::Horizontal,
+            offset: 4.6,
+            from: 0.3,
+            to: 0.95,
+        };
+        assert_eq!(m.face_now(&top_wall), -1.0);
+        // Along the wall's other face, above it, the other way.
+        m.path = vec![(2.2, 5.2), (1.4, 5.2)];
+        assert_eq!(m.face_now(&top_wall), 1.0);
+    }
+
+    /// A trace that came from a corridor (lines 0–1), went round a room
+    /// (x 0–4, y 0–3: lines 2–5) and is back on the room's left wall: the
+    /// lines since that wall are a loop, dropped for the next time round.
+    /// Not so for a collinear wall of the same face apart along it, the
+    /// wall's other face, or a loop that passes where the trace began.
+    #[test]
+    fn a_trace_back_on_a_wall_after_going_round_a_room_keeps_one_time_round() {
+        let h = |y: f64, from: f64, to: f64| AxisLine {
+            orientation: Orientation::Horizontal,
+            offset: y,
+            from,
+            to,
+        };
+        let v = |x: f64, from: f64, to: f64| AxisLine {
+            orientation: Orientation::Vertical,
+            offset: x,
+            from,
+            to,
+        };
+        let modeller = |start: Point, x: f64| {
+            let mut m = ObstacleModeller::new(params(), vec![]);
+            m.side = Some(WallSide::Left);
+            m.lines = vec![
+                v(10.0, 0.0, 1.0),
+                h(5.0, 9.0, 8.0),
+                v(0.0, 1.0, 2.0),
+                h(3.0, 1.0, 2.0),
+                v(4.0, 2.0, 1.0),
+                h(0.0, 3.0, 2.0),
+            ];
+            let travel = [1.0, -1.0, 1.0, 1.0, -1.0, -1.0];
+            m.faces = m
+                .lines
+                .iter()
+                .zip(travel)
+                .map(|(l, t)| m.face(l.orientation, t))
+                .collect();
+            // Where the trace began, then the robot on the room's left wall.
+            m.path = vec![start];
+            m.path
+                .extend((0..=10).map(|k| (x, 1.0 + 0.05 * k as f64)));
+            m
+        };
+        let far = (10.5, 0.0);
+        let m = modeller(far, 0.5);
+        assert_eq!(m.inner_lap_back_to(&v(0.0, 1.1, 1.9)), Some(2));
+        assert_eq!(
+            m.inner_lap_back_to(&v(0.0, 5.0, 6.0)),
+            None,
+            "a collinear wall apart along the line"
+        );
+        // The robot beyond the line: on the wall's other face.
+        let m = modeller(far, -0.5);
+        assert_eq!(
+            m.inner_lap_back_to(&v(0.0, 1.1, 1.9)),
+            None,
+            "the wall's other face"
+        );
+        let m = modeller((0.5 * params().max_corner_distance, 1.5), 0.5);
+        assert_eq!(
+            m.inner_lap_back_to(&v(0.0, 1.1, 1.9)),
+            None,
+            "a loop through the trace's start closes the trace"
+        );
     }
 
     /// Along an accepted line (heading +x, the wall 4 cm to the left) the

@@ -295,7 +295,7 @@ impl IncoherencyDetector {
                     .partitions()
                     .filter(|q| q.label == Label::Occupied)
                     .any(|q| q.rect.distance_to(pt.0, pt.1) <= m);
-                let near_line = lines.iter().any(|l| line_distance(l, pt) <= m);
+                let near_line = lines.iter().any(|l| l.distance_to(pt) <= m);
                 let near_edge_of_universe = map.walls().is_some_and(|w| edge_distance(&w, pt) <= m);
                 (!near_occupied && !near_line && !near_edge_of_universe).then_some(Some(p.id))
             }
@@ -344,16 +344,6 @@ impl IncoherencyDetector {
             }
         }
     }
-}
-
-/// Distance from `pt` to the boundary line's segment.
-fn line_distance(l: &AxisLine, pt: Point) -> f64 {
-    use crate::map::Orientation;
-    let (a, b) = match l.orientation {
-        Orientation::Horizontal => ((l.from, l.offset), (l.to, l.offset)),
-        Orientation::Vertical => ((l.offset, l.from), (l.offset, l.to)),
-    };
-    cogmap_config::geom::box_distance(pt, a, b)
 }
 
 /// Distance from a point inside `r` to its nearest side.

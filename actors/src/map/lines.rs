@@ -255,6 +255,17 @@ pub struct AxisLine {
     pub to: f64,
 }
 
+impl AxisLine {
+    /// Distance from `pt` to the segment the line's evidence spans.
+    pub fn distance_to(&self, pt: Point) -> f64 {
+        let (a, b) = match self.orientation {
+            Orientation::Horizontal => ((self.from, self.offset), (self.to, self.offset)),
+            Orientation::Vertical => ((self.offset, self.from), (self.offset, self.to)),
+        };
+        cogmap_config::geom::box_distance(pt, a, b)
+    }
+}
+
 /// When a fit is good enough to become a line.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineAcceptance {
