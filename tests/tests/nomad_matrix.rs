@@ -34,29 +34,36 @@ fn the_nomad_learns_rooms_behind_doorways() {
     let summary = &report["summary"];
     assert_eq!(summary["runs"].as_u64(), Some(3 * 3), "{table}");
 
-    // The office's rooms are entered and covered on at least two seeds of
-    // three (today 2: coverage 1.00 and 1.00, e 0.045 and 0.072; seed 3
-    // modelled nothing, its traces of the whole office refused); the other
-    // worlds too (today 3 of 3 each).
+    // The office's rooms are entered and covered on every seed (today
+    // coverage 1.00 on all three, e 0.032, 0.034 and 0.167: seed 3's trace
+    // passed a doorway and left that room out), and its e median is within
+    // the paper's 0.0676 (today 0.034); the other worlds pass on every
+    // seed too.
     let groups = summary["groups"].as_array().expect("groups");
     assert_eq!(groups.len(), 3, "{table}");
     for g in groups {
         let passed = g["passed"].as_u64().expect("passed");
-        let least = 2;
-        assert!(
-            passed >= least,
-            "{}: {passed} of 3 passed\n{table}",
-            g["world"]
-        );
+        assert!(passed == 3, "{}: {passed} of 3 passed\n{table}", g["world"]);
     }
-    // The whole matrix: at least 8 of the 9 runs pass (today 8), with a
-    // median e of at most 0.08 (today 0.054; 0.042 before the trace went
-    // into the office's rooms, 0.068 before lines were placed on the
-    // sonars' ranges).
+    let mut office: Vec<f64> = report["runs"]
+        .as_array()
+        .expect("runs")
+        .iter()
+        .filter(|r| r["world"] == "office")
+        .map(|r| r["report"]["error"].as_f64().expect("e"))
+        .collect();
+    office.sort_by(f64::total_cmp);
+    assert_eq!(office.len(), 3, "{table}");
+    assert!(office[1] <= 0.0676, "office e {office:?}\n{table}");
+    // The whole matrix: every run passes (today 9 of 9), with a median e
+    // of at most 0.06 (today 0.043; 0.054 before a line's face came from
+    // the side of it the robot is on, 0.042 before the trace went into the
+    // office's rooms, 0.068 before lines were placed on the sonars'
+    // ranges).
     let passed = summary["passed"].as_u64().expect("passed");
-    assert!(passed >= 8, "{passed} of 9 passed\n{table}");
+    assert!(passed == 9, "{passed} of 9 passed\n{table}");
     let median = median_error(&report);
-    assert!(median <= 0.08, "median e {median} over the matrix\n{table}");
+    assert!(median <= 0.06, "median e {median} over the matrix\n{table}");
     assert_runs_undisturbed(&report);
     for run in report["runs"].as_array().expect("runs") {
         let r = &run["report"];
