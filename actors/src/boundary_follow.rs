@@ -3039,8 +3039,7 @@ mod tests {
                 .collect();
             // Where the trace began, then the robot on the room's left wall.
             m.path = vec![start];
-            m.path
-                .extend((0..=10).map(|k| (x, 1.0 + 0.05 * k as f64)));
+            m.path.extend((0..=10).map(|k| (x, 1.0 + 0.05 * k as f64)));
             m
         };
         let far = (10.5, 0.0);
