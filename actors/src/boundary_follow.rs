@@ -1794,7 +1794,7 @@ impl ObstacleModeller {
 
     /// The line of this trace that `line` meets again after going round a
     /// loop of the boundary (a room whose doorway the follower passed), if
-    /// any: the latest earlier line than the last two, not the first (that
+    /// any: the latest line before the last three, not the first (that
     /// is the closing test's), of the same orientation and face, within d_ε
     /// across and fitted along the same stretch of wall (collinear walls of
     /// one face — a corridor's wall between doorways — lie apart along it).
