@@ -676,7 +676,7 @@ impl ReactiveController {
             r.turned += sign * normalize_angle(pose.theta - r.last_heading);
             r.last_heading = pose.theta;
             let done = (wall_tracked && r.turned >= std::f64::consts::FRAC_PI_4)
-                || wall_ahead
+                || (wall_ahead && self.blocks_rounding(r.corner, stand_off, pose))
                 || r.turned >= 1.5 * std::f64::consts::PI
                 || r.turned <= -std::f64::consts::FRAC_PI_2;
             if done {
@@ -735,6 +735,44 @@ impl ReactiveController {
             }
         }
         None
+    }
+
+    /// Whether something the latest frame ranges ahead lies where the body
+    /// would sweep circling `corner` at `stand_off`: within a body radius of
+    /// the circle. A sonar's echo may come from anywhere on the arc of its
+    /// range across its cone, so the arc is tested, not only its axis. A
+    /// doorway's far jamb, a doorway's width from the jamb being rounded, is
+    /// seen dead ahead halfway round: it is the next wall to follow, not a
+    /// concave corner that ends the rounding (`office` seed 5 passed a room
+    /// by for it).
+    fn blocks_rounding(
+        &self,
+        corner: (f64, f64),
+        stand_off: f64,
+        pose: cogmap_config::Pose,
+    ) -> bool {
+        /// Points tested on a sonar's arc, its edges and axis included.
+        const ARC_POINTS: usize = 5;
+        let Some(frame) = self.frame.as_ref() else {
+            return false;
+        };
+        let body = self.tracker.body_radius();
+        let (sin, cos) = pose.theta.sin_cos();
+        self.tracker.beams(frame).iter().any(|b| {
+            // Abeam is the corner being rounded (touching it is the escape's).
+            let spread = b.range * b.half_cone.sin();
+            if b.x + b.range * b.facing.cos() <= spread {
+                return false;
+            }
+            (0..ARC_POINTS).any(|k| {
+                let across = 2.0 * k as f64 / (ARC_POINTS - 1) as f64 - 1.0;
+                let (fs, fc) = (b.facing + across * b.half_cone).sin_cos();
+                let (hx, hy) = (b.x + b.range * fc, b.y + b.range * fs);
+                let (qx, qy) = (pose.x + cos * hx - sin * hy, pose.y + sin * hx + cos * hy);
+                let rho = (qx - corner.0).hypot(qy - corner.1);
+                (stand_off - body..=stand_off + body).contains(&rho)
+            })
+        })
     }
 
     /// The reactive rules for the control period starting at `now`.
@@ -1751,6 +1789,48 @@ mod tests {
             "too close beside: turns away, got {}",
             beside.cmd.omega
         );
+    }
+
+    #[test]
+    fn a_rounding_is_ended_by_what_lies_on_its_circle_not_by_a_far_jamb() {
+        // A Nomad rounds a corner on its right at the stand-off. A wall
+        // across its path half a metre ahead lies where its body would
+        // sweep; one a doorway's width (1.2 m) on, the far jamb, does not.
+        let (nomad, section) = tracking_nomad();
+        let keep = stand_off(&nomad, &section, WallSide::Right).expect("a stand-off");
+        let ahead_at = |distance: f64| {
+            let readings = crate::wall_tracker::readings_for_wall(
+                &nomad,
+                (distance, 0.0),
+                std::f64::consts::FRAC_PI_2,
+            );
+            let mut c = ReactiveController::new(&nomad, &section, PERIOD);
+            c.on_goal(
+                at(0),
+                MotionGoal::FollowWall {
+                    side: WallSide::Right,
+                },
+            );
+            c.on_frame(
+                at(0),
+                SensorFrame {
+                    t: Duration::ZERO,
+                    odometry: Pose::default(),
+                    readings,
+                    bumps: vec![
+                        false;
+                        nomad
+                            .sensors
+                            .iter()
+                            .filter(|s| s.kind == SensorKind::Bump)
+                            .count()
+                    ],
+                },
+            );
+            c.blocks_rounding((0.0, -keep), keep, Pose::default())
+        };
+        assert!(ahead_at(0.5), "a wall on the circle ends the rounding");
+        assert!(!ahead_at(1.2), "the far jamb does not");
     }
 
     /// What the shell asked of a stand-in driver actor, with paused-clock times.
