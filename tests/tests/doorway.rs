@@ -73,10 +73,10 @@ fn through_the_doorway(
 #[test]
 fn a_nomad_following_a_wall_turns_into_a_one_metre_doorway() {
     // 2.5 m along the wall from the doorway at the follower's ~0.05 m/s:
-    // about 60 s; 150 s allows for the turn. Measured: the left side 8 of
-    // 8 seeds, the right 5 of 8 (its square sonar keeps the jamb's end in
-    // its cone while the robot turns, and the rounding starts late); the
-    // activation law alone, 0 of 16.
+    // about 60 s; 150 s allows for the turn. Measured: 16 of 16. Before
+    // the rounding was ended only by what lies on its circle, 12 of 16:
+    // the right side 4 of 8 (the rounding started late, and the far jamb,
+    // then dead ahead, ended it); the activation law alone, 0 of 16.
     let cases = [
         (WallSide::Left, [7.0, 5.0, std::f64::consts::PI]),
         (WallSide::Right, [1.0, 5.0, 0.0]),
@@ -91,13 +91,13 @@ fn a_nomad_following_a_wall_turns_into_a_one_metre_doorway() {
             }
         }
     }
-    assert!(passed.len() >= 12, "through the doorway only in {passed:?}");
+    assert!(passed.len() >= 15, "through the doorway only in {passed:?}");
     assert!(
         [WallSide::Left, WallSide::Right].iter().all(|side| passed
             .iter()
             .filter(|(s, _)| s == side)
             .count()
-            >= 4),
-        "each side at least 4 of 8: {passed:?}"
+            >= 7),
+        "each side at least 7 of 8: {passed:?}"
     );
 }

@@ -35,9 +35,9 @@ fn the_nomad_learns_rooms_behind_doorways() {
     assert_eq!(summary["runs"].as_u64(), Some(3 * 3), "{table}");
 
     // The office's rooms are entered and covered on every seed (today
-    // coverage 1.00 on all three, e 0.032, 0.034 and 0.167: seed 3's trace
+    // coverage 1.00 on all three, e 0.036, 0.046 and 0.168: seed 3's trace
     // passed a doorway and left that room out), and its e median is within
-    // the paper's 0.0676 (today 0.034); the other worlds pass on every
+    // the paper's 0.0676 (today 0.046); the other worlds pass on every
     // seed too.
     let groups = summary["groups"].as_array().expect("groups");
     assert_eq!(groups.len(), 3, "{table}");
