@@ -1674,14 +1674,14 @@ mod tests {
         (nomad, section)
     }
 
-    /// A fresh controller's first decision following the wall on `side`,
-    /// from one frame of `readings` (no bump pressed).
-    fn first_wall_following_decision(
+    /// A fresh controller following the wall on `side`, given one frame of
+    /// `readings` (no bump pressed).
+    fn wall_follower_with_frame(
         model: &RobotModel,
         section: &MotionSection,
         side: WallSide,
         readings: Vec<f64>,
-    ) -> Decision {
+    ) -> ReactiveController {
         let bumps = model
             .sensors
             .iter()
@@ -1699,7 +1699,18 @@ mod tests {
                 bumps,
             },
         );
-        c.decide(at(0))
+        c
+    }
+
+    /// A fresh controller's first decision following the wall on `side`,
+    /// from one frame of `readings` (no bump pressed).
+    fn first_wall_following_decision(
+        model: &RobotModel,
+        section: &MotionSection,
+        side: WallSide,
+        readings: Vec<f64>,
+    ) -> Decision {
+        wall_follower_with_frame(model, section, side, readings).decide(at(0))
     }
 
     #[test]
@@ -1798,37 +1809,16 @@ mod tests {
         // sweep; one a doorway's width (1.2 m) on, the far jamb, does not.
         let (nomad, section) = tracking_nomad();
         let keep = stand_off(&nomad, &section, WallSide::Right).expect("a stand-off");
-        let ahead_at = |distance: f64| {
-            let readings = crate::wall_tracker::readings_for_wall(
-                &nomad,
-                (distance, 0.0),
-                std::f64::consts::FRAC_PI_2,
-            );
-            let mut c = ReactiveController::new(&nomad, &section, PERIOD);
-            c.on_goal(
-                at(0),
-                MotionGoal::FollowWall {
-                    side: WallSide::Right,
-                },
-            );
-            c.on_frame(
-                at(0),
-                SensorFrame {
-                    t: Duration::ZERO,
-                    odometry: Pose::default(),
-                    readings,
-                    bumps: vec![
-                        false;
-                        nomad
-                            .sensors
-                            .iter()
-                            .filter(|s| s.kind == SensorKind::Bump)
-                            .count()
-                    ],
-                },
-            );
-            c.blocks_rounding((0.0, -keep), keep, Pose::default())
-        };
+        let ahead_at =
+            |distance: f64| {
+                let readings = crate::wall_tracker::readings_for_wall(
+                    &nomad,
+                    (distance, 0.0),
+                    std::f64::consts::FRAC_PI_2,
+                );
+                wall_follower_with_frame(&nomad, &section, WallSide::Right, readings)
+                    .blocks_rounding((0.0, -keep), keep, Pose::default())
+            };
         assert!(ahead_at(0.5), "a wall on the circle ends the rounding");
         assert!(!ahead_at(1.2), "the far jamb does not");
     }
