@@ -335,6 +335,79 @@ mod tests {
         l
     }
 
+    /// `first_face` as it was: a sine and cosine per face, every face
+    /// tried. The cached, pruned version must give the same face and
+    /// direction bit for bit (the suites' maps depend on it).
+    fn first_face_per_face(
+        faces: &[AxisSegment],
+        from: (f64, f64),
+        facing: f64,
+        half_cone: f64,
+    ) -> Option<(AxisSegment, (f64, f64))> {
+        let mut best: Option<(f64, AxisSegment, (f64, f64))> = None;
+        for face in faces {
+            let (across, along) = match face.orientation {
+                Orientation::Horizontal => (from.1, from.0),
+                Orientation::Vertical => (from.0, from.1),
+            };
+            let gap = face.at - across;
+            if gap == 0.0 {
+                continue;
+            }
+            let normal = match (face.orientation, gap > 0.0) {
+                (Orientation::Horizontal, true) => std::f64::consts::FRAC_PI_2,
+                (Orientation::Horizontal, false) => -std::f64::consts::FRAC_PI_2,
+                (Orientation::Vertical, true) => 0.0,
+                (Orientation::Vertical, false) => std::f64::consts::PI,
+            };
+            let off = normalize_angle(normal - facing);
+            let (dy, dx) = (facing + off.clamp(-half_cone, half_cone)).sin_cos();
+            let (toward, sideways) = match face.orientation {
+                Orientation::Horizontal => (dy, dx),
+                Orientation::Vertical => (dx, dy),
+            };
+            let incidence = toward * gap.signum();
+            if incidence < MIN_INCIDENCE_COS {
+                continue;
+            }
+            let range = gap.abs() / incidence;
+            let hit = along + range * sideways;
+            if hit < face.from || hit > face.to {
+                continue;
+            }
+            if best.as_ref().is_none_or(|(r, _, _)| range < *r) {
+                best = Some((range, *face, (dx, dy)));
+            }
+        }
+        best.map(|(_, face, dir)| (face, dir))
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn first_face_matches_the_per_face_computation(
+            faces in proptest::collection::vec(
+                (proptest::bool::ANY, -2.0..2.0f64, -2.0..2.0f64, 0.05..2.0f64),
+                0..40,
+            ),
+            from in (-2.0..2.0f64, -2.0..2.0f64),
+            facing in -7.0..7.0f64,
+            half_cone in 0.0..0.5f64,
+        ) {
+            let faces: Vec<AxisSegment> = faces
+                .into_iter()
+                .map(|(vertical, at, from, length)| AxisSegment {
+                    orientation: if vertical { Orientation::Vertical } else { Orientation::Horizontal },
+                    at,
+                    from,
+                    to: from + length,
+                })
+                .collect();
+            let reference = first_face_per_face(&faces, from, facing, half_cone);
+            let l = localizer(faces);
+            proptest::prop_assert_eq!(l.first_face(from, facing, half_cone), reference);
+        }
+    }
+
     /// A horizontal face at y = 0.1 spanning x ∈ [−1, 1].
     fn wall_above() -> AxisSegment {
         AxisSegment {

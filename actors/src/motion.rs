@@ -649,8 +649,9 @@ impl ReactiveController {
     /// of curving by activation, which at a sonar's stand-off turned it
     /// away from a 1 m doorway. The turn rate: the circle's curvature plus
     /// the pursuit of the circle one look-ahead on. It ends when a wall is
-    /// tracked again after an eighth of a turn, when something is dead
-    /// ahead (a concave corner: the normal law), after a quarter turn the
+    /// tracked again after an eighth of a turn, when something dead ahead
+    /// lies on the circle the body sweeps (a concave corner: the normal
+    /// law; see [`ReactiveController::blocks_rounding`]), after a quarter turn the
     /// wrong way, or after three quarters of a full turn (nothing to round).
     /// `None`: no rounding.
     fn round_convex_corner(
