@@ -467,6 +467,11 @@ pub struct ObstacleModeller {
     /// there to the edge's end ran parallel to an axis-parallel wall, so its
     /// direction measures odometry's heading drift.
     follow_path_start: usize,
+    /// `follow_path_start` of the edge before the current one: the path
+    /// from there on ran along the previous edge and round its corner, and
+    /// must lie outside it extended to the next corner
+    /// ([`ObstacleModeller::path_inside_edge`]).
+    previous_follow_start: usize,
     /// `path.len()` when the first line was accepted: the outline's check
     /// starts there (before it the robot was still approaching the wall).
     trace_path_start: usize,
@@ -585,6 +590,7 @@ impl ObstacleModeller {
             facing_since: None,
             target_drive: TargetDrive::NotStarted,
             follow_path_start: 0,
+            previous_follow_start: 0,
             trace_path_start: 0,
             heading_correction: None,
             edge_registrations: 0,
@@ -1445,7 +1451,8 @@ impl ObstacleModeller {
     fn on_line(&mut self, line: AxisLine, axis: f64) -> Step {
         self.phase = Phase::Following { axis };
         self.next_face = None;
-        self.follow_path_start = self.path.len();
+        self.previous_follow_start =
+            std::mem::replace(&mut self.follow_path_start, self.path.len());
         self.edge_registrations = 0;
         self.step_run = None;
         let stepped = self.stepped.take();
@@ -1986,6 +1993,62 @@ impl ObstacleModeller {
 
     /// [`Self::add_line`] for a line already aligned: `with` is the index
     /// (this trace's lines, then the map's) of the line it was aligned with.
+    /// Where the path since the previous edge began went deepest inside
+    /// that edge, `self.lines[i]`, run on to the corner `at` with the next
+    /// line, if deeper than d_ε: how deep, and the point. The robot's
+    /// centre never comes nearer a wall than its body radius, so a path on
+    /// the wall's side of the edge between its two corners says the corner
+    /// is not one: the robot lost the obstacle at its end and took the
+    /// next boundary it met for the obstacle's next face. `office` seed 8
+    /// lost a table's corner in the 1.25 m passage to the room's wall,
+    /// and took that wall for the table's: 5,100 s round the building,
+    /// for an outline that could never explain the table. A bridge is
+    /// placed after the robot ran along the next line (the far face of a
+    /// thin wall, inside the near face run on), so it is not checked.
+    fn path_inside_edge(&self, i: usize, at: Point) -> Option<(f64, Point)> {
+        if self.next_face.is_some() {
+            return None;
+        }
+        let edge = self.lines.get(i)?;
+        let face = *self.faces.get(i)?;
+        if face == 0.0 {
+            return None;
+        }
+        // The edge's other end: its corner with the line before, else the
+        // end of its fit farther from `at`.
+        let along_at = match edge.orientation {
+            Orientation::Horizontal => at.0,
+            Orientation::Vertical => at.1,
+        };
+        let start = match i.checked_sub(1).and_then(|j| self.lines.get(j)) {
+            Some(before) => match (corner(before, edge), edge.orientation) {
+                (Ok(c), Orientation::Horizontal) => c.0,
+                (Ok(c), Orientation::Vertical) => c.1,
+                (Err(_), _) => return None,
+            },
+            None if (edge.from - along_at).abs() > (edge.to - along_at).abs() => edge.from,
+            None => edge.to,
+        };
+        let tolerance = self.params.d_epsilon;
+        let (lo, hi) = if start < along_at {
+            (start, along_at - tolerance)
+        } else {
+            (along_at + tolerance, start)
+        };
+        self.path
+            .get(self.previous_follow_start..)?
+            .iter()
+            .filter_map(|&(x, y)| {
+                let (along, across) = match edge.orientation {
+                    Orientation::Horizontal => (x, y),
+                    Orientation::Vertical => (y, x),
+                };
+                let depth = -face * (across - edge.offset);
+                (along > lo && along < hi && depth > tolerance).then_some((depth, (x, y)))
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
     fn push_line(&mut self, line: AxisLine, with: Option<usize>) -> Step {
         // The previous edge: the line that passed the first closing test, if any.
         let previous = self
@@ -2009,6 +2072,23 @@ impl ObstacleModeller {
                         format!(
                             "corner ({:.3}, {:.3}) lies {distance:.3} m from where the edge ended: another boundary",
                             at.0, at.1
+                        ),
+                    )));
+                }
+            }
+            // Only a line the map (or an aborted trace) already holds: the
+            // trace can then only go round that boundary, to an outline
+            // that does not explain the incoherency, for the rest of its
+            // budget. A new line's outline is checked when it closes.
+            let known = with.is_some_and(|k| k >= self.lines.len());
+            if let (Ok(at), None, Some(i), true) =
+                (corner(&last, &line), self.closing, last_index, known)
+            {
+                if let Some((depth, (x, y))) = self.path_inside_edge(i, at) {
+                    return Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(
+                        format!(
+                            "the robot was at ({x:.3}, {y:.3}), {depth:.3} m inside the edge at {:.3} m extended to the corner ({:.3}, {:.3}): the new line is another boundary's",
+                            last.offset, at.0, at.1
                         ),
                     )));
                 }
@@ -2971,6 +3051,80 @@ mod tests {
         m.path = track;
         m.edge_end_path = m.path.len();
         m
+    }
+
+    /// A block (x 0.40–0.60, y 0.40–0.55) traced clockwise, the wall on the
+    /// right: its top, right and bottom faces. Past the bottom face's end
+    /// the robot swings north; a vertical line then closes the bottom face
+    /// at a corner. The block's own left face (x 0.40) is its next edge.
+    /// The wall of the room at x 0.30, already in the map, is not: the
+    /// corner it makes runs the bottom face on to x 0.30, and the robot's
+    /// swing north lies inside that — another boundary, taken for the
+    /// block's face. A line the map does not hold is left to the closing
+    /// tests.
+    #[test]
+    fn a_corner_that_runs_the_edge_on_past_where_the_robot_went_is_refused() {
+        let h = |y: f64| AxisLine {
+            orientation: Orientation::Horizontal,
+            offset: y,
+            from: 0.45,
+            to: 0.55,
+        };
+        let v = |x: f64| AxisLine {
+            orientation: Orientation::Vertical,
+            offset: x,
+            from: 0.45,
+            to: 0.5,
+        };
+        let room_wall = AxisLine {
+            orientation: Orientation::Vertical,
+            offset: 0.30,
+            from: 0.0,
+            to: 1.0,
+        };
+        let modeller = || {
+            let mut m = ObstacleModeller::new(params(), vec![room_wall]);
+            m.side = Some(WallSide::Right);
+            m.lines = vec![h(0.55), v(0.60), h(0.40)];
+            m.faces = vec![1.0, 1.0, -1.0];
+            // Along the bottom face westward at the stand-off, then round
+            // its end and north, 3 cm west of the block's left face.
+            let along = (0..=10).map(|k| (0.58 - 0.02 * k as f64, 0.37));
+            let swing = (0..=8).map(|k| (0.37, 0.37 + 0.01 * k as f64));
+            m.path = along.chain(swing).collect();
+            m.previous_follow_start = 0;
+            m.edge_end = Some((0.38, 0.37));
+            m
+        };
+        let block_face = AxisLine {
+            orientation: Orientation::Vertical,
+            offset: 0.40,
+            from: 0.42,
+            to: 0.46,
+        };
+        let step = modeller().push_line(block_face, None);
+        assert!(!matches!(step, Step::Done(_)), "the block's face: {step:?}");
+        // Aligned with the map's wall: index 3, after the trace's 3 lines.
+        let known = Some(3);
+        match modeller().push_line(room_wall, known) {
+            Step::Done(ModellingOutcome::Aborted(AbortReason::BadOutline(why))) => {
+                assert!(why.contains("another boundary's"), "{why}");
+            }
+            step => panic!("the room's wall taken for the block's: {step:?}"),
+        }
+        // The same swing short of the bottom face's line (a concave corner
+        // with that wall) is outside the edge: accepted.
+        let mut m = modeller();
+        for p in &mut m.path[11..] {
+            p.1 = 0.37 - (p.1 - 0.37);
+        }
+        let step = m.push_line(room_wall, known);
+        assert!(
+            !matches!(step, Step::Done(_)),
+            "south of the edge: {step:?}"
+        );
+        let step = modeller().push_line(room_wall, None);
+        assert!(!matches!(step, Step::Done(_)), "a new line: {step:?}");
     }
 
     /// A line fitted just after a concave corner lies ahead of the robot,
