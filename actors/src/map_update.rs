@@ -414,6 +414,13 @@ pub struct MapUpdater {
     /// passage is a room traced from inside (see
     /// [`MapError::EnclosureLeavesPathOut`]). Emptied once they are.
     travelled: Vec<Point>,
+    /// A new outline's faces within this of a coordinate the map's
+    /// partitions already have are put on it (metres; 0: never): the
+    /// local grid's cell, finer than which no face is placed. Two traces of
+    /// one wall put its faces a centimetre or two apart, and each such
+    /// jog made a sliver partition (`generated:nomad200:8` seed 8: free
+    /// and occupied strips 1–2 cm wide).
+    face_resolution: f64,
 }
 
 /// Places kept in [`MapUpdater`]'s `travelled`; past it, every other one is
@@ -466,9 +473,17 @@ impl MapUpdater {
             seen: None,
             blocked_once: Vec::new(),
             travelled: Vec::new(),
+            face_resolution: 0.0,
             explained: lines.clone(),
             lines,
         }
+    }
+
+    /// Puts a new outline's faces within `resolution` of a coordinate the
+    /// map's partitions have on it (see `face_resolution`).
+    pub fn with_face_resolution(mut self, resolution: f64) -> Self {
+        self.face_resolution = resolution;
+        self
     }
 
     /// The partitioning P.
@@ -571,12 +586,35 @@ impl MapUpdater {
             BoundaryKind::Obstacle => None,
         };
         let polygon = polygon.as_ref().unwrap_or(&modelled.polygon);
-        let report = self.map.insert_obstacle(polygon, kind)?;
+        let polygon = self.on_known_faces(polygon);
+        let report = self.map.insert_obstacle(&polygon, kind)?;
         self.lines.extend(modelled.lines.iter().copied());
         self.explained = [self.lines.as_slice(), &self.retraced].concat();
         self.obstacles_modelled += 1;
         self.changed();
         Ok(report)
+    }
+
+    /// `outline` with its faces put on one another and on the map's
+    /// coordinates within the face resolution ([`RectilinearPolygon::put_on`]).
+    fn on_known_faces(
+        &self,
+        outline: &crate::map::RectilinearPolygon,
+    ) -> crate::map::RectilinearPolygon {
+        if self.face_resolution <= 0.0 {
+            return outline.clone();
+        }
+        let mut xs = Vec::new();
+        let mut ys = Vec::new();
+        for p in self.map.partitions() {
+            xs.extend([p.rect.x0, p.rect.x1]);
+            ys.extend([p.rect.y0, p.rect.y1]);
+        }
+        for v in [&mut xs, &mut ys] {
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+        }
+        outline.put_on(&xs, &ys, self.face_resolution)
     }
 
     /// Adds where the robot is to `travelled` while the walls are not
@@ -1155,6 +1193,13 @@ pub struct MapUpdateParams {
     /// [`crate::localize`]): the sensor poll period and the time constant
     /// drift is followed with; `None` leaves odometry as it is.
     pub localization: Option<LocalizationParams>,
+    /// A new outline's faces within this of one another or of the map's
+    /// coordinates are put together (metres, 0: never; see
+    /// [`MapUpdater::with_face_resolution`]): the local grid's cell for a
+    /// robot with wall tracking (`[motion] wall_tracking`, the sonar
+    /// robots by default). On for the Khepera, `khepera` went 379 → 378
+    /// of 380 and `khepera-low`'s e median 0.059 → 0.069.
+    pub face_resolution: f64,
 }
 
 /// How map-update keeps odometry registered to the map (`[map]
@@ -1220,11 +1265,13 @@ pub async fn run(
     let detector = IncoherencyDetector::new(&params.model, params.incoherency.clone());
     let mut core = match store.load()? {
         Some(state) => {
-            let core = MapUpdater::resume(&state, params.min_passage, detector)?;
+            let core = MapUpdater::resume(&state, params.min_passage, detector)?
+                .with_face_resolution(params.face_resolution);
             tracing::info!(partitions = core.map().len(), "map resumed from the store");
             core
         }
-        None => MapUpdater::new(params.partition, params.min_passage, detector),
+        None => MapUpdater::new(params.partition, params.min_passage, detector)
+            .with_face_resolution(params.face_resolution),
     };
     // Readers can tell a resumed map from the last one they saw.
     // Saved at once: the store (and map.json) always holds the map in use.
@@ -1401,6 +1448,7 @@ mod policy_tests {
             modelling_budget: Duration::from_secs(60),
             report_incoherency,
             localization: None,
+            face_resolution: 0.0,
         }
     }
 
@@ -1473,6 +1521,40 @@ mod policy_tests {
             odometry: Pose::new(x, y, 0.0),
             ..frame(t_s, FLOOR)
         }
+    }
+
+    /// Two traces of one block put its lower face 5 mm apart (two
+    /// obstacles side by side): within the face resolution the second
+    /// goes on the first's face, and the partition the jog made is gone.
+    #[test]
+    fn faces_within_the_face_resolution_go_in_on_the_maps_faces() {
+        let p = params(false);
+        let obstacle = |r: [f64; 4]| ObstacleModelled {
+            polygon: RectilinearPolygon::from_rect(&Rect::from(r)),
+            lines: Vec::new(),
+            side: Some(BoundaryKind::Obstacle),
+        };
+        let partitions = |resolution: f64| {
+            let mut core = updater(&p).with_face_resolution(resolution);
+            core.on_frame(&quiet_at(0.1, 0.1, 0.1), false);
+            core.on_modelled(&ObstacleModelled {
+                side: Some(BoundaryKind::Enclosure),
+                ..room()
+            })
+            .expect("the walls");
+            core.on_modelled(&obstacle([0.2, 0.2, 0.4, 0.4]))
+                .expect("a block");
+            core.on_modelled(&obstacle([0.4, 0.205, 0.6, 0.4]))
+                .expect("its other half");
+            core.map().partitions().map(|q| q.rect).collect::<Vec<_>>()
+        };
+        let jogged = partitions(0.0);
+        let put = partitions(0.01);
+        assert!(put.len() < jogged.len(), "{put:?} against {jogged:?}");
+        assert!(
+            put.iter().all(|r| r.y0 != 0.205 && r.y1 != 0.205),
+            "the second block's face is on the first's: {put:?}"
+        );
     }
 
     /// The first enclosure holds everywhere the robot has been: a room

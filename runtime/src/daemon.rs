@@ -665,6 +665,11 @@ async fn supervise_in(
                 poll_period: poll,
                 time_constant: Duration::from_secs_f64(config.map.localization_time_constant_s),
             }),
+            face_resolution: if config.motion.wall_tracking_for(model) {
+                model.local_grid.cell_size
+            } else {
+                0.0
+            },
         };
         // Map-update shifts the same correction (map-matching localization).
         let map_correction = correction_tx.clone();

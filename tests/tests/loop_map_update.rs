@@ -426,6 +426,7 @@ fn params(model: &RobotModel) -> MapUpdateParams {
         modelling_budget: Duration::from_secs(60),
         report_incoherency: true,
         localization: None,
+        face_resolution: 0.0,
     }
 }
 

@@ -259,6 +259,100 @@ impl RectilinearPolygon {
         })
     }
 
+    /// The polygon with its faces put on one another and on the map's
+    /// coordinates where they lie within `tolerance`: each x (y) value
+    /// within it of one of `xs` (`ys`) is moved onto the nearest, then of
+    /// two of its own values that close the one with less edge length on
+    /// it is moved onto the other. A move that would collapse an edge,
+    /// bring two edges together or turn the outline over is not made.
+    pub fn put_on(&self, xs: &[f64], ys: &[f64], tolerance: f64) -> RectilinearPolygon {
+        let mut current = self.clone();
+        for (axis, targets) in [(0usize, xs), (1usize, ys)] {
+            let coordinate = |p: &Point| if axis == 0 { p.0 } else { p.1 };
+            let try_move = |polygon: &RectilinearPolygon, from: f64, to: f64| {
+                let vertices = polygon
+                    .vertices
+                    .iter()
+                    .map(|&p| match axis {
+                        0 if p.0 == from => (to, p.1),
+                        1 if p.1 == from => (p.0, to),
+                        _ => p,
+                    })
+                    .collect();
+                RectilinearPolygon::new(vertices).ok().filter(|moved| {
+                    moved.is_simple()
+                        && moved.signed_area().signum() == polygon.signed_area().signum()
+                })
+            };
+            let mut values: Vec<f64> = current.vertices.iter().map(coordinate).collect();
+            values.sort_by(f64::total_cmp);
+            values.dedup();
+            for v in values {
+                let k = targets.partition_point(|&t| t < v);
+                let nearest = [k.checked_sub(1), Some(k)]
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|j| targets.get(j).copied())
+                    .filter(|t| (t - v).abs() <= tolerance && *t != v)
+                    .min_by(|a, b| (a - v).abs().total_cmp(&(b - v).abs()));
+                if let Some(moved) = nearest.and_then(|t| try_move(&current, v, t)) {
+                    current = moved;
+                }
+            }
+            // The edge length on each value: the better measured face.
+            let weight = |polygon: &RectilinearPolygon, v: f64| -> f64 {
+                polygon
+                    .edges()
+                    .filter(|e| {
+                        let across = if axis == 0 {
+                            Orientation::Vertical
+                        } else {
+                            Orientation::Horizontal
+                        };
+                        e.orientation == across && e.at == v
+                    })
+                    .map(|e| e.length())
+                    .sum()
+            };
+            let mut values: Vec<f64> = current.vertices.iter().map(coordinate).collect();
+            values.sort_by(f64::total_cmp);
+            values.dedup();
+            for pair in values.windows(2) {
+                let (a, b) = (pair[0], pair[1]);
+                if b - a > tolerance {
+                    continue;
+                }
+                let (from, to) = if weight(&current, a) < weight(&current, b) {
+                    (a, b)
+                } else {
+                    (b, a)
+                };
+                if let Some(moved) = try_move(&current, from, to) {
+                    current = moved;
+                }
+            }
+        }
+        current
+    }
+
+    /// Whether no two edges that are not neighbours touch or cross.
+    fn is_simple(&self) -> bool {
+        let edges: Vec<AxisSegment> = self.edges().collect();
+        let n = edges.len();
+        (0..n).all(|i| {
+            (i + 2..n).all(|j| {
+                if i == 0 && j == n - 1 {
+                    return true;
+                }
+                let (a, b) = (&edges[i], &edges[j]);
+                match (a.orientation, b.orientation) {
+                    (oa, ob) if oa == ob => a.at != b.at || a.to < b.from || b.to < a.from,
+                    _ => !((b.from..=b.to).contains(&a.at) && (a.from..=a.to).contains(&b.at)),
+                }
+            })
+        })
+    }
+
     /// The bounding box.
     pub fn bounds(&self) -> Rect {
         let mut r = Rect {
@@ -308,6 +402,55 @@ impl RectilinearPolygon {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A building's outline whose lower wall was fitted at y 2.00 left of a
+    /// doorway and 2.01 right of it, beside a map that holds a wall face at
+    /// x 0.995: the two faces go on one line (the longer one's), the left
+    /// side onto the map's face; a 0.2 m step, beyond the tolerance, stays.
+    #[test]
+    fn faces_within_the_tolerance_are_put_on_one_line_and_on_the_map() {
+        let outline = RectilinearPolygon::new(vec![
+            (1.0, 2.0),
+            (3.0, 2.0),
+            (3.0, 1.0),
+            (4.0, 1.0),
+            (4.0, 2.01),
+            (5.0, 2.01),
+            (5.0, 2.21),
+            (6.0, 2.21),
+            (6.0, 5.0),
+            (1.0, 5.0),
+        ])
+        .unwrap();
+        let put = outline.put_on(&[0.995], &[], 0.05);
+        let ys: Vec<f64> = put.vertices().iter().map(|v| v.1).collect();
+        assert!(ys.iter().all(|&y| y != 2.01), "{ys:?}");
+        assert_eq!(ys.iter().filter(|&&y| y == 2.21).count(), 2, "{ys:?}");
+        let xs: Vec<f64> = put.vertices().iter().map(|v| v.0).collect();
+        assert_eq!(xs.iter().filter(|&&x| x == 0.995).count(), 2, "{xs:?}");
+        assert!((put.signed_area() - outline.signed_area()).abs() < 0.1);
+    }
+
+    /// A 1 cm step between two parallel faces is an edge: putting them on
+    /// one line would collapse it, so both stay; a thin wall's two faces,
+    /// closer than the tolerance but joined by its end, stay apart too.
+    #[test]
+    fn faces_joined_by_an_edge_are_not_put_together() {
+        let step = RectilinearPolygon::new(vec![
+            (0.0, 0.0),
+            (2.0, 0.0),
+            (2.0, 0.01),
+            (4.0, 0.01),
+            (4.0, 3.0),
+            (0.0, 3.0),
+        ])
+        .unwrap();
+        assert_eq!(step.put_on(&[], &[], 0.05), step);
+        let wall = RectilinearPolygon::from_rect(&Rect::from([0.0, 0.0, 3.0, 0.02]));
+        let put = wall.put_on(&[], &[0.01], 0.05);
+        let b = put.bounds();
+        assert!(b.y1 - b.y0 > 0.0, "the wall kept a thickness: {put:?}");
+    }
 
     #[test]
     fn shared_boundary_of_neighbours() {
