@@ -256,6 +256,16 @@ pub struct ModellerParams {
     /// e median 0.113 → 0.092 with it). On for the Khepera too, the
     /// `khepera` suite went from 379 to 376 of 380 (`khepera-low` worse).
     pub far_faces_anywhere: bool,
+    /// Whether a corner with a line the map already holds is refused when
+    /// the robot's path lies inside the edge run on to it
+    /// ([`ObstacleModeller::path_inside_edge`]): with `[motion]
+    /// wall_tracking`, on by default for robots with sonars, whose forward
+    /// sonars range the next boundary across a passage. On for the
+    /// Khepera, `khepera` kept its 379 of 380 (19 runs changed) but the
+    /// worst map went 1.47 → 1.53 P_min (the lab with three times the
+    /// odometry error: two drifted traces aborted, and the run went
+    /// another way).
+    pub refuse_corners_inside_edges: bool,
     /// How fast that drift is followed, seconds (`[map]
     /// localization_time_constant_s`, as map-matching while exploring);
     /// `None` with `[map] localization = false`.
@@ -311,6 +321,7 @@ impl ModellerParams {
             detect_steps: motion.wall_tracking_for(model),
             heading_from_wall_runs: motion.wall_tracking_for(model),
             far_faces_anywhere: motion.wall_tracking_for(model),
+            refuse_corners_inside_edges: motion.wall_tracking_for(model),
             heading_time_constant: map.localization.then_some(map.localization_time_constant_s),
         }
     }
@@ -2080,7 +2091,8 @@ impl ObstacleModeller {
             // trace can then only go round that boundary, to an outline
             // that does not explain the incoherency, for the rest of its
             // budget. A new line's outline is checked when it closes.
-            let known = with.is_some_and(|k| k >= self.lines.len());
+            let known = self.params.refuse_corners_inside_edges
+                && with.is_some_and(|k| k >= self.lines.len());
             if let (Ok(at), None, Some(i), true) =
                 (corner(&last, &line), self.closing, last_index, known)
             {
@@ -3061,7 +3073,7 @@ mod tests {
     /// corner it makes runs the bottom face on to x 0.30, and the robot's
     /// swing north lies inside that — another boundary, taken for the
     /// block's face. A line the map does not hold is left to the closing
-    /// tests.
+    /// tests (and every line, for a robot without wall tracking).
     #[test]
     fn a_corner_that_runs_the_edge_on_past_where_the_robot_went_is_refused() {
         let h = |y: f64| AxisLine {
@@ -3082,8 +3094,12 @@ mod tests {
             from: 0.0,
             to: 1.0,
         };
-        let modeller = || {
-            let mut m = ObstacleModeller::new(params(), vec![room_wall]);
+        let modeller_with = |refuse: bool| {
+            let p = ModellerParams {
+                refuse_corners_inside_edges: refuse,
+                ..params()
+            };
+            let mut m = ObstacleModeller::new(p, vec![room_wall]);
             m.side = Some(WallSide::Right);
             m.lines = vec![h(0.55), v(0.60), h(0.40)];
             m.faces = vec![1.0, 1.0, -1.0];
@@ -3096,6 +3112,7 @@ mod tests {
             m.edge_end = Some((0.38, 0.37));
             m
         };
+        let modeller = || modeller_with(true);
         let block_face = AxisLine {
             orientation: Orientation::Vertical,
             offset: 0.40,
@@ -3125,6 +3142,10 @@ mod tests {
         );
         let step = modeller().push_line(room_wall, None);
         assert!(!matches!(step, Step::Done(_)), "a new line: {step:?}");
+        // Off (robots without wall tracking), the corner is left to the
+        // closing tests.
+        let step = modeller_with(false).push_line(room_wall, known);
+        assert!(!matches!(step, Step::Done(_)), "off: {step:?}");
     }
 
     /// A line fitted just after a concave corner lies ahead of the robot,
