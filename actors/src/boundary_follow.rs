@@ -3076,18 +3076,7 @@ mod tests {
     /// tests (and every line, for a robot without wall tracking).
     #[test]
     fn a_corner_that_runs_the_edge_on_past_where_the_robot_went_is_refused() {
-        let h = |y: f64| AxisLine {
-            orientation: Orientation::Horizontal,
-            offset: y,
-            from: 0.45,
-            to: 0.55,
-        };
-        let v = |x: f64| AxisLine {
-            orientation: Orientation::Vertical,
-            offset: x,
-            from: 0.45,
-            to: 0.5,
-        };
+        let (h, v) = (horizontal, vertical);
         let room_wall = AxisLine {
             orientation: Orientation::Vertical,
             offset: 0.30,
