@@ -7,8 +7,10 @@
 //!   (seeded) direction; once that run is blocked it hands over to the
 //!   reactive wander (straight on, turning away from obstacles) until map-update
 //!   has a partition (each mode change starts a new straight run).
-//! - Active exploration selects with [`ExplorationUtility::select_target`] (decay λ,
-//!   K); `random` with [`ExplorationUtility::select_random`] (the Fig. 14 baseline).
+//! - Active exploration selects with [`ExplorationUtility::select_target_by`] (decay λ,
+//!   K): argmax U_e, ties (every partition at K) to the target whose planned
+//!   path enters the partitions of most utility — each entry is a visit
+//!   map-update counts, so the trip that lowers U_m most; `random` with [`ExplorationUtility::select_random`] (the Fig. 14 baseline).
 //!   U_m is recorded after every selection (the report's `utility_curve`).
 //! - P and its counters belong to map-update: the selection runs on a copy
 //!   of the latest snapshot and the decay is sent back as
@@ -40,7 +42,7 @@ use rand_pcg::Pcg64;
 use tokio::sync::{broadcast, mpsc, watch};
 use tokio_util::sync::CancellationToken;
 
-use crate::map::planner::{shortest_path, start_partition, waypoints};
+use crate::map::planner::{shortest_path, shortest_paths, start_partition, waypoints};
 use crate::map::{ExplorationUtility, PartitionId, Partitioning, Plan, Point, Selection};
 use crate::msg::{MapFeedback, MapSnapshot, Mode, ModeReceiver, MotionGoal, SensorFrame};
 
@@ -580,7 +582,23 @@ impl Explorer {
             (mine.is_none() || component_of(id) == mine) && !tabu.contains_key(&id)
         };
         let selection = match self.params.strategy {
-            Strategy::Active => self.params.utility.select_target(&mut p, &eligible),
+            Strategy::Active => {
+                // Ties of utility go to the target whose trip visits the
+                // most: the visits the planned path will count.
+                let utility = self.params.utility;
+                let paths: std::collections::BTreeMap<PartitionId, Vec<PartitionId>> =
+                    shortest_paths(&p, graph, here)
+                        .unwrap_or_default()
+                        .into_iter()
+                        .filter_map(|plan| Some((*plan.partitions.last()?, plan.partitions)))
+                        .collect();
+                let trip_gain = |p: &Partitioning, id: PartitionId| {
+                    paths.get(&id).map_or(f64::NEG_INFINITY, |path| {
+                        utility.visit_gain(p, path.get(1..).unwrap_or_default())
+                    })
+                };
+                utility.select_target_by(&mut p, &eligible, &trip_gain)
+            }
             Strategy::Random => self
                 .params
                 .utility
@@ -876,5 +894,50 @@ mod frontier_tests {
         // Everything entered: no frontier.
         let none = |_: PartitionId| false;
         assert!(select_frontier(&utility, &mut p, &graph, here, &none).is_none());
+    }
+
+    /// Active exploration in the same room, every counter at 0: all tie at
+    /// K, and the tie goes to the partition across the block, whose trip
+    /// enters two partitions never visited, not to a neighbour (one).
+    #[test]
+    fn ties_go_to_the_target_whose_trip_visits_most() {
+        let p = crate::map::fixtures::room();
+        let graph = TopologicalGraph::build(&p, 0.3);
+        let here = (0.5, 0.5);
+        let hops = |id| {
+            shortest_path(&p, &graph, here, id)
+                .expect("planned")
+                .partitions
+                .len()
+        };
+        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        let farthest = free.iter().map(|&id| hops(id)).max().expect("free");
+        assert_eq!(farthest, 3, "the ring around the block");
+        let snap = MapSnapshot {
+            revision: 1,
+            partitioning: Arc::new(p.clone()),
+            graph: Arc::new(graph.clone()),
+            lines: Arc::new(Vec::new()),
+            incoherency: None,
+            applied: None,
+        };
+        let params = ExploreParams::for_robot(
+            ExplorationUtility {
+                lambda: 0.95,
+                k: 2.0,
+            },
+            Strategy::Active,
+            0.05,
+            1,
+        );
+        let out = Explorer::new(params).step(Duration::ZERO, Pose::new(here.0, here.1, 0.0), &snap);
+        let target = out
+            .iter()
+            .find_map(|o| match o {
+                ExploreOutput::Selected(s) => Some(s.target),
+                _ => None,
+            })
+            .expect("a selection");
+        assert_eq!(hops(target), farthest, "{target} of {free:?}");
     }
 }

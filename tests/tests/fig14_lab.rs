@@ -3,12 +3,20 @@
 //! walk's after the first target.
 //!
 //! Ten seeds of each explorer (1,800 simulated s, the release binary's
-//! `cogmap bench --explorer active,random`); on a 10 s grid from the latest
-//! first selection of any run, U_m(t) is each run's value after its last
-//! selection at or before t (as `tests/scripts/fig14.py` reads it). Today
-//! active's median lies below random's at every grid time; the test asks
-//! for nine in ten and for the end of the run. Fewer seeds do not show it
-//! (3 seeds: 94 % of the times, 5: 84 %), which is why it takes ten.
+//! `cogmap bench --explorer active,random`), on both of the axes
+//! `tests/scripts/fig14.py` reads:
+//! - the paper's, t counting exploring trajectories: the median over seeds
+//!   of U_m after the t-th selection, for every t from 1 (the selection
+//!   after the first target's trip; at t = 0 both have the same map and
+//!   counters) to the fewest selections of any run;
+//! - simulated time: on a 10 s grid from the latest first selection of any
+//!   run, each run's value after its last selection at or before t.
+//!
+//! Today active's median lies below random's at every t on both. The test
+//! asks for every t on the paper's axis, nine in ten grid times and the end
+//! of the run on the time axis. Fewer seeds do not show it reliably (at an
+//! earlier release 3 seeds showed it at 94 % of the grid times, 5 at 84 %),
+//! which is why it takes ten.
 
 use cogmap_tests::{run_bench, scratch_dir};
 
@@ -99,6 +107,23 @@ fn active_exploration_keeps_the_lab_less_uncertain_than_a_random_walk() {
         "active's median U_m below random's at {:.0} % of the grid times\n{table}",
         share * 100.0
     );
+    // The paper's axis: after the t-th selection, t ≥ 1.
+    let fewest = active
+        .iter()
+        .chain(&random)
+        .map(Vec::len)
+        .min()
+        .expect("runs");
+    assert!(fewest > 10, "every run selects often: {fewest} selections");
+    let median_after =
+        |runs: &[Vec<(f64, f64)>], t: usize| median(runs.iter().map(|c| c[t].1).collect());
+    for t in 1..fewest {
+        let (a, r) = (median_after(&active, t), median_after(&random, t));
+        assert!(
+            a < r,
+            "after {t} trajectories active's median U_m {a:.3} is not below random's {r:.3}\n{table}"
+        );
+    }
     assert!(
         below.last() == Some(&true),
         "at the end: active {} vs random {}",

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use cogmap_actors::explore::{coverage_route, ExploreOutput, ExploreParams, Explorer, Strategy};
+use cogmap_actors::map::planner::shortest_path;
 use cogmap_actors::map::{
     ExplorationUtility, Label, MapState, PartitionParams, Partitioning, Point, TopologicalGraph,
 };
@@ -73,17 +74,31 @@ fn axis_parallel(from: Point, route: &[Point]) -> bool {
     })
 }
 
-/// With every counter at 0 the first target is the lowest id: a core
-/// stepped once from that partition's centre selects it. Its id, the
-/// centre and the route sent.
+/// The lowest id made the only partition never visited (every other one
+/// visited once, so below K after the decay): a core stepped once from
+/// its centre selects it. Its id, the centre, the map and the route sent.
 fn first_trip_in_the_lowest_id(
     core: &mut Explorer,
     map: &Partitioning,
-    snap: &MapSnapshot,
-) -> (cogmap_actors::map::PartitionId, Point, Vec<Point>) {
+) -> (
+    cogmap_actors::map::PartitionId,
+    Point,
+    Partitioning,
+    Vec<Point>,
+) {
     let here = map.free_partitions().map(|q| q.id).min().expect("free");
+    let mut map = map.clone();
+    let others: Vec<_> = map
+        .free_partitions()
+        .map(|q| q.id)
+        .filter(|&id| id != here)
+        .collect();
+    for id in others {
+        map.record_visit(id).expect("a known partition");
+    }
+    let snap = snapshot(&map);
     let c = map.get(here).expect("exists").rect.center();
-    let out = core.step(at(0.0), Pose::new(c.0, c.1, 0.0), snap);
+    let out = core.step(at(0.0), Pose::new(c.0, c.1, 0.0), &snap);
     assert!(
         out.iter()
             .any(|o| matches!(o, ExploreOutput::Selected(s) if s.target == here)),
@@ -92,7 +107,7 @@ fn first_trip_in_the_lowest_id(
     let [MotionGoal::Waypoints(route)] = goals(&out)[..] else {
         panic!("a route: {out:?}")
     };
-    (here, c, route.clone())
+    (here, c, map, route.clone())
 }
 
 #[test]
@@ -131,7 +146,7 @@ fn with_p_empty_it_drives_straight_then_wanders_when_blocked() {
 }
 
 #[test]
-fn the_first_target_is_the_lowest_id_unvisited_partition_with_axis_parallel_waypoints() {
+fn the_first_target_is_the_one_whose_trip_enters_most_partitions_with_axis_parallel_waypoints() {
     let map = lab();
     let snap = snapshot(&map);
     let mut core = Explorer::new(params(Strategy::Active, 1));
@@ -144,8 +159,27 @@ fn the_first_target_is_the_lowest_id_unvisited_partition_with_axis_parallel_wayp
             _ => None,
         })
         .expect("a selection");
-    // Every counter is 0: U_e = K everywhere, ties → the smallest id.
-    let lowest = map.free_partitions().map(|p| p.id).min().expect("free");
+    // Every counter is 0: U_e = K everywhere, and the tie goes to the
+    // target whose planned path enters the most partitions (each entry
+    // counts a visit worth K - 1 now); among those, the smallest id.
+    let entered = |id| {
+        shortest_path(&map, &snap.graph, start, id)
+            .expect("planned")
+            .partitions
+            .len()
+    };
+    let most = map
+        .free_partitions()
+        .map(|q| entered(q.id))
+        .max()
+        .expect("free");
+    let lowest = map
+        .free_partitions()
+        .map(|q| q.id)
+        .filter(|&id| entered(id) == most)
+        .min()
+        .expect("free");
+    assert!(most > 2, "a trip through the lab: {most} partitions");
     assert_eq!(selection.target, lowest);
     assert_eq!(selection.utility, 2.0);
     assert_eq!(selection.mean_utility, 2.0);
@@ -475,10 +509,9 @@ fn active_exploration_lies_below_a_random_choice_of_targets() {
 /// sent the same route for ever (a 24 h run stood still for hours so).
 #[test]
 fn a_robot_held_inside_its_target_skips_that_waypoint_then_selects_again() {
-    let map = lab();
-    let snap = snapshot(&map);
     let mut core = Explorer::new(params(Strategy::Active, 1));
-    let (_, c, route) = first_trip_in_the_lowest_id(&mut core, &map, &snap);
+    let (_, c, map, route) = first_trip_in_the_lowest_id(&mut core, &lab());
+    let snap = snapshot(&map);
     let t = 0.0;
     assert!(route.len() >= 2, "a coverage route: {route:?}");
     // The robot jiggles on the spot (it moves, but gets no nearer to any
@@ -520,6 +553,30 @@ fn a_robot_held_inside_its_target_skips_that_waypoint_then_selects_again() {
     );
 }
 
+/// The explorer's one search to every partition (for breaking ties)
+/// plans what the per-target search plans, from every free partition of
+/// the lab.
+#[test]
+fn the_paths_to_every_partition_of_the_lab_are_the_shortest_paths() {
+    use cogmap_actors::map::planner::shortest_paths;
+    let map = lab();
+    let graph = TopologicalGraph::build(&map, MIN_PASSAGE);
+    for q in map.free_partitions() {
+        let start = q.rect.center();
+        let all = shortest_paths(&map, &graph, start).expect("in free space");
+        assert!(all.len() > 1, "the lab is connected");
+        for plan in &all {
+            let target = *plan.partitions.last().expect("a path");
+            let one = shortest_path(&map, &graph, start, target).expect("planned");
+            assert_eq!(
+                plan.partitions, one.partitions,
+                "to {target} from {start:?}"
+            );
+            assert!((plan.cost - one.cost).abs() < 1e-12);
+        }
+    }
+}
+
 /// A robot whose own partition has no arc to any other (a sliver beside a
 /// wall, or passages narrower than the graph allows) heads for another
 /// partition instead of selecting its own again every few seconds, each
@@ -527,7 +584,6 @@ fn a_robot_held_inside_its_target_skips_that_waypoint_then_selects_again() {
 #[test]
 fn a_robot_cut_off_on_the_graph_heads_for_another_partition() {
     let map = lab();
-    let connected = snapshot(&map);
     // No passage is wide enough: every partition is its own component.
     let cut_off = MapSnapshot {
         graph: Arc::new(TopologicalGraph::build(&map, 100.0)),
@@ -541,11 +597,15 @@ fn a_robot_cut_off_on_the_graph_heads_for_another_partition() {
             _ => None,
         })
     };
-    // The first selection with every counter at 0 is the lowest id: from
-    // inside that partition, the connected map selects it (the control).
+    // With every other partition visited, the lowest id is the only one
+    // at K: from inside it, the connected map selects it (the control).
     let lowest = map.free_partitions().map(|q| q.id).min().expect("free");
+    let mut visited = map.clone();
+    for q in map.free_partitions().filter(|q| q.id != lowest) {
+        visited.record_visit(q.id).expect("a known partition");
+    }
     let inside = map.get(lowest).expect("exists").rect.center();
-    assert_eq!(first_target(&connected, inside), Some(lowest));
+    assert_eq!(first_target(&snapshot(&visited), inside), Some(lowest));
     // Cut off, the robot heads elsewhere, from every free partition.
     for q in map.free_partitions() {
         let c = q.rect.center();
@@ -614,10 +674,9 @@ fn a_robot_standing_still_with_a_goal_wanders_free_then_selects_again() {
 /// began inside it, which no entry counts (paper Fig. 5, step 4).
 #[test]
 fn covering_the_target_is_reported_as_a_visit() {
-    let map = lab();
-    let snap = snapshot(&map);
     let mut core = Explorer::new(params(Strategy::Active, 1));
-    let (here, _, route) = first_trip_in_the_lowest_id(&mut core, &map, &snap);
+    let (here, _, map, route) = first_trip_in_the_lowest_id(&mut core, &lab());
+    let snap = snapshot(&map);
     // Drive the route exactly; the step after the last waypoint reports it.
     let mut covered = Vec::new();
     let mut t = 0.1;

@@ -1,8 +1,10 @@
 //! The exploration utility (paper §III-D): counter-based exploration with
 //! decay, as the explore actor's core ([`crate::explore::Explorer`]) uses it. On
 //! every target selection each counter decays, c(p) ← λ·c(p); the utility
-//! is U_e(p) = 1/c(p), or K if c(p) = 0; the target is argmax U_e (ties: the
-//! smallest id). U_m is the mean utility, the paper's Fig. 14 measure; it is
+//! is U_e(p) = 1/c(p), or K if c(p) = 0; the target is argmax U_e. The
+//! paper leaves ties open; the explore actor breaks them by what the trip
+//! will visit ([`ExplorationUtility::select_target_by`],
+//! [`ExplorationUtility::visit_gain`]), then by the smallest id. U_m is the mean utility, the paper's Fig. 14 measure; it is
 //! taken over the free partitions, the only ones the robot can visit (the
 //! occupied ones would sit at K for ever). Visits are counted on the
 //! partitioning ([`Partitioning::record_visit`]) so that counters follow
@@ -67,26 +69,65 @@ impl ExplorationUtility {
     }
 
     /// Decays every counter and picks the free partition of highest utility
-    /// among those `eligible` accepts (e.g. reachable on the graph).
+    /// among those `eligible` accepts (e.g. reachable on the graph); ties
+    /// go to the smallest id.
     pub fn select_target(
         &self,
         p: &mut Partitioning,
         eligible: &dyn Fn(PartitionId) -> bool,
     ) -> Option<Selection> {
+        self.select_target_by(p, eligible, &|_, _| 0.0)
+    }
+
+    /// As [`ExplorationUtility::select_target`], with ties of utility
+    /// broken by `gain` (evaluated on the decayed counters; the highest
+    /// wins, then the smallest id). The paper's argmax leaves ties open,
+    /// and they are the rule, not the exception: every partition never
+    /// visited, and every one whose visit has decayed below 1/K, is at K.
+    pub fn select_target_by(
+        &self,
+        p: &mut Partitioning,
+        eligible: &dyn Fn(PartitionId) -> bool,
+        gain: &dyn Fn(&Partitioning, PartitionId) -> f64,
+    ) -> Option<Selection> {
         p.decay_visits(self.lambda);
-        let mut best: Option<(PartitionId, f64)> = None;
-        for q in p.free_partitions().filter(|q| eligible(q.id)) {
-            let u = self.utility(q.visits);
-            if best.is_none_or(|(_, bu)| u > bu) {
-                best = Some((q.id, u));
+        let best_utility = p
+            .free_partitions()
+            .filter(|q| eligible(q.id))
+            .map(|q| self.utility(q.visits))
+            .reduce(f64::max)?;
+        let tied: Vec<PartitionId> = p
+            .free_partitions()
+            .filter(|q| eligible(q.id) && self.utility(q.visits) == best_utility)
+            .map(|q| q.id)
+            .collect();
+        let target = match tied.as_slice() {
+            [only] => *only,
+            _ => {
+                let mut best: Option<(PartitionId, f64)> = None;
+                for &id in &tied {
+                    let g = gain(p, id);
+                    if best.is_none_or(|(_, bg)| g > bg) {
+                        best = Some((id, g));
+                    }
+                }
+                best?.0
             }
-        }
-        let mean_utility = self.mean_utility(p)?;
-        best.map(|(target, utility)| Selection {
+        };
+        Some(Selection {
             target,
-            utility,
-            mean_utility,
+            utility: best_utility,
+            mean_utility: self.mean_utility(p)?,
         })
+    }
+
+    /// What one visit to each partition of `path` lowers the sum of
+    /// utilities by (the visits a trip along it will count).
+    pub fn visit_gain(&self, p: &Partitioning, path: &[PartitionId]) -> f64 {
+        path.iter()
+            .filter_map(|&id| p.get(id))
+            .map(|q| self.utility(q.visits) - self.utility(q.visits + 1.0))
+            .sum()
     }
 
     /// The random-walk baseline: decays the counters the same way (so U_m
@@ -187,6 +228,62 @@ mod tests {
         let s = ex.select_target(&mut p, &|id| id != free[3]).unwrap();
         assert_eq!(s.target, free[1]);
         assert_eq!(s.utility, 4.0);
+    }
+
+    #[test]
+    fn ties_of_utility_go_to_the_highest_gain_then_the_smallest_id() {
+        let ex = ExplorationUtility {
+            lambda: 0.9,
+            k: 2.0,
+        };
+        let mut p = room();
+        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        assert_eq!(free.len(), 4);
+        // Every one at K: the gain decides.
+        let favour = |id: PartitionId, g: f64| {
+            move |_: &Partitioning, q: PartitionId| {
+                if q == id {
+                    g
+                } else {
+                    0.0
+                }
+            }
+        };
+        let s = ex
+            .select_target_by(&mut p.clone(), &|_| true, &favour(free[2], 1.0))
+            .expect("a target");
+        assert_eq!((s.target, s.utility), (free[2], 2.0));
+        // Equal gains: the smallest id.
+        let s = ex
+            .select_target_by(&mut p.clone(), &|_| true, &|_, _| 1.0)
+            .expect("a target");
+        assert_eq!(s.target, free[0]);
+        // No gain makes up for a lower utility: three visited, the fourth
+        // (at K) wins over a visited one however much its trip would gain.
+        for &id in &free[..3] {
+            p.record_visit(id).unwrap();
+        }
+        let s = ex
+            .select_target_by(&mut p, &|_| true, &favour(free[0], 100.0))
+            .expect("a target");
+        assert_eq!(s.target, free[3]);
+        assert_eq!(s.utility, 2.0);
+    }
+
+    #[test]
+    fn a_visit_gains_the_fall_of_the_utility_it_causes() {
+        let ex = ExplorationUtility {
+            lambda: 0.5,
+            k: 2.0,
+        };
+        let mut p = room();
+        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        p.record_visit(free[1]).unwrap();
+        // Never visited: K → 1. Visited once: 1 → 1/2.
+        assert_eq!(ex.visit_gain(&p, &[free[0]]), 1.0);
+        assert_eq!(ex.visit_gain(&p, &[free[1]]), 0.5);
+        assert_eq!(ex.visit_gain(&p, &[free[0], free[1]]), 1.5);
+        assert_eq!(ex.visit_gain(&p, &[]), 0.0);
     }
 
     #[test]

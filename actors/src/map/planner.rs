@@ -80,115 +80,177 @@ pub fn shortest_path(
     target: PartitionId,
 ) -> Result<Plan, MapError> {
     let from = start_partition(p, start)?;
-    let goal_rect = p
-        .get(target)
-        .ok_or(MapError::UnknownPartition(target))?
-        .rect;
-    let goal = goal_rect.center();
+    p.get(target).ok_or(MapError::UnknownPartition(target))?;
     let (Some(s), Some(t)) = (graph.index_of(from), graph.index_of(target)) else {
         return Err(MapError::NoPath(target));
     };
-    if s == t {
-        return Ok(Plan {
-            partitions: vec![from],
-            crossings: Vec::new(),
-            cost: manhattan(start, goal),
-        });
-    }
-    // State 2e + k: arc e crossed into its end k (0 → arc.a, 1 → arc.b).
-    let arcs = graph.arcs();
-    let node_of = |state: usize| {
-        let arc = &arcs[state / 2];
+    let search = Search::run(p, graph, start, s, Some(t));
+    search
+        .plan_to(p, graph, from, t)
+        .ok_or(MapError::NoPath(target))
+}
+
+/// The shortest path from `start` to every partition of the graph it can
+/// reach (its own included), by the costs of [`shortest_path`], in one
+/// search: for choosing among many targets by their paths. A path here
+/// may pass through any partition on its way, so its cost is at most
+/// [`shortest_path`]'s (which never passes through its target).
+pub fn shortest_paths(
+    p: &Partitioning,
+    graph: &TopologicalGraph,
+    start: Point,
+) -> Result<Vec<Plan>, MapError> {
+    let from = start_partition(p, start)?;
+    let Some(s) = graph.index_of(from) else {
+        return Err(MapError::NoPath(from));
+    };
+    let search = Search::run(p, graph, start, s, None);
+    Ok((0..graph.nodes().len())
+        .filter_map(|k| search.plan_to(p, graph, from, k))
+        .collect())
+}
+
+/// Dijkstra over (arc, side) states from `start` (in node `s`).
+struct Search {
+    /// Where the robot is.
+    start: Point,
+    /// The start's node.
+    s: usize,
+    /// Cost to each state's crossing point.
+    dist: Vec<f64>,
+    /// Each state's predecessor (`usize::MAX`: the start).
+    prev: Vec<usize>,
+    /// Per node, the state that reaches its centre cheapest, with that total.
+    best: Vec<Option<(f64, usize)>>,
+}
+
+impl Search {
+    /// State 2e + k: arc e crossed into its end k (0 → arc.a, 1 → arc.b).
+    fn node_of(graph: &TopologicalGraph, state: usize) -> usize {
+        let arc = &graph.arcs()[state / 2];
         if state & 1 == 0 {
             arc.a
         } else {
             arc.b
         }
-    };
-    let n_states = 2 * arcs.len();
-    let mut dist = vec![f64::INFINITY; n_states];
-    let mut prev = vec![usize::MAX; n_states];
-    let mut heap = BinaryHeap::new();
-    let push_from = |node: usize,
-                     here: Point,
-                     base: f64,
-                     from_state: usize,
-                     came: Option<usize>,
-                     dist: &mut Vec<f64>,
-                     prev: &mut Vec<usize>,
-                     heap: &mut BinaryHeap<Queued>| {
-        for &e in graph.incident(node) {
-            if Some(e) == came {
+    }
+
+    /// Runs to `target` (stopping once nothing cheaper can reach it, and
+    /// never passing through it), or to every node.
+    fn run(
+        p: &Partitioning,
+        graph: &TopologicalGraph,
+        start: Point,
+        s: usize,
+        target: Option<usize>,
+    ) -> Search {
+        let arcs = graph.arcs();
+        let n_states = 2 * arcs.len();
+        let mut search = Search {
+            start,
+            s,
+            dist: vec![f64::INFINITY; n_states],
+            prev: vec![usize::MAX; n_states],
+            best: vec![None; graph.nodes().len()],
+        };
+        let centre = |node: usize| {
+            p.get(graph.nodes()[node])
+                .map_or((f64::NAN, f64::NAN), |q| q.rect.center())
+        };
+        let mut heap = BinaryHeap::new();
+        let push_from = |node: usize,
+                         here: Point,
+                         base: f64,
+                         from_state: usize,
+                         came: Option<usize>,
+                         search: &mut Search,
+                         heap: &mut BinaryHeap<Queued>| {
+            for &e in graph.incident(node) {
+                if Some(e) == came {
+                    continue;
+                }
+                let arc = &arcs[e];
+                let state = if arc.a == node { 2 * e + 1 } else { 2 * e };
+                let c = base + manhattan(here, arc.crossing);
+                if c < search.dist[state] {
+                    search.dist[state] = c;
+                    search.prev[state] = from_state;
+                    heap.push(Queued { cost: c, state });
+                }
+            }
+        };
+        push_from(s, start, 0.0, usize::MAX, None, &mut search, &mut heap);
+        while let Some(Queued { cost, state }) = heap.pop() {
+            if cost > search.dist[state] {
                 continue;
             }
-            let arc = &arcs[e];
-            let state = if arc.a == node { 2 * e + 1 } else { 2 * e };
-            let c = base + manhattan(here, arc.crossing);
-            if c < dist[state] {
-                dist[state] = c;
-                prev[state] = from_state;
-                heap.push(Queued { cost: c, state });
+            if let Some(t) = target {
+                if search.best[t].is_some_and(|(b, _)| cost >= b) {
+                    break;
+                }
             }
-        }
-    };
-    push_from(
-        s,
-        start,
-        0.0,
-        usize::MAX,
-        None,
-        &mut dist,
-        &mut prev,
-        &mut heap,
-    );
-    let mut best: Option<(f64, usize)> = None;
-    while let Some(Queued { cost, state }) = heap.pop() {
-        if cost > dist[state] {
-            continue;
-        }
-        if best.is_some_and(|(b, _)| cost >= b) {
-            break;
-        }
-        let node = node_of(state);
-        let here = arcs[state / 2].crossing;
-        if node == t {
-            let total = cost + manhattan(here, goal);
-            if best.is_none_or(|(b, _)| total < b) {
-                best = Some((total, state));
+            let node = Self::node_of(graph, state);
+            let here = arcs[state / 2].crossing;
+            if node != s {
+                let total = cost + manhattan(here, centre(node));
+                if search.best[node].is_none_or(|(b, _)| total < b) {
+                    search.best[node] = Some((total, state));
+                }
             }
-            continue;
+            if target == Some(node) {
+                continue;
+            }
+            push_from(
+                node,
+                here,
+                cost,
+                state,
+                Some(state / 2),
+                &mut search,
+                &mut heap,
+            );
         }
-        push_from(
-            node,
-            here,
+        search
+    }
+
+    /// The plan to `node`'s centre, if the search reached it.
+    fn plan_to(
+        &self,
+        p: &Partitioning,
+        graph: &TopologicalGraph,
+        from: PartitionId,
+        node: usize,
+    ) -> Option<Plan> {
+        if node == self.s {
+            let goal = p.get(from)?.rect.center();
+            return Some(Plan {
+                partitions: vec![from],
+                crossings: Vec::new(),
+                cost: manhattan(self.start, goal),
+            });
+        }
+        let (cost, mut state) = self.best[node]?;
+        let arcs = graph.arcs();
+        let mut crossings = Vec::new();
+        let mut nodes = Vec::new();
+        while state != usize::MAX {
+            let arc = &arcs[state / 2];
+            crossings.push(Crossing {
+                boundary: arc.boundary,
+                at: arc.crossing,
+            });
+            nodes.push(graph.nodes()[Self::node_of(graph, state)]);
+            state = self.prev[state];
+        }
+        nodes.push(from);
+        nodes.reverse();
+        crossings.reverse();
+        Some(Plan {
+            partitions: nodes,
+            crossings,
             cost,
-            state,
-            Some(state / 2),
-            &mut dist,
-            &mut prev,
-            &mut heap,
-        );
+        })
     }
-    let (cost, mut state) = best.ok_or(MapError::NoPath(target))?;
-    let mut crossings = Vec::new();
-    let mut nodes = Vec::new();
-    while state != usize::MAX {
-        let arc = &arcs[state / 2];
-        crossings.push(Crossing {
-            boundary: arc.boundary,
-            at: arc.crossing,
-        });
-        nodes.push(graph.nodes()[node_of(state)]);
-        state = prev[state];
-    }
-    nodes.push(from);
-    nodes.reverse();
-    crossings.reverse();
-    Ok(Plan {
-        partitions: nodes,
-        crossings,
-        cost,
-    })
 }
 
 /// The low-level plan: axis-parallel waypoints from `start` through the
@@ -388,6 +450,24 @@ mod tests {
         )
         .unwrap();
         p
+    }
+
+    /// One search to every partition gives the plans a search per target
+    /// gives, from anywhere in the map, and the start's own.
+    #[test]
+    fn the_paths_to_every_partition_are_the_shortest_paths() {
+        for p in [two_rooms(), crate::map::fixtures::room()] {
+            let g = TopologicalGraph::build(&p, 0.1);
+            for start in p.free_partitions().map(|q| q.rect.center()) {
+                let start = (start.0 - 0.05, start.1 + 0.03);
+                let all = shortest_paths(&p, &g, start).unwrap();
+                assert_eq!(all.len(), p.free_partitions().count(), "all reachable");
+                for plan in &all {
+                    let target = *plan.partitions.last().unwrap();
+                    assert_eq!(plan, &shortest_path(&p, &g, start, target).unwrap());
+                }
+            }
+        }
     }
 
     #[test]
