@@ -73,7 +73,8 @@ fn the_loop_learns_most_of_a_matrix_of_worlds_scales_headings_and_sensors() {
         }
     }
     // The whole matrix: at least 22 of the 24 runs pass (today 24), and the
-    // median e over all 24 is under 0.04 (today 0.021).
+    // median e over all 24 is under 0.04 (today 0.024; 0.021 before ties
+    // of utility went to the trip that visits most).
     let passed = summary["passed"].as_u64().expect("passed");
     assert!(passed >= 22, "{passed} of 24 passed\n{table}");
     let median = median_error(&report);

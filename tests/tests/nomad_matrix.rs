@@ -35,9 +35,9 @@ fn the_nomad_learns_rooms_behind_doorways() {
     assert_eq!(summary["runs"].as_u64(), Some(3 * 3), "{table}");
 
     // The office's rooms are entered and covered on every seed (today
-    // coverage 1.00 on all three, e 0.037, 0.035 and 0.166: seed 3's trace
+    // coverage 1.00 on all three, e 0.035, 0.034 and 0.168: seed 3's trace
     // passed a doorway and left that room out), and its e median is within
-    // the paper's 0.0676 (today 0.037); the other worlds pass on every
+    // the paper's 0.0676 (today 0.035); the other worlds pass on every
     // seed too.
     let groups = summary["groups"].as_array().expect("groups");
     assert_eq!(groups.len(), 3, "{table}");
@@ -56,7 +56,8 @@ fn the_nomad_learns_rooms_behind_doorways() {
     assert_eq!(office.len(), 3, "{table}");
     assert!(office[1] <= 0.0676, "office e {office:?}\n{table}");
     // The whole matrix: every run passes (today 9 of 9), with a median e
-    // of at most 0.06 (today 0.037; 0.043 before an outline's faces within
+    // of at most 0.06 (today 0.036; 0.037 before ties of utility went to
+    // the trip that visits most, 0.043 before an outline's faces within
     // a grid cell went in on one line, 0.054 before a line's face came from
     // the side of it the robot is on, 0.042 before the trace went into the
     // office's rooms, 0.068 before lines were placed on the sonars'
