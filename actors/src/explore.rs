@@ -155,6 +155,16 @@ pub enum ExploreOutput {
     Selected(Selection),
 }
 
+impl ExploreOutput {
+    /// The selection, if this is one (for finding it among a step's outputs).
+    pub fn selection(&self) -> Option<&Selection> {
+        match self {
+            ExploreOutput::Selected(s) => Some(s),
+            _ => None,
+        }
+    }
+}
+
 /// What the core is doing.
 #[derive(Debug, Clone, PartialEq)]
 enum Phase {
@@ -933,11 +943,9 @@ mod frontier_tests {
         let out = Explorer::new(params).step(Duration::ZERO, Pose::new(here.0, here.1, 0.0), &snap);
         let target = out
             .iter()
-            .find_map(|o| match o {
-                ExploreOutput::Selected(s) => Some(s.target),
-                _ => None,
-            })
-            .expect("a selection");
+            .find_map(ExploreOutput::selection)
+            .expect("a selection")
+            .target;
         assert_eq!(hops(target), farthest, "{target} of {free:?}");
     }
 }

@@ -152,12 +152,9 @@ fn the_first_target_is_the_one_whose_trip_enters_most_partitions_with_axis_paral
     let mut core = Explorer::new(params(Strategy::Active, 1));
     let start = (0.1, 0.1);
     let out = core.step(at(0.0), Pose::new(start.0, start.1, 0.0), &snap);
-    let selection = out
+    let selection = *out
         .iter()
-        .find_map(|o| match o {
-            ExploreOutput::Selected(s) => Some(*s),
-            _ => None,
-        })
+        .find_map(ExploreOutput::selection)
         .expect("a selection");
     // Every counter is 0: U_e = K everywhere, and the tie goes to the
     // target whose planned path enters the most partitions (each entry
@@ -250,11 +247,9 @@ fn select_a_trip_out(
     }
     let target = out
         .iter()
-        .find_map(|o| match o {
-            ExploreOutput::Selected(s) => Some(s.target),
-            _ => None,
-        })
-        .expect("a selection");
+        .find_map(ExploreOutput::selection)
+        .expect("a selection")
+        .target;
     (t, target)
 }
 
@@ -592,10 +587,9 @@ fn a_robot_cut_off_on_the_graph_heads_for_another_partition() {
     let first_target = |snap: &MapSnapshot, at_point: Point| {
         let mut core = Explorer::new(params(Strategy::Active, 1));
         let out = core.step(at(0.0), Pose::new(at_point.0, at_point.1, 0.0), snap);
-        out.iter().find_map(|o| match o {
-            ExploreOutput::Selected(s) => Some(s.target),
-            _ => None,
-        })
+        out.iter()
+            .find_map(ExploreOutput::selection)
+            .map(|s| s.target)
     };
     // With every other partition visited, the lowest id is the only one
     // at K: from inside it, the connected map selects it (the control).
