@@ -7,10 +7,12 @@
 //!   (seeded) direction; once that run is blocked it hands over to the
 //!   reactive wander (straight on, turning away from obstacles) until map-update
 //!   has a partition (each mode change starts a new straight run).
-//! - Active exploration selects with [`ExplorationUtility::select_target_by`] (decay λ,
-//!   K): argmax U_e, ties (every partition at K) to the target whose planned
-//!   path enters the partitions of most utility — each entry is a visit
-//!   map-update counts, so the trip that lowers U_m most; `random` with [`ExplorationUtility::select_random`] (the Fig. 14 baseline).
+//! - Active exploration selects with [`ExplorationUtility::select_target_by`]
+//!   (decay λ, K): argmax U_e, and a tie (usually many partitions at K) to
+//!   the target whose planned path enters the partitions of most utility —
+//!   each entry is a visit map-update counts, so it is the trip that lowers
+//!   U_m most; `random` with [`ExplorationUtility::select_random`] (the
+//!   Fig. 14 baseline).
 //!   U_m is recorded after every selection (the report's `utility_curve`).
 //! - P and its counters belong to map-update: the selection runs on a copy
 //!   of the latest snapshot and the decay is sent back as

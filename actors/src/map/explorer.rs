@@ -4,11 +4,12 @@
 //! is U_e(p) = 1/c(p), or K if c(p) = 0; the target is argmax U_e. The
 //! paper leaves ties open; the explore actor breaks them by what the trip
 //! will visit ([`ExplorationUtility::select_target_by`],
-//! [`ExplorationUtility::visit_gain`]), then by the smallest id. U_m is the mean utility, the paper's Fig. 14 measure; it is
-//! taken over the free partitions, the only ones the robot can visit (the
-//! occupied ones would sit at K for ever). Visits are counted on the
-//! partitioning ([`Partitioning::record_visit`]) so that counters follow
-//! splits and merges. A uniformly random choice is the Fig. 14 baseline.
+//! [`ExplorationUtility::visit_gain`]), then by the smallest id. U_m is
+//! the mean utility, the paper's Fig. 14 measure; it is taken over the
+//! free partitions, the only ones the robot can visit (the occupied ones
+//! would sit at K for ever). Visits are counted on the partitioning
+//! ([`Partitioning::record_visit`]) so that counters follow splits and
+//! merges. A uniformly random choice is the Fig. 14 baseline.
 
 use rand::Rng;
 

@@ -157,6 +157,10 @@ impl Search {
             p.get(graph.nodes()[node])
                 .map_or((f64::NAN, f64::NAN), |q| q.rect.center())
         };
+        if target == Some(s) {
+            // The start's own partition: no crossing to search for.
+            return search;
+        }
         let mut heap = BinaryHeap::new();
         let push_from = |node: usize,
                          here: Point,
