@@ -166,14 +166,17 @@ mod tests {
         crate::map::fixtures::room()
     }
 
+    /// The room, its free partitions' ids in order, and the utility with
+    /// these constants.
+    fn room_with(lambda: f64, k: f64) -> (Partitioning, Vec<PartitionId>, ExplorationUtility) {
+        let p = room();
+        let free = p.free_partitions().map(|q| q.id).collect();
+        (p, free, ExplorationUtility { lambda, k })
+    }
+
     #[test]
     fn utilities_stay_within_k_after_a_million_selections() {
-        let mut p = room();
-        let ex = ExplorationUtility {
-            lambda: 0.9,
-            k: 2.0,
-        };
-        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        let (mut p, free, ex) = room_with(0.9, 2.0);
         // Visit one partition once, then select a million times without
         // visiting: its 1/c would reach 0.9^-1e6 (inf) uncapped.
         p.record_visit(free[0]).unwrap();
@@ -205,12 +208,7 @@ mod tests {
 
     #[test]
     fn decay_utilities_and_argmax() {
-        let mut p = room();
-        let ex = ExplorationUtility {
-            lambda: 0.5,
-            k: 10.0,
-        };
-        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        let (mut p, free, ex) = room_with(0.5, 10.0);
         assert_eq!(free.len(), 4);
         // All unvisited: utility K, the smallest id wins, U_m = K.
         let s = ex.select_target(&mut p, &|_| true).unwrap();
@@ -233,12 +231,7 @@ mod tests {
 
     #[test]
     fn ties_of_utility_go_to_the_highest_gain_then_the_smallest_id() {
-        let ex = ExplorationUtility {
-            lambda: 0.9,
-            k: 2.0,
-        };
-        let mut p = room();
-        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        let (mut p, free, ex) = room_with(0.9, 2.0);
         assert_eq!(free.len(), 4);
         // Every one at K: the gain decides.
         let favour = |id: PartitionId, g: f64| {
@@ -273,12 +266,7 @@ mod tests {
 
     #[test]
     fn a_visit_gains_the_fall_of_the_utility_it_causes() {
-        let ex = ExplorationUtility {
-            lambda: 0.5,
-            k: 2.0,
-        };
-        let mut p = room();
-        let free: Vec<PartitionId> = p.free_partitions().map(|q| q.id).collect();
+        let (mut p, free, ex) = room_with(0.5, 2.0);
         p.record_visit(free[1]).unwrap();
         // Never visited: K → 1. Visited once: 1 → 1/2.
         assert_eq!(ex.visit_gain(&p, &[free[0]]), 1.0);
